@@ -1,0 +1,104 @@
+cmake_minimum_required(VERSION 3.25)
+project(shprobe VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Prefilter HDR environment maps into spherical-harmonics irradiance")
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
+  set(SHPROBE_TOP_LEVEL ON)
+else()
+  set(SHPROBE_TOP_LEVEL OFF)
+endif()
+option(SHPROBE_BUILD_TESTS "Build the GoogleTest suite" ${SHPROBE_TOP_LEVEL})
+option(SHPROBE_BUILD_BENCH "Build the Google Benchmark programs" ${SHPROBE_TOP_LEVEL})
+option(SHPROBE_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+include(GNUInstallDirs)
+find_package(Threads REQUIRED)
+find_package(PkgConfig REQUIRED)
+find_package(OpenImageIO CONFIG REQUIRED)
+find_package(Imath CONFIG REQUIRED)
+find_package(OpenEXR CONFIG REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(nlohmann_json 3.11 CONFIG REQUIRED)
+# Debian 12's OpenColorIOConfig.cmake points at /include; its pkg-config file is right.
+pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
+
+# Debian 12's OpenImageIO target lists /usr/include/opencv4, which need not exist.
+foreach(prop INTERFACE_INCLUDE_DIRECTORIES INTERFACE_SYSTEM_INCLUDE_DIRECTORIES)
+  get_target_property(dirs OpenImageIO::OpenImageIO ${prop})
+  if(dirs)
+    list(FILTER dirs EXCLUDE REGEX "opencv4")
+    set_target_properties(OpenImageIO::OpenImageIO PROPERTIES ${prop} "${dirs}")
+  endif()
+endforeach()
+
+set(SHPROBE_WARNINGS -Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion)
+if(SHPROBE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+# No fused multiply-add contraction: the same source gives the same bits on every x86-64 machine,
+# whichever instruction set a kernel is dispatched to.
+add_compile_options(-ffp-contract=off)
+
+set(SHPROBE_PUBLIC_HDRS
+  include/shprobe/error.h
+  include/shprobe/sh.h
+  include/shprobe/frame.h
+  include/shprobe/latlong.h
+  include/shprobe/projection.h
+  include/shprobe/image_source.h
+  include/shprobe/diagnostics.h
+  include/shprobe/result.h
+  include/shprobe/bake.h
+  include/shprobe/sha256.h
+  include/shprobe/output.h
+  include/shprobe/version.h
+)
+set(SHPROBE_SRCS
+  src/error.cpp
+  src/sh.cpp
+  src/frame.cpp
+  src/latlong.cpp
+  src/projection.cpp
+  src/image_source.cpp
+  src/diagnostics.cpp
+  src/result.cpp
+  src/bake.cpp
+  src/sha256.cpp
+  src/output.cpp
+)
+
+configure_file(src/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/shprobe/version_config.h @ONLY)
+
+add_library(shprobe_lib STATIC ${SHPROBE_SRCS} ${SHPROBE_PUBLIC_HDRS})
+add_library(shprobe::shprobe ALIAS shprobe_lib)
+target_include_directories(shprobe_lib
+  PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+         $<BUILD_INTERFACE:${CMAKE_CURRENT_BINARY_DIR}/generated>)
+target_compile_options(shprobe_lib PRIVATE ${SHPROBE_WARNINGS})
+target_link_libraries(shprobe_lib
+  PUBLIC nlohmann_json::nlohmann_json Threads::Threads
+  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Imath::Imath PkgConfig::OCIO)
+
+add_executable(shprobe src/cli/main.cpp src/cli/commands.cpp src/cli/commands.h)
+target_compile_options(shprobe PRIVATE ${SHPROBE_WARNINGS})
+target_link_libraries(shprobe PRIVATE shprobe::shprobe CLI11::CLI11)
+
+install(TARGETS shprobe RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(FILES man/shprobe.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+
+if(SHPROBE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SHPROBE_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

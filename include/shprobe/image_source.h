@@ -1,0 +1,71 @@
+// shprobe — reading environment maps in bands of rows (OpenImageIO stays inside image_source.cpp).
+//
+// An ImageSource opens one image file, picks the colour channels (R, G, B by name; a single-channel
+// image is grey), and hands out bands of rows as 32-bit floats, decoding only those channels where the
+// format allows it (OpenEXR decodes per channel). Memory is bounded by one band, not by the image:
+// a band is sized to about `band_bytes` and aligned to the file's tiles and compression chunks.
+//
+// The map's geometry is the display window (OpenEXR) or the image size (other formats); texels outside
+// the data window are black. Images are read top row first (OpenImageIO turns bottom-up formats
+// such as PFM the right way up).
+#pragma once
+
+#include <shprobe/projection.h>
+
+#include <cstddef>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace shprobe {
+
+struct ImageInfo {
+    std::string path;            // as given
+    std::string format;          // OpenImageIO's format name: "openexr", "hdr", "pfm", "tiff", ...
+    int width = 0, height = 0;   // the display window
+    int data_x = 0, data_y = 0;  // the data window, relative to the display window's origin
+    int data_width = 0, data_height = 0;
+    std::vector<std::string> file_channels;  // every channel in the file
+    std::vector<std::string> channels_used;  // R, G, B, or the one grey channel
+    std::string pixel_type;                  // of the channels used: "half", "float", "uint8", ...
+    bool tiled = false;
+    int tile_width = 0, tile_height = 0;
+    int mip_levels = 1;
+    std::string compression;
+    std::string colorspace;  // oiio:ColorSpace as the reader reports it ("" when absent)
+    std::string envmap;      // OpenEXR envmap attribute ("latlong", "cube") or ""
+};
+
+struct ReadOptions {
+    // A band holds about this many bytes of float texels (at least one row or one row of tiles).
+    std::size_t band_bytes = std::size_t{8} << 20;
+    // A single band may never need more than this (a header claiming an absurd width is refused).
+    std::size_t max_band_bytes = std::size_t{256} << 20;
+    int threads = 0;  // decoder threads (OpenEXR); 0 = OpenImageIO's default
+};
+
+class ImageSource {
+public:
+    // Throws Error(bad_input) naming the file: missing, not a regular file, unreadable, not an image
+    // OpenImageIO knows, no usable channels, deep data, a band too large for the memory bound.
+    static std::unique_ptr<ImageSource> open(const std::string& path, const ReadOptions& options = {});
+    virtual ~ImageSource();
+
+    const ImageInfo& info() const { return info_; }
+
+    // Rows per band (a multiple of the tile height or the compression's chunk of scanlines).
+    int band_rows() const { return band_rows_; }
+    // Bands cover the data window's rows from the top; band k starts at data row k·band_rows().
+    int band_count() const;
+
+    // Reads band k into `buffer` (resized as needed) and returns the band, cropped to the display
+    // window (rows == 0 when band k lies wholly outside it). Throws Error(bad_input) naming the file
+    // and the rows on a decoding failure (truncated or corrupt data).
+    virtual RowBand read_band(int k, std::vector<float>& buffer) = 0;
+
+protected:
+    ImageInfo info_;
+    int band_rows_ = 1;
+};
+
+}  // namespace shprobe

@@ -1,0 +1,27 @@
+// shprobe — the `shprobe.sh/1` result document (DESIGN.md, "Output").
+//
+// One JSON document per bake, byte-identical for identical inputs and options: no timings, dates,
+// thread counts or absolute paths that the user did not give. Keys keep a fixed order. Doubles are
+// written as the shortest decimal that reads back to the same double (nlohmann::json's dtoa), so
+// `radiance` and `irradiance` read back exactly.
+//
+// Top-level keys: format, generator, basis, frame, colorspace, source, options, radiance, irradiance,
+// lights, diagnostics. See man/shprobe.1, "RESULT FORMAT".
+#pragma once
+
+#include <shprobe/bake.h>
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+namespace shprobe {
+
+inline constexpr const char* result_format = "shprobe.sh/1";
+
+nlohmann::ordered_json to_json(const BakeResult& r);
+
+// The document as text: two-space indented, with a final newline.
+std::string to_text(const BakeResult& r);
+
+}  // namespace shprobe

@@ -1,0 +1,172 @@
+#include "commands.h"
+
+#include <shprobe/error.h>
+#include <shprobe/output.h>
+#include <shprobe/result.h>
+#include <shprobe/version.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <new>
+
+#include <unistd.h>
+
+namespace shprobe::cli {
+
+namespace {
+
+void message(const std::string& line) { std::cerr << "shprobe: " << line << "\n"; }
+
+NonFiniteOptions parse_nonfinite(const std::string& s) {
+    if (s == "error") return {NonFinitePolicy::error, 0};
+    if (s == "zero") return {NonFinitePolicy::zero, 0};
+    if (s.rfind("clamp=", 0) == 0) {
+        const std::string v = s.substr(6);
+        char* end = nullptr;
+        const double value = std::strtod(v.c_str(), &end);
+        if (!v.empty() && end && *end == '\0' && std::isfinite(value) && value >= 0) return {NonFinitePolicy::clamp, value};
+        throw_usage("--nonfinite: clamp=V needs a finite number V >= 0, got " + quote(v));
+    }
+    throw_usage("--nonfinite: expected error, zero or clamp=V, got " + quote(s));
+}
+
+// A one-line progress indicator on stderr, only when stderr is a terminal.
+class Progress {
+public:
+    Progress(bool enabled, std::string label) : enabled_(enabled && ::isatty(STDERR_FILENO)), label_(std::move(label)) {}
+    ~Progress() { clear(); }
+    void update(double fraction) {
+        if (!enabled_) return;
+        const int percent = static_cast<int>(fraction * 100);
+        if (percent == last_) return;
+        last_ = percent;
+        std::fprintf(stderr, "\rshprobe: %s %3d%%", label_.c_str(), percent);
+        std::fflush(stderr);
+        shown_ = true;
+    }
+    void clear() {
+        if (shown_) std::fprintf(stderr, "\r\033[K");
+        shown_ = false;
+    }
+
+private:
+    bool enabled_;
+    std::string label_;
+    int last_ = -1;
+    bool shown_ = false;
+};
+
+}  // namespace
+
+void setup_bake(CLI::App& app, BakeCommand& cmd) {
+    app.add_option("map", cmd.bake.input, "The environment map (lat-long, 2:1), in any format OpenImageIO reads")
+        ->required()
+        ->type_name("MAP");
+    app.add_option("-o,--output", cmd.output, "Where to write the shprobe.sh/1 JSON result ('-' for standard output)")
+        ->type_name("PATH")
+        ->capture_default_str();
+    app.add_option("--order", cmd.bake.order, "SH order N: coefficients for every band l <= N")
+        ->type_name("N")
+        ->capture_default_str();
+    app.add_option("--threads", cmd.bake.threads, "Threads in all (0 = every core); the result does not depend on it")
+        ->type_name("N")
+        ->check(CLI::NonNegativeNumber)
+        ->capture_default_str();
+    app.add_option("--yaw", cmd.bake.frame.yaw_degrees, "Turn the environment about +Y by DEGREES, carrying +Z toward +X")
+        ->type_name("DEGREES")
+        ->capture_default_str();
+    app.add_flag("--mirror-x", cmd.bake.frame.mirror_x, "Mirror the environment left to right (X -> -X)");
+    app.add_option("--up", cmd.up, "Up axis of the output frame: y (canonical) or z ((x, y, z) -> (x, -z, y))")
+        ->type_name("AXIS")
+        ->check(CLI::IsMember({"y", "z"}))
+        ->capture_default_str();
+    app.add_option("--nonfinite", cmd.nonfinite, "NaN and infinite texels: error (fail), zero, or clamp=V")
+        ->type_name("POLICY")
+        ->capture_default_str();
+    app.add_flag("--no-truncation-estimate", cmd.no_truncation_estimate,
+                 "Project only up to --order (skip the bands that estimate the truncation error)");
+    app.add_flag("-q,--quiet", cmd.verbosity.quiet, "No progress and no warnings on stderr (errors still print)");
+    app.add_flag("-v,--verbose", cmd.verbosity.verbose, "Say what was decided and how long it took, on stderr");
+}
+
+int run_bake(BakeCommand& cmd) {
+    cmd.bake.nonfinite = parse_nonfinite(cmd.nonfinite);
+    cmd.bake.frame.up = cmd.up == "z" ? UpAxis::z : UpAxis::y;
+    cmd.bake.estimate_truncation = !cmd.no_truncation_estimate;
+    if (cmd.verbosity.quiet && cmd.verbosity.verbose > 0) throw_usage("--quiet and --verbose: choose one");
+    validate(cmd.bake);
+
+    Progress progress(!cmd.verbosity.quiet, "bake " + cmd.bake.input);
+    cmd.bake.progress = [&](double f) { progress.update(f); };
+    if (cmd.verbosity.verbose > 0) cmd.bake.note = [&](const std::string& s) { message("bake: " + s); };
+
+    const auto start = std::chrono::steady_clock::now();
+    const BakeResult result = bake(cmd.bake);
+    progress.clear();
+    write_file_atomically(cmd.output, to_text(result));
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+    if (!cmd.verbosity.quiet) {
+        for (int c = 0; c < 3; ++c)
+            if (result.minimum[static_cast<std::size_t>(c)].value < 0) {
+                message("warning: " + quote(cmd.bake.input) + ": the order-" + std::to_string(result.radiance.order) +
+                        " irradiance goes negative (ringing); see diagnostics.min_irradiance");
+                break;
+            }
+        if (result.census.nonfinite > 0)
+            message("warning: " + quote(cmd.bake.input) + ": " + std::to_string(result.census.nonfinite) +
+                    " non-finite texel value(s) replaced (--nonfinite " + to_string(result.options.nonfinite) + ")");
+    }
+    if (cmd.verbosity.verbose > 0) {
+        const ImageInfo& im = result.source.image;
+        char line[512];
+        std::snprintf(line, sizeof line, "bake: %s: %dx%d %s %s, order %d, %.3f s -> %s", quote(cmd.bake.input).c_str(), im.width,
+                      im.height, im.format.c_str(), im.pixel_type.c_str(), result.radiance.order, seconds,
+                      cmd.output == "-" ? "standard output" : quote(cmd.output).c_str());
+        message(line);
+    }
+    return 0;
+}
+
+int run(int argc, char** argv) {
+    CLI::App app{"shprobe: prefilter HDR environment maps into spherical-harmonics irradiance.\n"
+                 "Conventions, the result format and the exit codes are in shprobe(1).",
+                 "shprobe"};
+    app.set_version_flag("--version", std::string("shprobe ") + version);
+    app.require_subcommand(1);
+    BakeCommand bake_cmd;
+    CLI::App* bake_app = app.add_subcommand("bake", "Project an environment map onto SH and write the coefficients as JSON");
+    setup_bake(*bake_app, bake_cmd);
+
+    try {
+        app.parse(argc, argv);
+    } catch (const CLI::CallForHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForAllHelp& e) {
+        return app.exit(e);
+    } catch (const CLI::CallForVersion& e) {
+        return app.exit(e);
+    } catch (const CLI::ParseError& e) {
+        std::string what = e.what();
+        message("usage: " + what + " (see shprobe --help)");
+        return static_cast<int>(ExitCode::usage);
+    }
+
+    try {
+        if (bake_app->parsed()) return run_bake(bake_cmd);
+        return static_cast<int>(ExitCode::usage);
+    } catch (const Error& e) {
+        message(e.what());
+        return static_cast<int>(e.code());
+    } catch (const std::bad_alloc&) {
+        message("internal: out of memory");
+        return static_cast<int>(ExitCode::internal);
+    } catch (const std::exception& e) {
+        message(std::string("internal: ") + e.what());
+        return static_cast<int>(ExitCode::internal);
+    }
+}
+
+}  // namespace shprobe::cli

@@ -1,0 +1,217 @@
+#include <shprobe/image_source.h>
+
+#include <shprobe/error.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <sstream>
+
+namespace shprobe {
+
+namespace {
+
+std::string join(const std::vector<std::string>& v) {
+    std::string s;
+    for (const std::string& x : v) s += (s.empty() ? "" : ", ") + x;
+    return s;
+}
+
+std::string last_line(std::string s) {
+    while (!s.empty() && (s.back() == '\n' || s.back() == ' ')) s.pop_back();
+    std::replace(s.begin(), s.end(), '\n', ' ');
+    return s;
+}
+
+// Scanlines per compressed chunk in OpenEXR (reading across a chunk boundary decodes it twice).
+int exr_chunk_rows(const std::string& compression) {
+    if (compression == "zip" || compression == "pxr24") return 16;
+    if (compression == "piz" || compression == "b44" || compression == "b44a" || compression == "dwaa") return 32;
+    if (compression == "dwab") return 256;
+    return 1;
+}
+
+void check_regular_readable_file(const std::string& path) {
+    namespace fs = std::filesystem;
+    std::error_code ec;
+    const fs::file_status st = fs::status(path, ec);
+    if (ec || !fs::exists(st)) throw_bad_input("read: " + quote(path) + ": no such file");
+    if (fs::is_directory(st)) throw_bad_input("read: " + quote(path) + ": is a directory, not an image file");
+    if (!fs::is_regular_file(st)) throw_bad_input("read: " + quote(path) + ": not a regular file (a FIFO, socket or device)");
+    std::FILE* f = std::fopen(path.c_str(), "rb");
+    if (!f) throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
+    std::fclose(f);
+}
+
+class OiioSource final : public ImageSource {
+public:
+    OiioSource(const std::string& path, const ReadOptions& options) {
+        check_regular_readable_file(path);
+        if (options.threads > 0) {
+            OIIO::attribute("threads", options.threads);
+            OIIO::attribute("exr_threads", options.threads);
+        }
+        input_ = OIIO::ImageInput::open(path);
+        if (!input_) {
+            std::string why = last_line(OIIO::geterror());
+            if (why.empty()) why = "not an image format OpenImageIO can read";
+            throw_bad_input("read: " + quote(path) + ": " + why);
+        }
+        const OIIO::ImageSpec& spec = input_->spec();
+        info_.path = path;
+        info_.format = input_->format_name();
+        if (spec.deep) throw_bad_input("read: " + quote(path) + ": deep image data is not an environment map");
+        if (spec.depth > 1) throw_bad_input("read: " + quote(path) + ": volume images are not environment maps");
+        if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
+            throw_bad_input("read: " + quote(path) + ": the image has no texels (" + std::to_string(spec.width) + "x" +
+                            std::to_string(spec.height) + ", " + std::to_string(spec.nchannels) + " channels)");
+
+        info_.envmap = envmap_kind(spec.get_string_attribute("textureformat"));
+        // An OpenEXR environment map is its data window (its display window is one cube face).
+        const bool whole_data = !info_.envmap.empty();
+        info_.width = whole_data ? spec.width : spec.full_width;
+        info_.height = whole_data ? spec.height : spec.full_height;
+        info_.data_x = whole_data ? 0 : spec.x - spec.full_x;
+        info_.data_y = whole_data ? 0 : spec.y - spec.full_y;
+        info_.data_width = spec.width;
+        info_.data_height = spec.height;
+        if (info_.width <= 0 || info_.height <= 0)
+            throw_bad_input("read: " + quote(path) + ": the display window is empty");
+        for (int c = 0; c < spec.nchannels; ++c) info_.file_channels.push_back(spec.channel_name(c));
+        info_.tiled = spec.tile_width > 0;
+        info_.tile_width = spec.tile_width;
+        info_.tile_height = spec.tile_height;
+        info_.compression = spec.get_string_attribute("compression");
+        info_.colorspace = spec.get_string_attribute("oiio:ColorSpace");
+        int levels = 1;
+        while (input_->seek_subimage(0, levels)) ++levels;
+        input_->seek_subimage(0, 0);
+        info_.mip_levels = levels;
+
+        choose_channels(spec);
+        info_.pixel_type = spec.channelformat(picked_[0]).c_str();
+
+        int align = info_.tiled ? spec.tile_height : (info_.format == "openexr" ? exr_chunk_rows(info_.compression) : 1);
+        align = std::max(align, 1);
+        const std::size_t row_bytes = static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(read_end_ - read_begin_) * sizeof(float);
+        const std::size_t min_band = row_bytes * static_cast<std::size_t>(align) * (scratch_needed() ? 2 : 1);
+        if (min_band > options.max_band_bytes) {
+            std::ostringstream msg;
+            msg << "read: " << quote(path) << ": header claims " << spec.width << "x" << spec.height << " texels; one band of "
+                << align << " row(s) would need " << (min_band >> 20) << " MiB, more than the bound of "
+                << (options.max_band_bytes >> 20) << " MiB";
+            throw_bad_input(msg.str());
+        }
+        const std::size_t want = std::max<std::size_t>(1, options.band_bytes / std::max<std::size_t>(row_bytes, 1));
+        band_rows_ = static_cast<int>(std::max<std::size_t>(1, want / static_cast<std::size_t>(align))) * align;
+        band_rows_ = std::min(band_rows_, std::max(align, spec.height));
+    }
+
+    RowBand read_band(int k, std::vector<float>& buffer) override {
+        const OIIO::ImageSpec& spec = input_->spec();
+        const int y0 = k * band_rows_;
+        const int y1 = std::min(spec.height, y0 + band_rows_);
+        const int rows = y1 - y0;
+        const int nread = read_end_ - read_begin_;
+        const std::size_t texels = static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(rows);
+        const int out_channels = static_cast<int>(picked_.size());
+        buffer.resize(texels * static_cast<std::size_t>(out_channels));
+        float* target = buffer.data();
+        if (scratch_needed()) {
+            scratch_.resize(texels * static_cast<std::size_t>(nread));
+            target = scratch_.data();
+        }
+        bool ok;
+        if (info_.tiled) {
+            ok = input_->read_tiles(0, 0, spec.x, spec.x + spec.width, spec.y + y0, spec.y + y1, spec.z, spec.z + 1, read_begin_,
+                                    read_end_, OIIO::TypeFloat, target);
+        } else {
+            ok = input_->read_scanlines(0, 0, spec.y + y0, spec.y + y1, 0, read_begin_, read_end_, OIIO::TypeFloat, target);
+        }
+        if (!ok) {
+            std::string why = last_line(input_->geterror());
+            if (why.empty()) why = "decoding failed";
+            throw_bad_input("read: " + quote(info_.path) + ": rows " + std::to_string(info_.data_y + y0) + "-" +
+                            std::to_string(info_.data_y + y1 - 1) + ": " + why);
+        }
+        if (scratch_needed()) {
+            for (std::size_t t = 0; t < texels; ++t)
+                for (int c = 0; c < out_channels; ++c)
+                    buffer[t * static_cast<std::size_t>(out_channels) + static_cast<std::size_t>(c)] =
+                        scratch_[t * static_cast<std::size_t>(nread) + static_cast<std::size_t>(picked_[static_cast<std::size_t>(c)] - read_begin_)];
+        }
+
+        // Crop to the display window.
+        RowBand band;
+        band.channels = out_channels;
+        band.row_stride = static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(out_channels);
+        const int top = info_.data_y + y0, bottom = info_.data_y + y1;
+        const int first_row = std::max(top, 0), end_row = std::min(bottom, info_.height);
+        const int first_col = std::max(info_.data_x, 0), end_col = std::min(info_.data_x + spec.width, info_.width);
+        if (end_row <= first_row || end_col <= first_col) return band;
+        band.first_row = first_row;
+        band.rows = end_row - first_row;
+        band.first_column = first_col;
+        band.end_column = end_col;
+        band.data = buffer.data() + static_cast<std::size_t>(first_row - top) * band.row_stride +
+                    static_cast<std::size_t>(first_col - info_.data_x) * static_cast<std::size_t>(out_channels);
+        return band;
+    }
+
+private:
+    static std::string envmap_kind(const std::string& textureformat) {
+        if (textureformat == "LatLong Environment") return "latlong";
+        if (textureformat == "CubeFace Environment") return "cube";
+        return "";
+    }
+
+    void choose_channels(const OIIO::ImageSpec& spec) {
+        auto find = [&](const char* name) {
+            for (int c = 0; c < spec.nchannels; ++c)
+                if (spec.channel_name(c) == name) return c;
+            return -1;
+        };
+        const int r = find("R"), g = find("G"), b = find("B");
+        if (r >= 0 && g >= 0 && b >= 0) {
+            picked_ = {r, g, b};
+            info_.channels_used = {"R", "G", "B"};
+        } else if (spec.nchannels == 1) {
+            picked_ = {0};
+            info_.channels_used = {spec.channel_name(0)};
+        } else {
+            throw_bad_input("read: " + quote(info_.path) + ": has " + std::to_string(spec.nchannels) + " channels (" +
+                            join(info_.file_channels) +
+                            "); shprobe reads channels named R, G and B, or a single grey channel");
+        }
+        read_begin_ = *std::min_element(picked_.begin(), picked_.end());
+        read_end_ = *std::max_element(picked_.begin(), picked_.end()) + 1;
+    }
+
+    bool scratch_needed() const {
+        if (read_end_ - read_begin_ != static_cast<int>(picked_.size())) return true;
+        for (std::size_t c = 0; c < picked_.size(); ++c)
+            if (picked_[c] != read_begin_ + static_cast<int>(c)) return true;
+        return false;
+    }
+
+    std::unique_ptr<OIIO::ImageInput> input_;
+    std::vector<int> picked_;
+    int read_begin_ = 0, read_end_ = 0;
+    std::vector<float> scratch_;
+};
+
+}  // namespace
+
+ImageSource::~ImageSource() = default;
+
+int ImageSource::band_count() const { return (info_.data_height + band_rows_ - 1) / band_rows_; }
+
+std::unique_ptr<ImageSource> ImageSource::open(const std::string& path, const ReadOptions& options) {
+    return std::make_unique<OiioSource>(path, options);
+}
+
+}  // namespace shprobe

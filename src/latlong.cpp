@@ -1,0 +1,197 @@
+#include <shprobe/latlong.h>
+
+#include <shprobe/error.h>
+
+#include <cmath>
+#include <numbers>
+
+namespace shprobe {
+
+std::pair<double, double> cos_sin_pi_ratio(long long p, long long q) {
+    // Reduce p/q to [0, 2), then fold by symmetry onto [0, ½] so the argument handed to the libm
+    // functions is small and sin π, cos π/2 come out exactly 0.
+    long long r = p % (2 * q);
+    if (r < 0) r += 2 * q;
+    double sign_c = 1, sign_s = 1;
+    if (r >= q) {  // θ + π
+        r -= q;
+        sign_c = -1;
+        sign_s = -1;
+    }
+    if (2 * r > q) {  // π − θ
+        r = q - r;
+        sign_c = -sign_c;
+    }
+    if (r == 0) return {sign_c, 0.0};
+    if (2 * r == q) return {0.0, sign_s};
+    const double angle = std::numbers::pi * static_cast<double>(r) / static_cast<double>(q);
+    return {sign_c * std::cos(angle), sign_s * std::sin(angle)};
+}
+
+Vec3 latlong_direction(double u, double v) {
+    const double phi = 2 * std::numbers::pi * (u - 0.5);
+    const double theta = std::numbers::pi * v;
+    return {std::sin(phi) * std::sin(theta), std::cos(theta), std::cos(phi) * std::sin(theta)};
+}
+
+double latlong_texel_solid_angle(int width, int height, int row) {
+    const double c0 = cos_sin_pi_ratio(row, height).first;
+    const double c1 = cos_sin_pi_ratio(row + 1LL, height).first;
+    return 2 * std::numbers::pi / width * (c0 - c1);
+}
+
+Mat3 latlong_pole_from_canonical() { return Mat3{{{0, 0, 1}, {1, 0, 0}, {0, 1, 0}}}; }
+
+namespace {
+
+// q_lm(z) for every l ≤ order, m ≤ l, with K_lm P_l^m(z) = sin^m θ · q_lm(z) (see sh.cpp), packed
+// at l(l+1)/2 + m.
+void zonal_polynomials(int order, double z, double* out) {
+    double qmm = 0.5 / std::sqrt(std::numbers::pi);
+    for (int m = 0; m <= order; ++m) {
+        if (m > 0) qmm *= std::sqrt((2.0 * m + 1.0) / (2.0 * m));
+        double q_prev2 = 0, q_prev = qmm;
+        out[m * (m + 1) / 2 + m] = qmm;
+        for (int l = m + 1; l <= order; ++l) {
+            double q;
+            if (l == m + 1) {
+                q = std::sqrt(2.0 * m + 3.0) * z * qmm;
+            } else {
+                const double ll = l, mm = m;
+                const double a = std::sqrt((4 * ll * ll - 1) / (ll * ll - mm * mm));
+                const double b = std::sqrt(((ll - 1) * (ll - 1) - mm * mm) / (4 * (ll - 1) * (ll - 1) - 1));
+                q = a * (z * q_prev - b * q_prev2);
+            }
+            q_prev2 = q_prev;
+            q_prev = q;
+            out[l * (l + 1) / 2 + m] = q;
+        }
+    }
+}
+
+}  // namespace
+
+namespace {
+
+// Edge e of the columns as φ_e = π·p/q: returns p, with q from column_denominator.
+long long column_numerator(LatLongConvention c, int width, int e) {
+    if (c == LatLongConvention::cells) return 2LL * e - width;
+    if (e == 0) return -(width - 1LL);
+    if (e == width) return width - 1LL;
+    return 2LL * e - width;
+}
+long long column_denominator(LatLongConvention c, int width) { return c == LatLongConvention::cells ? width : width - 1LL; }
+
+// Edge e of the rows as colatitude θ_e = π·p/q.
+long long row_numerator(LatLongConvention c, int height, int e) {
+    if (c == LatLongConvention::cells) return e;
+    if (e == 0) return 0;
+    if (e == height) return 2LL * (height - 1);
+    return 2LL * e - 1;
+}
+long long row_denominator(LatLongConvention c, int height) { return c == LatLongConvention::cells ? height : 2LL * (height - 1); }
+
+}  // namespace
+
+LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConvention convention)
+    : width_(width),
+      height_(height),
+      order_(order),
+      convention_(convention),
+      column_stride_(static_cast<std::size_t>(width) + 8),
+      zonal_count_(static_cast<std::size_t>((order + 1) * (order + 2) / 2)) {
+    const int min_size = convention == LatLongConvention::cells ? 1 : 2;
+    if (width < min_size || height < min_size || order < 0)
+        throw Error(ExitCode::internal, "LatLongGeometry: bad size or order");
+    const long long cq = column_denominator(convention, width), rq = row_denominator(convention, height);
+
+    // Column factors. For OpenEXR's convention the longitude falls as x grows: column i is the cell
+    // numbered W−1−i in increasing φ.
+    columns_.assign(static_cast<std::size_t>(2 * order + 1) * column_stride_, 0.0);
+    {
+        std::vector<double> c(static_cast<std::size_t>(width) + 1), s(c.size());
+        for (int m = 0; m <= order; ++m) {
+            for (int e = 0; e <= width; ++e) {
+                const auto [ce, se] = cos_sin_pi_ratio(m * column_numerator(convention, width, e), cq);
+                c[static_cast<std::size_t>(e)] = ce;
+                s[static_cast<std::size_t>(e)] = se;
+            }
+            double* plus = columns_.data() + static_cast<std::size_t>(order + m) * column_stride_;
+            double* minus = columns_.data() + static_cast<std::size_t>(order - m) * column_stride_;
+            for (int cell = 0; cell < width; ++cell) {
+                const std::size_t a = static_cast<std::size_t>(cell), b = a + 1;
+                const int i = convention == LatLongConvention::cells ? cell : width - 1 - cell;
+                if (m == 0) {
+                    const double span = static_cast<double>(column_numerator(convention, width, cell + 1) -
+                                                            column_numerator(convention, width, cell));
+                    plus[i] = std::numbers::pi * span / static_cast<double>(cq);
+                } else {
+                    plus[i] = std::numbers::sqrt2 * (s[b] - s[a]) / m;
+                    minus[i] = std::numbers::sqrt2 * (c[a] - c[b]) / m;
+                }
+            }
+        }
+    }
+
+    // Fourier series of g_lm(θ) = Q_l^m(cos θ) sin θ, degree ≤ order + 1.
+    const int kmax = order + 1;
+    const int samples = order + 3;
+    std::vector<double> coeff(zonal_count_ * static_cast<std::size_t>(kmax + 1), 0.0);
+    {
+        std::vector<double> q(zonal_count_);
+        for (int sidx = 0; sidx < samples; ++sidx) {
+            const long long p = 2LL * sidx + 1, den = 2LL * samples;  // θ_s = π (s + ½)/M
+            const auto [ct, st] = cos_sin_pi_ratio(p, den);
+            zonal_polynomials(order, ct, q.data());
+            for (int l = 0; l <= order; ++l)
+                for (int m = 0; m <= l; ++m) {
+                    const std::size_t z = static_cast<std::size_t>(l * (l + 1) / 2 + m);
+                    const double g = q[z] * std::pow(st, m) * st;
+                    double* a = coeff.data() + z * static_cast<std::size_t>(kmax + 1);
+                    for (int k = 0; k <= l + 1; ++k) {
+                        const auto [ck, sk] = cos_sin_pi_ratio(k * p, den);
+                        if (m % 2 == 0) {
+                            a[k] += (k == 0 ? 0.0 : 2.0 / samples) * g * sk;
+                        } else {
+                            a[k] += (k == 0 ? 1.0 / samples : 2.0 / samples) * g * ck;
+                        }
+                    }
+                }
+        }
+    }
+
+    // Antiderivative G_lm at every row edge θ_e = π e/H; row factors are its differences.
+    //   even m: g = Σ b_k sin kθ → G = −Σ b_k cos kθ / k
+    //   odd m:  g = a_0 + Σ a_k cos kθ → G = a_0 θ + Σ a_k sin kθ / k
+    std::vector<double> g_prev(zonal_count_), g_next(zonal_count_);
+    std::vector<double> ck(static_cast<std::size_t>(kmax + 1)), sk(ck.size());
+    rows_.assign(static_cast<std::size_t>(height) * zonal_count_, 0.0);
+    for (int e = 0; e <= height; ++e) {
+        for (int k = 0; k <= kmax; ++k) {
+            const auto [c, s] = cos_sin_pi_ratio(k * row_numerator(convention, height, e), rq);
+            ck[static_cast<std::size_t>(k)] = c;
+            sk[static_cast<std::size_t>(k)] = s;
+        }
+        const double theta = std::numbers::pi * static_cast<double>(row_numerator(convention, height, e)) / static_cast<double>(rq);
+        for (int l = 0; l <= order; ++l)
+            for (int m = 0; m <= l; ++m) {
+                const std::size_t z = static_cast<std::size_t>(l * (l + 1) / 2 + m);
+                const double* a = coeff.data() + z * static_cast<std::size_t>(kmax + 1);
+                double sum = 0;
+                if (m % 2 == 0) {
+                    for (int k = 1; k <= l + 1; ++k) sum -= a[k] * ck[static_cast<std::size_t>(k)] / k;
+                } else {
+                    sum = a[0] * theta;
+                    for (int k = 1; k <= l + 1; ++k) sum += a[k] * sk[static_cast<std::size_t>(k)] / k;
+                }
+                g_next[z] = sum;
+            }
+        if (e > 0) {
+            double* row = rows_.data() + static_cast<std::size_t>(e - 1) * zonal_count_;
+            for (std::size_t z = 0; z < zonal_count_; ++z) row[z] = g_next[z] - g_prev[z];
+        }
+        std::swap(g_prev, g_next);
+    }
+}
+
+}  // namespace shprobe

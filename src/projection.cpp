@@ -1,0 +1,351 @@
+#include <shprobe/projection.h>
+
+#include <shprobe/error.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <condition_variable>
+#include <cstring>
+#include <mutex>
+#include <utility>
+#include <ostream>
+#include <sstream>
+#include <thread>
+#include <vector>
+
+namespace shprobe {
+
+std::string to_string(const NonFiniteOptions& o) {
+    switch (o.policy) {
+        case NonFinitePolicy::error: return "error";
+        case NonFinitePolicy::zero: return "zero";
+        case NonFinitePolicy::clamp: {
+            std::ostringstream s;
+            s.precision(17);
+            s << "clamp=" << o.clamp_value;
+            return s.str();
+        }
+    }
+    return "error";
+}
+
+std::ostream& operator<<(std::ostream& os, const TexelCensus& c) {
+    os << "TexelCensus{texels " << c.texels << ", nonfinite " << c.nonfinite << ", negative " << c.negative;
+    if (c.first_nonfinite) os << ", first (" << c.first_nonfinite->x << ", " << c.first_nonfinite->y << ", " << c.first_nonfinite->channel << ")";
+    return os << "}";
+}
+
+namespace {
+
+constexpr int block = 256;  // columns converted to double at a time: 3 planes × 2 KiB stay in L1
+constexpr int lanes = 4;
+
+// acc[(m·3 + c)·lanes + k] += Σ_i plane_c[i] · phi_m[i] over i ≡ k (mod lanes).
+// The lanes are explicit so that every instruction set sums in the same order: the AVX2 clone and
+// the SSE2 default give identical bits (and -ffp-contract=off keeps FMA out of both).
+__attribute__((target_clones("avx2", "default")))
+void accumulate_block(const double* r, const double* g, const double* b, int n, const double* phi, std::size_t phi_stride,
+                      int nm, double* acc) {
+    for (int m = 0; m < nm; ++m) {
+        const double* p = phi + static_cast<std::size_t>(m) * phi_stride;
+        double ar[lanes], ag[lanes], ab[lanes];
+        double* a = acc + static_cast<std::size_t>(m) * 3 * lanes;
+        for (int k = 0; k < lanes; ++k) {
+            ar[k] = a[k];
+            ag[k] = a[lanes + k];
+            ab[k] = a[2 * lanes + k];
+        }
+        for (int i = 0; i < n; i += lanes)
+            for (int k = 0; k < lanes; ++k) {
+                ar[k] += r[i + k] * p[i + k];
+                ag[k] += g[i + k] * p[i + k];
+                ab[k] += b[i + k] * p[i + k];
+            }
+        for (int k = 0; k < lanes; ++k) {
+            a[k] = ar[k];
+            a[lanes + k] = ag[k];
+            a[2 * lanes + k] = ab[k];
+        }
+    }
+}
+
+// Converts n texels to three planes of doubles (zero-padded to a multiple of the lanes) and returns
+// the smallest value seen (NaN compares false, so it never wins).
+__attribute__((target_clones("avx2", "default")))
+float deinterleave(const float* src, int n, int channels, double* r, double* g, double* b) {
+    float lowest = 0.0f;
+    if (channels == 3) {
+        for (int i = 0; i < n; ++i) {
+            const float vr = src[3 * i], vg = src[3 * i + 1], vb = src[3 * i + 2];
+            r[i] = vr;
+            g[i] = vg;
+            b[i] = vb;
+            lowest = std::min(lowest, std::min(vr, std::min(vg, vb)));
+        }
+    } else {
+        for (int i = 0; i < n; ++i) {
+            const float v = src[i];
+            r[i] = v;
+            g[i] = v;
+            b[i] = v;
+            lowest = std::min(lowest, v);
+        }
+    }
+    const int padded = (n + lanes - 1) / lanes * lanes;
+    for (int i = n; i < padded; ++i) r[i] = g[i] = b[i] = 0.0;
+    return lowest;
+}
+
+float replace_nonfinite(float v, const NonFiniteOptions& o) {
+    if (std::isnan(v)) return 0.0f;
+    if (o.policy == NonFinitePolicy::zero) return 0.0f;
+    const float c = static_cast<float>(o.clamp_value);
+    return v > 0 ? c : -c;
+}
+
+// Neumaier's compensated sum: sum + compensation carries about twice the precision of a double.
+struct CompensatedSum {
+    double sum = 0, compensation = 0;
+    void add(double v) {
+        const double t = sum + v;
+        if (std::abs(sum) >= std::abs(v))
+            compensation += (sum - t) + v;
+        else
+            compensation += (v - t) + sum;
+        sum = t;
+    }
+    double value() const { return sum + compensation; }
+};
+
+}  // namespace
+
+struct RowScratch {
+    std::vector<double> r, g, b;
+    std::vector<double> acc;
+    std::vector<float> cleaned;
+};
+
+RowKernel::RowKernel(const LatLongGeometry& g) : geometry_(&g), scratch_(std::make_unique<RowScratch>()) {
+    scratch_->r.resize(block + lanes);
+    scratch_->g.resize(block + lanes);
+    scratch_->b.resize(block + lanes);
+    scratch_->acc.resize(static_cast<std::size_t>(2 * g.order() + 1) * 3 * lanes);
+}
+RowKernel::~RowKernel() = default;
+RowKernel::RowKernel(RowKernel&&) noexcept = default;
+
+TexelCensus RowKernel::project_row(const RowBand& band, int row, const NonFiniteOptions& nonfinite, double* out) {
+    const LatLongGeometry& geo = *geometry_;
+    const int order = geo.order();
+    const int nm = 2 * order + 1;
+    const int ncols = band.end_column - band.first_column;
+    RowScratch& s = *scratch_;
+    const float* texels = band.data + static_cast<std::size_t>(row - band.first_row) * band.row_stride;
+
+    TexelCensus census;
+    census.texels = static_cast<std::uint64_t>(std::max(ncols, 0));
+    bool lowest_negative = false;
+    auto sum_row = [&](const float* src) {
+        std::fill(s.acc.begin(), s.acc.end(), 0.0);
+        const double* phi = geo.column_factors(-order) + band.first_column;
+        for (int x = 0; x < ncols; x += block) {
+            const int n = std::min(block, ncols - x);
+            const float lowest = deinterleave(src + static_cast<std::size_t>(x) * band.channels, n, band.channels, s.r.data(),
+                                              s.g.data(), s.b.data());
+            lowest_negative = lowest_negative || lowest < 0.0f;
+            accumulate_block(s.r.data(), s.g.data(), s.b.data(), (n + lanes - 1) / lanes * lanes, phi + x, geo.column_stride(), nm,
+                             s.acc.data());
+        }
+    };
+    sum_row(texels);
+
+    // S_m,c = Σ_i texel_c · ∫ t_m over column i. m = 0 has a positive factor in every column, so a
+    // NaN or infinity anywhere in the row shows in S_0: only such rows are scanned texel by texel.
+    auto lane_sum = [&](int mi, int c) {
+        const double* a = s.acc.data() + (static_cast<std::size_t>(mi) * 3 + static_cast<std::size_t>(c)) * lanes;
+        return (a[0] + a[1]) + (a[2] + a[3]);
+    };
+    const bool row_nonfinite = !std::isfinite(lane_sum(order, 0)) || !std::isfinite(lane_sum(order, 1)) ||
+                               !std::isfinite(lane_sum(order, 2));
+    if (row_nonfinite || lowest_negative) {
+        const std::size_t n = static_cast<std::size_t>(std::max(ncols, 0)) * static_cast<std::size_t>(band.channels);
+        s.cleaned.assign(texels, texels + n);
+        for (std::size_t i = 0; i < n; ++i) {
+            const float v = texels[i];
+            if (!std::isfinite(v)) {
+                if (!census.first_nonfinite)
+                    census.first_nonfinite = TexelPosition{band.first_column + static_cast<int>(i / band.channels), row,
+                                                           static_cast<int>(i % band.channels)};
+                ++census.nonfinite;
+                s.cleaned[i] = replace_nonfinite(v, nonfinite);
+            } else if (v < 0.0f) {
+                ++census.negative;
+            }
+        }
+        if (census.nonfinite > 0 && nonfinite.policy != NonFinitePolicy::error) sum_row(s.cleaned.data());
+    }
+
+    for (int l = 0; l <= order; ++l)
+        for (int m = -l; m <= l; ++m) {
+            const double zf = geo.row_factor(row, l, m < 0 ? -m : m);
+            double* o = out + static_cast<std::size_t>(sh_index(l, m)) * 3;
+            for (int c = 0; c < 3; ++c) o[c] = zf * lane_sum(m + order, c);
+        }
+    return census;
+}
+
+// --- the projector: a fixed pool of workers over the rows of one band at a time ---
+
+struct LatLongProjector::Impl {
+    LatLongGeometry geometry;
+    NonFiniteOptions nonfinite;
+    int ncoef3;
+    std::vector<CompensatedSum> sums;
+    TexelCensus census;
+
+    // The band in flight and its per-row results.
+    RowBand band{};
+    bool in_flight = false;
+    std::vector<double> row_out;
+    std::vector<TexelCensus> row_census;
+    std::atomic<int> next_row{0};
+    int rows_done = 0;
+    std::exception_ptr failure;
+
+    std::vector<RowKernel> kernels;  // one per worker (index 0 also serves the caller)
+    std::vector<std::thread> workers;
+    std::mutex mutex;
+    std::condition_variable work_ready, work_done;
+    std::uint64_t generation = 0;
+    bool accepting = false;
+    int busy = 0;
+    bool stopping = false;
+
+    Impl(int w, int h, int order, int nworkers, NonFiniteOptions nf, LatLongConvention convention)
+        : geometry(w, h, order, convention), nonfinite(nf), ncoef3(3 * coefficient_count(order)),
+          sums(static_cast<std::size_t>(ncoef3)) {
+        for (int i = 0; i < std::max(1, nworkers); ++i) kernels.emplace_back(geometry);
+        for (int i = 0; i < nworkers; ++i) workers.emplace_back([this, i] { worker_loop(i); });
+    }
+
+    ~Impl() {
+        {
+            std::lock_guard lock(mutex);
+            stopping = true;
+        }
+        work_ready.notify_all();
+        for (std::thread& t : workers) t.join();
+    }
+
+    // Projects rows of the band until none is left; returns how many it did.
+    int run_rows(int worker) {
+        int done = 0;
+        try {
+            for (;;) {
+                const int i = next_row.fetch_add(1);
+                if (i >= band.rows) break;
+                row_census[static_cast<std::size_t>(i)] =
+                    kernels[static_cast<std::size_t>(worker)].project_row(band, band.first_row + i, nonfinite,
+                                                                          row_out.data() + static_cast<std::size_t>(i) * ncoef3);
+                ++done;
+            }
+        } catch (...) {
+            std::lock_guard lock(mutex);
+            if (!failure) failure = std::current_exception();
+        }
+        return done;
+    }
+
+    // A worker joins a band only while it is accepting; wait() closes it once every row is done and
+    // no worker is inside run_rows(), so no worker ever touches a band that is being replaced.
+    void worker_loop(int worker) {
+        std::uint64_t seen = 0;
+        for (;;) {
+            {
+                std::unique_lock lock(mutex);
+                work_ready.wait(lock, [&] { return stopping || generation != seen; });
+                if (stopping) return;
+                seen = generation;
+                if (!accepting) continue;
+                ++busy;
+            }
+            const int done = run_rows(worker);
+            {
+                std::lock_guard lock(mutex);
+                --busy;
+                rows_done += done;
+            }
+            work_done.notify_all();
+        }
+    }
+
+    void submit(const RowBand& b) {
+        wait();
+        if (b.rows <= 0) return;
+        if (b.first_row < 0 || b.first_row + b.rows > geometry.height() || b.first_column < 0 ||
+            b.end_column > geometry.width() || b.first_column > b.end_column || (b.channels != 1 && b.channels != 3))
+            throw Error(ExitCode::internal, "LatLongProjector: band outside the map");
+        band = b;
+        row_out.assign(static_cast<std::size_t>(b.rows) * ncoef3, 0.0);
+        row_census.assign(static_cast<std::size_t>(b.rows), TexelCensus{});
+        next_row = 0;
+        rows_done = 0;
+        in_flight = true;
+        if (workers.empty()) {
+            rows_done = run_rows(0);
+            return;
+        }
+        {
+            std::lock_guard lock(mutex);
+            accepting = true;
+            ++generation;
+        }
+        work_ready.notify_all();
+    }
+
+    void wait() {
+        if (!in_flight) return;
+        if (!workers.empty()) {
+            std::unique_lock lock(mutex);
+            work_done.wait(lock, [&] { return busy == 0 && (rows_done >= band.rows || failure); });
+            accepting = false;
+        }
+        in_flight = false;
+        if (failure) std::rethrow_exception(std::exchange(failure, nullptr));
+        for (int i = 0; i < band.rows; ++i) {
+            const double* r = row_out.data() + static_cast<std::size_t>(i) * ncoef3;
+            for (int k = 0; k < ncoef3; ++k) sums[static_cast<std::size_t>(k)].add(r[k]);
+            const TexelCensus& c = row_census[static_cast<std::size_t>(i)];
+            census.texels += c.texels;
+            census.nonfinite += c.nonfinite;
+            census.negative += c.negative;
+            if (!census.first_nonfinite && c.first_nonfinite) census.first_nonfinite = c.first_nonfinite;
+        }
+    }
+};
+
+LatLongProjector::LatLongProjector(int width, int height, int order, int workers, NonFiniteOptions nonfinite,
+                                   LatLongConvention convention)
+    : impl_(std::make_unique<Impl>(width, height, order, std::max(0, workers), nonfinite, convention)) {}
+LatLongProjector::~LatLongProjector() = default;
+
+void LatLongProjector::submit(const RowBand& band) { impl_->submit(band); }
+void LatLongProjector::wait() { impl_->wait(); }
+void LatLongProjector::project(const RowBand& band) {
+    impl_->submit(band);
+    impl_->wait();
+}
+const LatLongGeometry& LatLongProjector::geometry() const { return impl_->geometry; }
+
+Projection LatLongProjector::result() {
+    impl_->wait();
+    Projection p;
+    p.pole_frame = SHCoefficients(impl_->geometry.order());
+    for (std::size_t i = 0; i < p.pole_frame.values.size(); ++i)
+        for (std::size_t c = 0; c < 3; ++c) p.pole_frame.values[i][c] = impl_->sums[i * 3 + c].value();
+    p.census = impl_->census;
+    return p;
+}
+
+}  // namespace shprobe

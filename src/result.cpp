@@ -1,0 +1,154 @@
+#include <shprobe/result.h>
+
+#include <shprobe/version.h>
+
+#include <cmath>
+
+namespace shprobe {
+
+namespace {
+
+using json = nlohmann::ordered_json;
+
+json coefficients(const SHCoefficients& c) {
+    json a = json::array();
+    for (const RGB& v : c.values) a.push_back({v[0], v[1], v[2]});
+    return a;
+}
+
+json vec(const Vec3& v) { return json::array({v.x, v.y, v.z}); }
+json rgb(const RGB& v) {
+    json a = json::array();
+    for (double x : v) a.push_back(std::isfinite(x) ? json(x) : json(nullptr));
+    return a;
+}
+
+std::string convention_name(LatLongConvention c) { return c == LatLongConvention::openexr ? "openexr" : "cells"; }
+
+}  // namespace
+
+json to_json(const BakeResult& r) {
+    json doc;
+    doc["format"] = result_format;
+    doc["generator"] = {{"name", "shprobe"}, {"version", version}};
+    json factors = json::array();
+    for (int l = 0; l <= r.radiance.order; ++l) factors.push_back(irradiance_factor(l));
+    doc["basis"] = {{"type", "real"},
+                    {"normalization", "orthonormal"},
+                    {"condon_shortley_phase", false},
+                    {"ordering", "l*(l+1)+m"},
+                    {"order", r.radiance.order},
+                    {"count", coefficient_count(r.radiance.order)},
+                    {"radiance_definition", "L_lm = integral of L(w) Y_lm(w) dw"},
+                    {"irradiance_definition", "E_lm = A_l * L_lm"},
+                    {"irradiance_factors", factors}};
+    json matrix = json::array();
+    for (const auto& row : r.frame_matrix) matrix.push_back({row[0], row[1], row[2]});
+    doc["frame"] = {{"canonical", "+Y up, +Z at the centre of a lat-long map, +X to its right"},
+                    {"yaw_degrees", r.options.frame.yaw_degrees},
+                    {"mirror_x", r.options.frame.mirror_x},
+                    {"up", to_string(r.options.frame.up)},
+                    {"matrix", matrix}};
+    doc["colorspace"] = {{"name", r.source.image.colorspace.empty() ? "unspecified" : r.source.image.colorspace},
+                         {"origin", r.source.image.colorspace.empty() ? "none: the file does not say" : "file metadata (oiio:ColorSpace)"},
+                         {"converted", false}};
+    const ImageInfo& im = r.source.image;
+    json mapping = {{"convention", convention_name(r.source.convention)}};
+    if (r.source.convention == LatLongConvention::openexr)
+        mapping["note"] = "OpenEXR envmap=latlong: Imf::LatLongMap, the mirror image of the canonical frame (+X left of +Z)";
+    doc["source"] = {{"path", r.options.input},
+                     {"sha256", r.source.sha256},
+                     {"format", im.format},
+                     {"layout", r.source.layout},
+                     {"mapping", mapping},
+                     {"width", im.width},
+                     {"height", im.height},
+                     {"data_window", {{"x", im.data_x}, {"y", im.data_y}, {"width", im.data_width}, {"height", im.data_height}}},
+                     {"channels_in_file", im.file_channels},
+                     {"channels_used", im.channels_used},
+                     {"pixel_type", im.pixel_type}};
+    doc["options"] = {{"order", r.options.order},
+                      {"nonfinite", to_string(r.options.nonfinite)},
+                      {"estimate_truncation", r.options.estimate_truncation}};
+    doc["radiance"] = coefficients(r.radiance);
+    doc["irradiance"] = coefficients(r.irradiance);
+    doc["lights"] = {{"folded", json::array()}, {"kept", json::array()}};
+
+    json minimum = json::array();
+    bool negative = false;
+    for (const ChannelMinimum& m : r.minimum) {
+        minimum.push_back({{"value", m.value}, {"direction", vec(m.direction)}});
+        negative = negative || m.value < 0;
+    }
+    json diag = {{"texels", r.census.texels},
+                 {"nonfinite_texels", r.census.nonfinite},
+                 {"negative_texels", r.census.negative},
+                 {"min_irradiance", {{"per_channel", minimum}, {"negative", negative}}}};
+    if (r.census.first_nonfinite)
+        diag["first_nonfinite_texel"] = {{"x", r.census.first_nonfinite->x},
+                                         {"y", r.census.first_nonfinite->y},
+                                         {"channel", r.census.first_nonfinite->channel}};
+    if (r.truncation) {
+        const TruncationEstimate& t = *r.truncation;
+        diag["truncation"] = {{"order", t.order},
+                              {"estimated_from_order", t.estimated_from},
+                              {"relative_rms", rgb(t.relative_rms)},
+                              {"max_abs_bound", rgb(t.max_abs_bound)},
+                              {"relative_max_bound", rgb(t.relative_max_bound)}};
+    }
+    doc["diagnostics"] = diag;
+    return doc;
+}
+
+namespace {
+
+bool is_flat(const json& j) {
+    if (!j.is_array()) return false;
+    for (const json& e : j)
+        if (e.is_structured()) return false;
+    return true;
+}
+
+// Like json::dump(2), but an array of scalars stays on one line: a coefficient row reads [r, g, b].
+void write_pretty(const json& j, int indent, std::string& out) {
+    const std::string pad(static_cast<std::size_t>(indent), ' ');
+    const std::string inner(static_cast<std::size_t>(indent + 2), ' ');
+    if (is_flat(j)) {
+        out += '[';
+        for (std::size_t i = 0; i < j.size(); ++i) out += (i ? ", " : "") + j[i].dump();
+        out += ']';
+    } else if (j.is_array()) {
+        out += "[\n";
+        for (std::size_t i = 0; i < j.size(); ++i) {
+            out += inner;
+            write_pretty(j[i], indent + 2, out);
+            out += i + 1 < j.size() ? ",\n" : "\n";
+        }
+        out += pad + ']';
+    } else if (j.is_object()) {
+        if (j.empty()) {
+            out += "{}";
+            return;
+        }
+        out += "{\n";
+        std::size_t i = 0;
+        for (auto it = j.begin(); it != j.end(); ++it, ++i) {
+            out += inner + json(it.key()).dump() + ": ";
+            write_pretty(it.value(), indent + 2, out);
+            out += i + 1 < j.size() ? ",\n" : "\n";
+        }
+        out += pad + '}';
+    } else {
+        out += j.dump();
+    }
+}
+
+}  // namespace
+
+std::string to_text(const BakeResult& r) {
+    std::string out;
+    write_pretty(to_json(r), 0, out);
+    return out + "\n";
+}
+
+}  // namespace shprobe

@@ -1,0 +1,210 @@
+#include <shprobe/sh.h>
+
+#include <shprobe/error.h>
+
+#include <cmath>
+#include <numbers>
+#include <ostream>
+#include <utility>
+
+namespace shprobe {
+
+Vec3 operator*(const Mat3& m, const Vec3& v) {
+    return {m[0][0] * v.x + m[0][1] * v.y + m[0][2] * v.z, m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
+            m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z};
+}
+
+Mat3 operator*(const Mat3& a, const Mat3& b) {
+    Mat3 r{};
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            for (int k = 0; k < 3; ++k) r[i][j] += a[i][k] * b[k][j];
+    return r;
+}
+
+Mat3 transpose(const Mat3& m) {
+    Mat3 r{};
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) r[i][j] = m[j][i];
+    return r;
+}
+
+Vec3 normalized(const Vec3& v) {
+    const double n = std::sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
+    return {v.x / n, v.y / n, v.z / n};
+}
+
+SHCoefficients::SHCoefficients(int order_)
+    : order(order_), values(static_cast<std::size_t>(coefficient_count(order_)), RGB{0, 0, 0}) {}
+
+SHCoefficients SHCoefficients::truncated(int new_order) const {
+    SHCoefficients out(new_order);
+    const std::size_t n = std::min(values.size(), out.values.size());
+    for (std::size_t i = 0; i < n; ++i) out.values[i] = values[i];
+    return out;
+}
+
+std::ostream& operator<<(std::ostream& os, const SHCoefficients& c) {
+    os << "SHCoefficients(order " << c.order << ")";
+    for (int l = 0; l <= c.order; ++l)
+        for (int m = -l; m <= l; ++m) {
+            const RGB& v = c.at(l, m);
+            os << "\n  L" << l << "," << m << " = [" << v[0] << ", " << v[1] << ", " << v[2] << "]";
+        }
+    return os;
+}
+
+// Y_lm = √2 K_lm P_l^m(z) · Re/Im (x + iy)^m / sin^m θ. Writing K_lm P_l^m(z) = sin^m θ · q_lm(z),
+// the q_lm are polynomials with the stable three-term recurrences
+//     q_00 = 1/√(4π),  q_mm = √((2m+1)/(2m)) q_{m−1,m−1},  q_{m+1,m} = √(2m+3) z q_mm,
+//     q_lm = a_lm (z q_{l−1,m} − b_lm q_{l−2,m}),
+//     a_lm = √((4l²−1)/(l²−m²)),  b_lm = √(((l−1)²−m²)/(4(l−1)²−1)),
+// and the factor sin^m θ · (cos mφ, sin mφ) is (Re, Im) of (x + iy)^m: no trigonometry, no pole.
+void eval_basis(int order, const Vec3& d, double* out) {
+    const double z = d.z;
+    double qmm = 0.5 / std::sqrt(std::numbers::pi);
+    double re = 1.0, im = 0.0;  // (x + iy)^m
+    for (int m = 0; m <= order; ++m) {
+        if (m > 0) {
+            qmm *= std::sqrt((2.0 * m + 1.0) / (2.0 * m));
+            const double nre = re * d.x - im * d.y;
+            im = re * d.y + im * d.x;
+            re = nre;
+        }
+        const double cos_part = m == 0 ? 1.0 : std::numbers::sqrt2 * re;
+        const double sin_part = std::numbers::sqrt2 * im;
+        double q_prev2 = 0.0, q_prev = qmm;
+        for (int l = m; l <= order; ++l) {
+            double q;
+            if (l == m) {
+                q = qmm;
+            } else if (l == m + 1) {
+                q = std::sqrt(2.0 * m + 3.0) * z * qmm;
+            } else {
+                const double ll = l, mm = m;
+                const double a = std::sqrt((4 * ll * ll - 1) / (ll * ll - mm * mm));
+                const double b = std::sqrt(((ll - 1) * (ll - 1) - mm * mm) / (4 * (ll - 1) * (ll - 1) - 1));
+                q = a * (z * q_prev - b * q_prev2);
+            }
+            if (l > m) {
+                q_prev2 = q_prev;
+                q_prev = q;
+            }
+            out[sh_index(l, m)] = q * cos_part;
+            if (m > 0) out[sh_index(l, -m)] = q * sin_part;
+        }
+    }
+}
+
+std::vector<double> eval_basis(int order, const Vec3& d) {
+    std::vector<double> out(static_cast<std::size_t>(coefficient_count(order)));
+    eval_basis(order, d, out.data());
+    return out;
+}
+
+double irradiance_factor(int l) {
+    constexpr double pi = std::numbers::pi;
+    if (l == 0) return pi;
+    if (l == 1) return 2.0 * pi / 3.0;
+    if (l % 2 == 1) return 0.0;
+    // l! / (2^l ((l/2)!)²) = C(l, l/2) / 2^l, built as a product to stay in range.
+    double central = 1.0;
+    for (int k = 1; k <= l / 2; ++k) central *= static_cast<double>(l / 2 + k) / (4.0 * k);
+    const double sign = (l / 2 - 1) % 2 == 0 ? 1.0 : -1.0;
+    return 2.0 * pi * sign / ((l + 2.0) * (l - 1.0)) * central;
+}
+
+SHCoefficients irradiance_from_radiance(const SHCoefficients& radiance) {
+    SHCoefficients out = radiance;
+    for (int l = 0; l <= radiance.order; ++l) {
+        const double a = irradiance_factor(l);
+        for (int m = -l; m <= l; ++m)
+            for (double& v : out.at(l, m)) v *= a;
+    }
+    return out;
+}
+
+RGB evaluate(const SHCoefficients& c, const Vec3& d) {
+    std::vector<double> y = eval_basis(c.order, d);
+    RGB sum{0, 0, 0};
+    for (std::size_t i = 0; i < y.size(); ++i)
+        for (int ch = 0; ch < 3; ++ch) sum[ch] += c.values[i][ch] * y[i];
+    return sum;
+}
+
+namespace {
+// P_n(x) and P_n'(x) by the three-term recurrence.
+std::pair<double, double> legendre_and_derivative(int n, double x) {
+    double p_prev = 1.0, p = x;
+    for (int k = 2; k <= n; ++k) {
+        const double next = ((2.0 * k - 1) * x * p - (k - 1.0) * p_prev) / k;
+        p_prev = p;
+        p = next;
+    }
+    return {p, n * (x * p - p_prev) / (x * x - 1)};
+}
+}  // namespace
+
+GaussLegendre gauss_legendre(int n) {
+    GaussLegendre g;
+    for (int i = 0; i < n; ++i) {
+        // Newton's method on P_n from Tricomi's initial guess; converges in a handful of steps.
+        double x = std::cos(std::numbers::pi * (i + 0.75) / (n + 0.5));
+        for (int iter = 0; iter < 100; ++iter) {
+            const auto [p, dp] = legendre_and_derivative(n, x);
+            const double dx = p / dp;
+            x -= dx;
+            if (std::abs(dx) < 1e-16) break;
+        }
+        const double dp = legendre_and_derivative(n, x).second;
+        g.nodes.push_back(x);
+        g.weights.push_back(2.0 / ((1 - x * x) * dp * dp));
+    }
+    return g;
+}
+
+SHRotation::SHRotation(int order, const Mat3& t) : order_(order), bands_(static_cast<std::size_t>(order + 1)) {
+    if (order < 0 || order > max_order + 8) throw Error(ExitCode::internal, "SHRotation: order out of range");
+    for (int l = 0; l <= order; ++l) bands_[static_cast<std::size_t>(l)].assign(static_cast<std::size_t>((2 * l + 1) * (2 * l + 1)), 0.0);
+    // One quadrature exact for degree 2·order serves every band at once.
+    const GaussLegendre gl = gauss_legendre(order + 1);
+    const int nphi = 2 * order + 2;
+    std::vector<double> yu(static_cast<std::size_t>(coefficient_count(order)));
+    std::vector<double> ytu(yu.size());
+    for (std::size_t iz = 0; iz < gl.nodes.size(); ++iz) {
+        const double z = gl.nodes[iz];
+        const double s = std::sqrt(std::max(0.0, 1 - z * z));
+        for (int ip = 0; ip < nphi; ++ip) {
+            const double phi = 2 * std::numbers::pi * (ip + 0.5) / nphi;
+            const Vec3 u{s * std::cos(phi), s * std::sin(phi), z};
+            const double w = gl.weights[iz] * 2 * std::numbers::pi / nphi;
+            eval_basis(order, u, yu.data());
+            eval_basis(order, t * u, ytu.data());
+            for (int l = 0; l <= order; ++l) {
+                std::vector<double>& d = bands_[static_cast<std::size_t>(l)];
+                const int n = 2 * l + 1, base = l * l;
+                for (int r = 0; r < n; ++r) {
+                    const double a = w * ytu[static_cast<std::size_t>(base + r)];
+                    for (int c = 0; c < n; ++c) d[static_cast<std::size_t>(r * n + c)] += a * yu[static_cast<std::size_t>(base + c)];
+                }
+            }
+        }
+    }
+}
+
+SHCoefficients SHRotation::apply(const SHCoefficients& a) const {
+    SHCoefficients b(a.order);
+    for (int l = 0; l <= a.order; ++l) {
+        const std::vector<double>& d = bands_[static_cast<std::size_t>(l)];
+        const int n = 2 * l + 1, base = l * l;
+        for (int r = 0; r < n; ++r)
+            for (int ch = 0; ch < 3; ++ch) {
+                double sum = 0;
+                for (int c = 0; c < n; ++c) sum += d[static_cast<std::size_t>(r * n + c)] * a.values[static_cast<std::size_t>(base + c)][ch];
+                b.values[static_cast<std::size_t>(base + r)][ch] = sum;
+            }
+    }
+    return b;
+}
+
+}  // namespace shprobe
