@@ -1,1 +1,7 @@
+find_package(benchmark REQUIRED)
 
+add_executable(bench_projection bench_projection.cpp)
+target_link_libraries(bench_projection PRIVATE shprobe::shprobe benchmark::benchmark)
+
+add_executable(bench_bake bench_bake.cpp)
+target_link_libraries(bench_bake PRIVATE shprobe::shprobe OpenImageIO::OpenImageIO)

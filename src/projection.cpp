@@ -3,6 +3,10 @@
 #include <shprobe/error.h>
 
 #include <algorithm>
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 #include <atomic>
 #include <cmath>
 #include <condition_variable>
@@ -40,61 +44,136 @@ namespace {
 
 constexpr int block = 256;  // columns converted to double at a time: 3 planes × 2 KiB stay in L1
 constexpr int lanes = 4;
+constexpr int m_chunk = 3;  // m values summed per pass: 9 accumulators + 4 operands fit 16 registers
 
-// acc[(m·3 + c)·lanes + k] += Σ_i plane_c[i] · phi_m[i] over i ≡ k (mod lanes).
-// The lanes are explicit so that every instruction set sums in the same order: the AVX2 clone and
-// the SSE2 default give identical bits (and -ffp-contract=off keeps FMA out of both).
-__attribute__((target_clones("avx2", "default")))
-void accumulate_block(const double* r, const double* g, const double* b, int n, const double* phi, std::size_t phi_stride,
-                      int nm, double* acc) {
-    for (int m = 0; m < nm; ++m) {
-        const double* p = phi + static_cast<std::size_t>(m) * phi_stride;
-        double ar[lanes], ag[lanes], ab[lanes];
-        double* a = acc + static_cast<std::size_t>(m) * 3 * lanes;
-        for (int k = 0; k < lanes; ++k) {
-            ar[k] = a[k];
-            ag[k] = a[lanes + k];
-            ab[k] = a[2 * lanes + k];
-        }
-        for (int i = 0; i < n; i += lanes)
-            for (int k = 0; k < lanes; ++k) {
-                ar[k] += r[i + k] * p[i + k];
-                ag[k] += g[i + k] * p[i + k];
-                ab[k] += b[i + k] * p[i + k];
-            }
-        for (int k = 0; k < lanes; ++k) {
-            a[k] = ar[k];
-            a[lanes + k] = ag[k];
-            a[2 * lanes + k] = ab[k];
-        }
-    }
-}
+// The two stages of a row's sum, in two implementations that do the same arithmetic in the same
+// order — lane k of every accumulator sums the texels i ≡ k (mod 4) in increasing i, each product
+// rounded, then added (no fused multiply-add) — so the AVX2 path and the portable path give
+// identical bits, and so does every machine.
+//
+//   deinterleave: n texels (1 or 3 channels of float) → planes of doubles, zero-padded to a multiple
+//                 of 4; returns the smallest value seen (NaN never wins).
+//   accumulate:   acc[(m·3 + c)·4 + k] += plane_c[i] · phi_m[i] over the block, for m < nm and the
+//                 `planes` channels present (1 for grey).
 
-// Converts n texels to three planes of doubles (zero-padded to a multiple of the lanes) and returns
-// the smallest value seen (NaN compares false, so it never wins).
-__attribute__((target_clones("avx2", "default")))
-float deinterleave(const float* src, int n, int channels, double* r, double* g, double* b) {
+float deinterleave_portable(const float* src, int n, int channels, double* r, double* g, double* b) {
     float lowest = 0.0f;
-    if (channels == 3) {
-        for (int i = 0; i < n; ++i) {
+    for (int i = 0; i < n; ++i) {
+        if (channels == 3) {
             const float vr = src[3 * i], vg = src[3 * i + 1], vb = src[3 * i + 2];
             r[i] = vr;
             g[i] = vg;
             b[i] = vb;
             lowest = std::min(lowest, std::min(vr, std::min(vg, vb)));
-        }
-    } else {
-        for (int i = 0; i < n; ++i) {
-            const float v = src[i];
-            r[i] = v;
-            g[i] = v;
-            b[i] = v;
-            lowest = std::min(lowest, v);
+        } else {
+            r[i] = src[i];
+            lowest = std::min(lowest, src[i]);
         }
     }
     const int padded = (n + lanes - 1) / lanes * lanes;
     for (int i = n; i < padded; ++i) r[i] = g[i] = b[i] = 0.0;
     return lowest;
+}
+
+void accumulate_portable(const double* const* planes, int nplanes, int n, const double* phi, std::size_t phi_stride, int nm,
+                         double* acc) {
+    for (int m = 0; m < nm; ++m) {
+        const double* p = phi + static_cast<std::size_t>(m) * phi_stride;
+        for (int c = 0; c < nplanes; ++c) {
+            double* a = acc + (static_cast<std::size_t>(m) * 3 + static_cast<std::size_t>(c)) * lanes;
+            const double* v = planes[c];
+            for (int i = 0; i < n; i += lanes)
+                for (int k = 0; k < lanes; ++k) a[k] = a[k] + v[i + k] * p[i + k];
+        }
+    }
+}
+
+#if defined(__x86_64__)
+__attribute__((target("avx2"))) float deinterleave_avx2(const float* src, int n, int channels, double* r, double* g, double* b) {
+    __m256d low = _mm256_setzero_pd();
+    int i = 0;
+    if (channels == 3) {
+        for (; i + 4 <= n; i += 4) {
+            // a = r0 g0 b0 r1 | b = g1 b1 r2 g2 | c = b2 r3 g3 b3
+            const __m256d a = _mm256_cvtps_pd(_mm_loadu_ps(src + 3 * i));
+            const __m256d bb = _mm256_cvtps_pd(_mm_loadu_ps(src + 3 * i + 4));
+            const __m256d c = _mm256_cvtps_pd(_mm_loadu_ps(src + 3 * i + 8));
+            const __m256d vr = _mm256_permute4x64_pd(_mm256_blend_pd(_mm256_blend_pd(a, bb, 0b0100), c, 0b0010), 0b01101100);
+            const __m256d vg = _mm256_permute4x64_pd(_mm256_blend_pd(_mm256_blend_pd(a, bb, 0b1001), c, 0b0100), 0b10110001);
+            const __m256d vb = _mm256_permute4x64_pd(_mm256_blend_pd(_mm256_blend_pd(a, bb, 0b0010), c, 0b1001), 0b11000110);
+            _mm256_storeu_pd(r + i, vr);
+            _mm256_storeu_pd(g + i, vg);
+            _mm256_storeu_pd(b + i, vb);
+            low = _mm256_min_pd(low, _mm256_min_pd(vr, _mm256_min_pd(vg, vb)));
+        }
+    } else {
+        for (; i + 4 <= n; i += 4) {
+            const __m256d v = _mm256_cvtps_pd(_mm_loadu_ps(src + i));
+            _mm256_storeu_pd(r + i, v);
+            low = _mm256_min_pd(low, v);
+        }
+    }
+    alignas(32) double l4[4];
+    _mm256_store_pd(l4, low);
+    float lowest = static_cast<float>(std::min(std::min(l4[0], l4[1]), std::min(l4[2], l4[3])));
+    const float tail = deinterleave_portable(src + static_cast<std::size_t>(i) * channels, n - i, channels, r + i, g + i, b + i);
+    return std::min(lowest, tail);
+}
+
+__attribute__((target("avx2"))) void accumulate_avx2(const double* const* planes, int nplanes, int n, const double* phi,
+                                                    std::size_t phi_stride, int nm, double* acc) {
+    for (int m0 = 0; m0 < nm; m0 += m_chunk) {
+        const int count = std::min(m_chunk, nm - m0);
+        __m256d a[m_chunk][3];
+        for (int j = 0; j < count; ++j)
+            for (int c = 0; c < nplanes; ++c) a[j][c] = _mm256_loadu_pd(acc + (static_cast<std::size_t>(m0 + j) * 3 + c) * lanes);
+        const double* p0 = phi + static_cast<std::size_t>(m0) * phi_stride;
+        if (nplanes == 3 && count == m_chunk) {
+            const double* p1 = p0 + phi_stride;
+            const double* p2 = p1 + phi_stride;
+            for (int i = 0; i < n; i += lanes) {
+                const __m256d vr = _mm256_loadu_pd(planes[0] + i), vg = _mm256_loadu_pd(planes[1] + i), vb = _mm256_loadu_pd(planes[2] + i);
+                const __m256d f0 = _mm256_loadu_pd(p0 + i), f1 = _mm256_loadu_pd(p1 + i), f2 = _mm256_loadu_pd(p2 + i);
+                a[0][0] = _mm256_add_pd(a[0][0], _mm256_mul_pd(vr, f0));
+                a[0][1] = _mm256_add_pd(a[0][1], _mm256_mul_pd(vg, f0));
+                a[0][2] = _mm256_add_pd(a[0][2], _mm256_mul_pd(vb, f0));
+                a[1][0] = _mm256_add_pd(a[1][0], _mm256_mul_pd(vr, f1));
+                a[1][1] = _mm256_add_pd(a[1][1], _mm256_mul_pd(vg, f1));
+                a[1][2] = _mm256_add_pd(a[1][2], _mm256_mul_pd(vb, f1));
+                a[2][0] = _mm256_add_pd(a[2][0], _mm256_mul_pd(vr, f2));
+                a[2][1] = _mm256_add_pd(a[2][1], _mm256_mul_pd(vg, f2));
+                a[2][2] = _mm256_add_pd(a[2][2], _mm256_mul_pd(vb, f2));
+            }
+        } else {
+            for (int i = 0; i < n; i += lanes)
+                for (int j = 0; j < count; ++j) {
+                    const __m256d f = _mm256_loadu_pd(p0 + static_cast<std::size_t>(j) * phi_stride + i);
+                    for (int c = 0; c < nplanes; ++c) a[j][c] = _mm256_add_pd(a[j][c], _mm256_mul_pd(_mm256_loadu_pd(planes[c] + i), f));
+                }
+        }
+        for (int j = 0; j < count; ++j)
+            for (int c = 0; c < nplanes; ++c) _mm256_storeu_pd(acc + (static_cast<std::size_t>(m0 + j) * 3 + c) * lanes, a[j][c]);
+    }
+}
+
+std::atomic<bool> use_avx2{__builtin_cpu_supports("avx2") != 0};
+#else
+std::atomic<bool> use_avx2{false};
+#endif
+
+float deinterleave(const float* src, int n, int channels, double* r, double* g, double* b) {
+#if defined(__x86_64__)
+    if (use_avx2) return deinterleave_avx2(src, n, channels, r, g, b);
+#endif
+    return deinterleave_portable(src, n, channels, r, g, b);
+}
+
+void accumulate_block(const double* const* planes, int nplanes, int n, const double* phi, std::size_t phi_stride, int nm,
+                      double* acc) {
+#if defined(__x86_64__)
+    if (use_avx2) return accumulate_avx2(planes, nplanes, n, phi, phi_stride, nm, acc);
+#endif
+    accumulate_portable(planes, nplanes, n, phi, phi_stride, nm, acc);
 }
 
 float replace_nonfinite(float v, const NonFiniteOptions& o) {
@@ -119,6 +198,15 @@ struct CompensatedSum {
 };
 
 }  // namespace
+
+bool set_portable_kernel(bool portable) {
+#if defined(__x86_64__)
+    use_avx2 = !portable && __builtin_cpu_supports("avx2");
+#else
+    (void)portable;
+#endif
+    return use_avx2;
+}
 
 struct RowScratch {
     std::vector<double> r, g, b;
@@ -154,9 +242,14 @@ TexelCensus RowKernel::project_row(const RowBand& band, int row, const NonFinite
             const float lowest = deinterleave(src + static_cast<std::size_t>(x) * band.channels, n, band.channels, s.r.data(),
                                               s.g.data(), s.b.data());
             lowest_negative = lowest_negative || lowest < 0.0f;
-            accumulate_block(s.r.data(), s.g.data(), s.b.data(), (n + lanes - 1) / lanes * lanes, phi + x, geo.column_stride(), nm,
-                             s.acc.data());
+            const double* planes[3] = {s.r.data(), s.g.data(), s.b.data()};
+            accumulate_block(planes, band.channels, (n + lanes - 1) / lanes * lanes, phi + x, geo.column_stride(), nm, s.acc.data());
         }
+        if (band.channels == 1)  // grey: one plane was summed; the three channels are equal
+            for (int mi = 0; mi < nm; ++mi)
+                for (int c = 1; c < 3; ++c)
+                    std::copy_n(s.acc.data() + static_cast<std::size_t>(mi) * 3 * lanes, lanes,
+                                s.acc.data() + (static_cast<std::size_t>(mi) * 3 + static_cast<std::size_t>(c)) * lanes);
     };
     sum_row(texels);
 

@@ -72,7 +72,6 @@ void setup_bake(CLI::App& app, BakeCommand& cmd) {
         ->capture_default_str();
     app.add_option("--threads", cmd.bake.threads, "Threads in all (0 = every core); the result does not depend on it")
         ->type_name("N")
-        ->check(CLI::NonNegativeNumber)
         ->capture_default_str();
     app.add_option("--yaw", cmd.bake.frame.yaw_degrees, "Turn the environment about +Y by DEGREES, carrying +Z toward +X")
         ->type_name("DEGREES")
@@ -140,6 +139,15 @@ int run(int argc, char** argv) {
     CLI::App* bake_app = app.add_subcommand("bake", "Project an environment map onto SH and write the coefficients as JSON");
     setup_bake(*bake_app, bake_cmd);
 
+    auto is_command = [&](const std::string& name) {
+        for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; }))
+            if (sub->check_name(name)) return true;
+        return false;
+    };
+    if (argc > 1 && argv[1][0] != '-' && !is_command(argv[1])) {
+        message("usage: unknown command " + quote(argv[1]) + " (commands: bake; see shprobe --help)");
+        return static_cast<int>(ExitCode::usage);
+    }
     try {
         app.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
@@ -158,7 +166,7 @@ int run(int argc, char** argv) {
         if (bake_app->parsed()) return run_bake(bake_cmd);
         return static_cast<int>(ExitCode::usage);
     } catch (const Error& e) {
-        message(e.what());
+        message((e.code() == ExitCode::usage ? "usage: " : "") + std::string(e.what()));
         return static_cast<int>(e.code());
     } catch (const std::bad_alloc&) {
         message("internal: out of memory");

@@ -1,0 +1,314 @@
+// The command line end to end: files generated here, the real binary, its JSON parsed back.
+#include <shprobe/bake.h>
+#include <shprobe/error.h>
+#include <shprobe/sha256.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <numbers>
+#include <regex>
+#include <set>
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "support.h"
+
+namespace shprobe {
+namespace {
+
+namespace fs = std::filesystem;
+using test::run_shprobe;
+
+constexpr int usage = static_cast<int>(ExitCode::usage);
+constexpr int bad_input = static_cast<int>(ExitCode::bad_input);
+constexpr int output_failed = static_cast<int>(ExitCode::output_failed);
+
+test::Image sky(int w, int h) {
+    return test::latlong_image(w, h, [](const Vec3& d) {
+        const double sun = std::pow(std::max(0.0, 0.3 * d.x + 0.8 * d.y + 0.52 * d.z), 32.0) * 20;
+        return RGB{0.2 + 0.5 * std::max(0.0, d.y) + sun, 0.3 + 0.6 * std::max(0.0, d.y) + sun * 0.9, 0.5 + 0.8 * std::max(0.0, d.y) + sun * 0.7};
+    });
+}
+
+// What OpenImageIO reads back from a file, as the projector's input.
+test::Image read_back(const std::string& path) {
+    auto in = OIIO::ImageInput::open(path);
+    test::Image im;
+    im.width = in->spec().width;
+    im.height = in->spec().height;
+    im.texels.resize(static_cast<std::size_t>(im.width) * im.height * 3);
+    in->read_image(0, 0, 0, 3, OIIO::TypeFloat, im.texels.data());
+    return im;
+}
+
+// A failed command must leave the output path as it was: absent, or with its old content.
+void expect_failure(const std::vector<std::string>& args, int code, const std::string& fragment, const std::string& output) {
+    const bool existed = fs::exists(output);
+    const std::string before = existed ? test::read_text_file(output) : "";
+    const test::ProcessResult r = run_shprobe(args);
+    EXPECT_EQ(r.exit_code, code) << r.err;
+    EXPECT_NE(r.err.find(fragment), std::string::npos) << "stderr: " << r.err;
+    EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "one line: " << r.err;
+    EXPECT_EQ(r.err.rfind("shprobe: ", 0), 0u) << r.err;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+    EXPECT_EQ(fs::exists(output), existed);
+    if (existed) EXPECT_EQ(test::read_text_file(output), before);
+    // No temporary file left beside the output either.
+    const fs::path dir = fs::path(output).parent_path();
+    for (const auto& e : fs::directory_iterator(dir)) EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path();
+}
+
+TEST(Cli, BakesAnExrAndWritesTheDocumentedJson) {
+    test::TempDir dir;
+    const std::string map = dir.file("sky.exr"), out = dir.file("sky.json");
+    test::write_image(map, sky(256, 128), {"half", "zip", 0, {}});
+    const test::ProcessResult r = run_shprobe({"bake", map, "-o", out});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_TRUE(r.out.empty());
+    const nlohmann::json j = test::read_json_file(out);
+    EXPECT_EQ(j.at("format"), "shprobe.sh/1");
+    EXPECT_EQ(j.at("basis").at("order"), 2);
+    EXPECT_EQ(j.at("basis").at("count"), 9);
+    EXPECT_EQ(j.at("basis").at("condon_shortley_phase"), false);
+    EXPECT_EQ(j.at("source").at("path"), map);
+    EXPECT_EQ(j.at("source").at("sha256"), sha256_file(map));
+    EXPECT_EQ(j.at("source").at("width"), 256);
+    EXPECT_EQ(j.at("source").at("pixel_type"), "half");
+    EXPECT_EQ(j.at("source").at("layout"), "latlong");
+    EXPECT_EQ(j.at("diagnostics").at("texels"), 256 * 128);
+
+    // The numbers: the same half texels through the library agree to rounding.
+    const test::Image im = read_back(map);
+    const SHCoefficients want = project_latlong(im.texels.data(), im.width, im.height, 2);
+    const SHCoefficients got = test::coefficients_from_json(j.at("radiance"), 2);
+    for (std::size_t i = 0; i < 9; ++i)
+        for (int c = 0; c < 3; ++c) EXPECT_NEAR(got.values[i][c], want.values[i][c], 1e-13 * std::abs(want.values[0][c]));
+    // Irradiance is Â_l times radiance, exactly as documented.
+    const SHCoefficients irr = test::coefficients_from_json(j.at("irradiance"), 2);
+    for (int l = 0; l <= 2; ++l)
+        for (int m = -l; m <= l; ++m)
+            for (int c = 0; c < 3; ++c) EXPECT_EQ(irr.at(l, m)[c], irradiance_factor(l) * got.at(l, m)[c]);
+    // The sky is brighter above: L1−1 > 0; the order-2 irradiance never goes negative here.
+    EXPECT_GT(got.at(1, -1)[0], 0);
+    EXPECT_FALSE(j.at("diagnostics").at("min_irradiance").at("negative").get<bool>());
+    EXPECT_GT(j.at("diagnostics").at("truncation").at("relative_rms").at(0).get<double>(), 0);
+}
+
+TEST(Cli, WritesToStdoutWithDashAndIsByteIdenticalForAnyThreadCount) {
+    test::TempDir dir;
+    const std::string map = dir.file("sky.exr");
+    test::write_image(map, sky(512, 256), {"float", "piz", 0, {}});
+    const test::ProcessResult one = run_shprobe({"bake", map, "-o", "-", "--threads", "1", "--order", "6"});
+    ASSERT_EQ(one.exit_code, 0) << one.err;
+    EXPECT_TRUE(one.err.empty()) << one.err;
+    EXPECT_EQ(nlohmann::json::parse(one.out).at("basis").at("count"), 49);
+    for (const char* t : {"2", "3", "8", "0"}) {
+        const test::ProcessResult r = run_shprobe({"bake", map, "-o", "-", "--threads", t, "--order", "6"});
+        EXPECT_EQ(r.out, one.out) << "--threads " << t;
+    }
+}
+
+TEST(Cli, DoublesReadBackExactly) {
+    test::TempDir dir;
+    const std::string map = dir.file("sky.exr"), out = dir.file("o.json");
+    test::write_image(map, sky(64, 32));
+    ASSERT_EQ(run_shprobe({"bake", map, "-o", out}).exit_code, 0);
+    const nlohmann::json j = test::read_json_file(out);
+    BakeOptions o;
+    o.input = map;
+    const BakeResult r = bake(o);
+    for (std::size_t i = 0; i < 9; ++i)
+        for (int c = 0; c < 3; ++c) EXPECT_EQ(j.at("radiance").at(i).at(c).get<double>(), r.radiance.values[i][c]);
+}
+
+TEST(Cli, FrameOptionsAreAppliedAndRecorded) {
+    test::TempDir dir;
+    const std::string map = dir.file("sky.exr");
+    test::write_image(map, sky(64, 32));
+    const test::ProcessResult r = run_shprobe({"bake", map, "--yaw", "90", "--mirror-x", "--up", "z"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const nlohmann::json j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j.at("frame").at("yaw_degrees"), 90.0);
+    EXPECT_EQ(j.at("frame").at("mirror_x"), true);
+    EXPECT_EQ(j.at("frame").at("up"), "z");
+    // M = U · X · R_y(90°): +Z → +X → −X → −X.
+    const nlohmann::json m = j.at("frame").at("matrix");
+    EXPECT_EQ(m.at(0).at(2).get<double>(), -1.0);
+    // The sky's up (+Y) is now +Z: L10 carries what L1−1 carried.
+    const nlohmann::json plain = nlohmann::json::parse(run_shprobe({"bake", map}).out);
+    EXPECT_NEAR(j.at("radiance").at(2).at(0).get<double>(), plain.at("radiance").at(1).at(0).get<double>(), 1e-12);
+}
+
+TEST(Cli, NonFiniteTexelsFailByDefaultNamingCountAndFirstTexel) {
+    test::TempDir dir;
+    const std::string map = dir.file("nan.exr"), out = dir.file("nan.json");
+    test::Image im = sky(64, 32);
+    im.at(10, 4, 1) = std::numeric_limits<float>::quiet_NaN();
+    im.at(3, 20, 0) = std::numeric_limits<float>::infinity();
+    test::write_image(map, im);
+    expect_failure({"bake", map, "-o", out}, bad_input, "2 non-finite texel value(s) (NaN or infinity), the first at texel (10, 4, G)", out);
+    const test::ProcessResult r = run_shprobe({"bake", map, "-o", out, "--nonfinite", "zero"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("warning"), std::string::npos);
+    const nlohmann::json j = test::read_json_file(out);
+    EXPECT_EQ(j.at("diagnostics").at("nonfinite_texels"), 2);
+    EXPECT_EQ(j.at("options").at("nonfinite"), "zero");
+    ASSERT_EQ(run_shprobe({"bake", map, "-o", out, "--nonfinite", "clamp=100", "-q"}).exit_code, 0);
+    EXPECT_EQ(test::read_json_file(out).at("options").at("nonfinite"), "clamp=100");
+}
+
+TEST(Cli, NegativeTexelsAreReported) {
+    test::TempDir dir;
+    const std::string map = dir.file("neg.exr");
+    test::Image im = sky(64, 32);
+    im.at(1, 1, 0) = -2;
+    test::write_image(map, im);
+    const test::ProcessResult r = run_shprobe({"bake", map});
+    ASSERT_EQ(r.exit_code, 0);
+    EXPECT_EQ(nlohmann::json::parse(r.out).at("diagnostics").at("negative_texels"), 1);
+}
+
+TEST(Cli, BadInputIsOneLineWithExitCodeThreeAndNoOutput) {
+    test::TempDir dir;
+    const std::string out = dir.file("out.json");
+    expect_failure({"bake", dir.file("missing.exr"), "-o", out}, bad_input, "missing.exr\": no such file", out);
+    expect_failure({"bake", dir.path().string(), "-o", out}, bad_input, "is a directory", out);
+
+    const std::string garbage = dir.file("garbage.exr");
+    std::ofstream(garbage) << "this is not an OpenEXR file at all, just text pretending";
+    expect_failure({"bake", garbage, "-o", out}, bad_input, "garbage.exr", out);
+
+    const std::string good = dir.file("good.exr");
+    test::write_image(good, sky(256, 128), {"float", "zip", 0, {}});
+    const std::string truncated = dir.file("truncated.exr");
+    {
+        const std::string bytes = test::read_text_file(good);
+        std::ofstream(truncated, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+    }
+    expect_failure({"bake", truncated, "-o", out}, bad_input, "truncated.exr", out);
+
+    const std::string square = dir.file("square.exr");
+    test::write_image(square, sky(64, 64));
+    expect_failure({"bake", square, "-o", out}, bad_input, "64x64 is not a 2:1 lat-long map", out);
+
+    const std::string two = dir.file("two.exr");
+    test::Image im2 = test::constant_image(64, 32, 1.0f, 2);
+    test::write_image(two, im2, {"float", "zip", 0, {"Y", "A"}});
+    expect_failure({"bake", two, "-o", out}, bad_input, "has 2 channels (Y, A)", out);
+
+    const std::string fifo = dir.file("fifo.exr");
+    ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+    expect_failure({"bake", fifo, "-o", out}, bad_input, "not a regular file", out);
+}
+
+TEST(Cli, UnreadableFileIsBadInput) {
+    test::TempDir dir;
+    const std::string map = dir.file("secret.exr");
+    test::write_image(map, sky(64, 32));
+    ASSERT_EQ(chmod(map.c_str(), 0), 0);
+    // As root, permissions do not bind: run the bake as an unprivileged user instead.
+    const int uid = geteuid() == 0 ? 65534 : -1;
+    if (uid >= 0) ASSERT_EQ(chmod(dir.path().c_str(), 0777), 0);
+    const test::ProcessResult r = run_shprobe({"bake", map, "-o", "-"}, uid);
+    EXPECT_EQ(r.exit_code, bad_input) << r.err;
+    EXPECT_NE(r.err.find("secret.exr\": Permission denied"), std::string::npos) << r.err;
+}
+
+TEST(Cli, AFailedBakeLeavesThePreviousOutputIntact) {
+    test::TempDir dir;
+    const std::string good = dir.file("good.exr"), out = dir.file("out.json");
+    test::write_image(good, sky(64, 32));
+    ASSERT_EQ(run_shprobe({"bake", good, "-o", out}).exit_code, 0);
+    test::Image im = sky(64, 32);
+    im.at(0, 0, 0) = std::numeric_limits<float>::quiet_NaN();
+    const std::string bad = dir.file("bad.exr");
+    test::write_image(bad, im);
+    expect_failure({"bake", bad, "-o", out}, bad_input, "non-finite", out);
+}
+
+TEST(Cli, OutputErrorsHaveTheirOwnCode) {
+    test::TempDir dir;
+    const std::string good = dir.file("good.exr");
+    test::write_image(good, sky(64, 32));
+    fs::create_directory(dir.file("adir"));
+    const test::ProcessResult r = run_shprobe({"bake", good, "-o", dir.file("adir")});
+    EXPECT_EQ(r.exit_code, output_failed);
+    EXPECT_NE(r.err.find("is a directory"), std::string::npos) << r.err;
+    const test::ProcessResult r2 = run_shprobe({"bake", good, "-o", dir.file("no/such/dir/out.json")});
+    EXPECT_EQ(r2.exit_code, output_failed);
+    EXPECT_NE(r2.err.find("out.json"), std::string::npos) << r2.err;
+}
+
+TEST(Cli, UsageErrorsExitTwoAndNameTheFlag) {
+    test::TempDir dir;
+    const std::string out = dir.file("out.json");
+    const std::string map = dir.file("m.exr");
+    test::write_image(map, sky(64, 32));
+    expect_failure({"bake", map, "-o", out, "--order", "99"}, usage, "--order", out);
+    expect_failure({"bake", map, "-o", out, "--order", "-1"}, usage, "--order", out);
+    expect_failure({"bake", map, "-o", out, "--nonfinite", "maybe"}, usage, "--nonfinite", out);
+    expect_failure({"bake", map, "-o", out, "--nonfinite", "clamp=-1"}, usage, "--nonfinite", out);
+    expect_failure({"bake", map, "-o", out, "--up", "x"}, usage, "--up", out);
+    expect_failure({"bake", map, "-o", out, "--threads", "-2"}, usage, "--threads", out);
+    expect_failure({"bake", map, "-o", out, "--bogus"}, usage, "--bogus", out);
+    expect_failure({"bake", map, "-o", out, "--yaw", "north"}, usage, "--yaw", out);
+    expect_failure({"bake", "-o", out}, usage, "map", out);
+    expect_failure({"frobnicate"}, usage, "frobnicate", out);
+    expect_failure({}, usage, "subcommand", out);
+    expect_failure({"bake", map, "-o", out, "-q", "-v"}, usage, "--quiet", out);
+}
+
+TEST(Cli, HelpAndVersion) {
+    const test::ProcessResult v = run_shprobe({"--version"});
+    EXPECT_EQ(v.exit_code, 0);
+    EXPECT_EQ(v.out.rfind("shprobe ", 0), 0u);
+    const test::ProcessResult h = run_shprobe({"bake", "--help"});
+    EXPECT_EQ(h.exit_code, 0);
+    EXPECT_NE(h.out.find("--order"), std::string::npos);
+}
+
+// Every long flag that --help shows is documented in the man page.
+TEST(Cli, EveryLongFlagInHelpIsInTheManPage) {
+    const std::string man = test::read_text_file(std::string(SHPROBE_SOURCE_DIR) + "/man/shprobe.1");
+    ASSERT_FALSE(man.empty());
+    // Roff escapes hyphens as \-; compare with them removed.
+    const std::string plain = std::regex_replace(man, std::regex(R"(\\-)"), "-");
+    std::set<std::string> flags;
+    for (const std::vector<std::string>& args : {std::vector<std::string>{"--help"}, {"bake", "--help"}}) {
+        const std::string help = run_shprobe(args).out;
+        const std::regex flag(R"(--[a-z][a-z0-9-]*)");
+        for (auto it = std::sregex_iterator(help.begin(), help.end(), flag); it != std::sregex_iterator(); ++it) flags.insert(it->str());
+    }
+    EXPECT_GT(flags.size(), 8u);
+    for (const std::string& f : flags) EXPECT_NE(plain.find(f), std::string::npos) << f << " is not in man/shprobe.1";
+}
+
+// Peak memory does not grow with the image: a map 16× larger (in texels) costs a few MiB more at most.
+TEST(Streaming, PeakMemoryIsBoundedAsTheMapGrows) {
+    test::TempDir dir;
+    const std::string small = dir.file("small.exr"), large = dir.file("large.exr");
+    test::write_image(small, test::constant_image(1024, 512, 1.0f), {"float", "zip", 0, {}});
+    test::write_image(large, test::constant_image(4096, 2048, 1.0f), {"float", "zip", 0, {}});
+    const test::ProcessResult a = run_shprobe({"bake", small, "--threads", "2"});
+    const test::ProcessResult b = run_shprobe({"bake", large, "--threads", "2"});
+    ASSERT_EQ(a.exit_code, 0) << a.err;
+    ASSERT_EQ(b.exit_code, 0) << b.err;
+    const long raw_growth_kib = (4096L * 2048 - 1024L * 512) * 12 / 1024;  // 90 MiB of float RGB
+    const long rss_growth_kib = b.max_rss_kib - a.max_rss_kib;
+    RecordProperty("rss_small_kib", std::to_string(a.max_rss_kib));
+    RecordProperty("rss_large_kib", std::to_string(b.max_rss_kib));
+    EXPECT_LT(rss_growth_kib, raw_growth_kib / 3) << a.max_rss_kib << " KiB -> " << b.max_rss_kib << " KiB";
+    // And the large furnace is still exact.
+    const nlohmann::json j = nlohmann::json::parse(b.out);
+    EXPECT_NEAR(j.at("radiance").at(0).at(0).get<double>(), 2 * std::sqrt(std::numbers::pi), 1e-12 * 3.55);
+}
+
+}  // namespace
+}  // namespace shprobe

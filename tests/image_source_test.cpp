@@ -1,0 +1,163 @@
+// Reading files in bands: formats, channels, tiles, data windows and the memory bound.
+#include <shprobe/bake.h>
+#include <shprobe/error.h>
+#include <shprobe/image_source.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <numbers>
+
+#include "support.h"
+
+namespace shprobe {
+namespace {
+
+test::Image smooth(int w, int h) {
+    return test::latlong_image(w, h, [](const Vec3& d) { return RGB{1 + d.x, 2 + d.y * d.z, 1.5 - 0.5 * d.z}; });
+}
+
+// Reads every band and compares it with the image that was written.
+void expect_reads_back(const std::string& path, const test::Image& im, double tolerance) {
+    auto src = ImageSource::open(path);
+    ASSERT_EQ(src->info().width, im.width);
+    ASSERT_EQ(src->info().height, im.height);
+    std::vector<float> buf;
+    int rows_seen = 0;
+    for (int k = 0; k < src->band_count(); ++k) {
+        const RowBand b = src->read_band(k, buf);
+        ASSERT_EQ(b.channels, 3);
+        for (int r = 0; r < b.rows; ++r)
+            for (int x = b.first_column; x < b.end_column; ++x)
+                for (int c = 0; c < 3; ++c) {
+                    const float got = b.data[r * b.row_stride + (x - b.first_column) * 3 + c];
+                    ASSERT_NEAR(got, const_cast<test::Image&>(im).at(x, b.first_row + r, c), tolerance);
+                }
+        rows_seen += b.rows;
+    }
+    EXPECT_EQ(rows_seen, im.height);
+}
+
+TEST(ImageSource, ReadsScanlineTiledHalfAndFloatExr) {
+    test::TempDir dir;
+    const test::Image im = smooth(128, 64);
+    test::write_image(dir.file("zip.exr"), im, {"float", "zip", 0, {}});
+    test::write_image(dir.file("piz.exr"), im, {"float", "piz", 0, {}});
+    test::write_image(dir.file("tiled.exr"), im, {"half", "zip", 32, {}});
+    test::write_image(dir.file("none.exr"), im, {"half", "none", 0, {}});
+    expect_reads_back(dir.file("zip.exr"), im, 0);
+    expect_reads_back(dir.file("piz.exr"), im, 0);
+    expect_reads_back(dir.file("tiled.exr"), im, 2e-3);  // half: 11 bits of mantissa on values ≤ 3
+    expect_reads_back(dir.file("none.exr"), im, 2e-3);
+}
+
+// PFM as the format defines it (OpenImageIO 2.4 has no PFM writer): a text header, then little-endian
+// floats with the *bottom* row first — so reading it back also proves the rows are turned right way up.
+void write_pfm(const std::string& path, const test::Image& im) {
+    std::ofstream f(path, std::ios::binary);
+    f << "PF\n" << im.width << " " << im.height << "\n-1.0\n";
+    for (int y = im.height - 1; y >= 0; --y)
+        f.write(reinterpret_cast<const char*>(im.texels.data() + static_cast<std::size_t>(y) * im.width * 3),
+                static_cast<std::streamsize>(im.width * 3 * sizeof(float)));
+}
+
+TEST(ImageSource, ReadsHdrPfmAndTiff) {
+    test::TempDir dir;
+    const test::Image im = smooth(64, 32);
+    write_pfm(dir.file("m.pfm"), im);
+    test::write_image(dir.file("m.tif"), im, {"float", "none", 0, {}});
+    test::write_image(dir.file("m.hdr"), im);
+    expect_reads_back(dir.file("m.pfm"), im, 0);
+    expect_reads_back(dir.file("m.tif"), im, 0);
+    expect_reads_back(dir.file("m.hdr"), im, 3 * 1.0 / 128);  // RGBE: 8-bit mantissa per texel
+}
+
+// Only R, G, B are read, whatever else the file holds and in whatever order it stores them.
+TEST(ImageSource, PicksRgbByNameAndIgnoresOtherChannels) {
+    test::TempDir dir;
+    const test::Image rgb = smooth(64, 32);
+    test::Image extra;
+    extra.width = 64;
+    extra.height = 32;
+    extra.channels = 6;
+    extra.texels.resize(64 * 32 * 6);
+    for (int y = 0; y < 32; ++y)
+        for (int x = 0; x < 64; ++x) {
+            test::Image& e = extra;
+            e.at(x, y, 0) = 7;  // A
+            e.at(x, y, 1) = const_cast<test::Image&>(rgb).at(x, y, 2);  // B
+            e.at(x, y, 2) = const_cast<test::Image&>(rgb).at(x, y, 1);  // G
+            e.at(x, y, 3) = const_cast<test::Image&>(rgb).at(x, y, 0);  // R
+            e.at(x, y, 4) = -5;  // Z
+            e.at(x, y, 5) = 9;   // N.x
+        }
+    test::write_image(dir.file("aovs.exr"), extra, {"float", "zip", 0, {"A", "B", "G", "R", "Z", "N.x"}});
+    auto src = ImageSource::open(dir.file("aovs.exr"));
+    EXPECT_EQ(src->info().channels_used, (std::vector<std::string>{"R", "G", "B"}));
+    expect_reads_back(dir.file("aovs.exr"), rgb, 0);
+}
+
+TEST(ImageSource, BandsAreBoundedAndAligned) {
+    test::TempDir dir;
+    const test::Image im = smooth(512, 256);
+    test::write_image(dir.file("t.exr"), im, {"half", "zip", 64, {}});
+    ReadOptions o;
+    o.band_bytes = 512 * 3 * 4 * 10;  // about 10 rows
+    auto src = ImageSource::open(dir.file("t.exr"), o);
+    EXPECT_EQ(src->band_rows() % 64, 0);  // whole rows of tiles
+    EXPECT_EQ(src->band_rows(), 64);
+    test::write_image(dir.file("z.exr"), im, {"float", "zip", 0, {}});
+    auto src2 = ImageSource::open(dir.file("z.exr"), o);
+    EXPECT_EQ(src2->band_rows() % 16, 0);  // whole ZIP chunks
+    EXPECT_LE(src2->band_rows(), 16);
+}
+
+TEST(ImageSource, RefusesABandBeyondTheMemoryBound) {
+    test::TempDir dir;
+    test::write_image(dir.file("wide.exr"), smooth(1024, 512), {"float", "zip", 0, {}});
+    ReadOptions o;
+    o.max_band_bytes = 1 << 16;
+    try {
+        ImageSource::open(dir.file("wide.exr"), o);
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::bad_input);
+        EXPECT_NE(std::string(e.what()).find("more than the bound"), std::string::npos) << e.what();
+    }
+}
+
+// A data window smaller than the display window: texels outside are black.
+TEST(ImageSource, DataWindowInsideDisplayWindow) {
+    test::TempDir dir;
+    const std::string path = dir.file("window.exr");
+    {
+        auto out = OIIO::ImageOutput::create(path);
+        OIIO::ImageSpec spec(20, 10, 3, OIIO::TypeFloat);
+        spec.x = 5;
+        spec.y = 3;
+        spec.full_x = 0;
+        spec.full_y = 0;
+        spec.full_width = 64;
+        spec.full_height = 32;
+        std::vector<float> px(20 * 10 * 3, 1.0f);
+        ASSERT_TRUE(out->open(path, spec));
+        ASSERT_TRUE(out->write_image(OIIO::TypeFloat, px.data()));
+        ASSERT_TRUE(out->close());
+    }
+    test::Image full = test::constant_image(64, 32, 0.0f);
+    for (int y = 3; y < 13; ++y)
+        for (int x = 5; x < 25; ++x)
+            for (int c = 0; c < 3; ++c) full.at(x, y, c) = 1;
+    BakeOptions o;
+    o.input = path;
+    o.threads = 1;
+    const BakeResult r = bake(o);
+    const SHCoefficients want = project_latlong(full.texels.data(), 64, 32, 2);
+    for (std::size_t i = 0; i < want.values.size(); ++i) EXPECT_NEAR(r.radiance.values[i][0], want.values[i][0], 1e-15);
+}
+
+}  // namespace
+}  // namespace shprobe

@@ -1,0 +1,152 @@
+#include "support.h"
+
+#include <shprobe/latlong.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <gtest/gtest.h>
+
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <random>
+#include <sstream>
+
+#include <fcntl.h>
+#include <poll.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+namespace shprobe::test {
+
+ProcessResult run_shprobe(const std::vector<std::string>& args, int as_uid) {
+    int out_pipe[2], err_pipe[2];
+    if (pipe(out_pipe) != 0 || pipe(err_pipe) != 0) throw std::runtime_error("pipe failed");
+    const pid_t pid = fork();
+    if (pid < 0) throw std::runtime_error("fork failed");
+    if (pid == 0) {
+        dup2(out_pipe[1], STDOUT_FILENO);
+        dup2(err_pipe[1], STDERR_FILENO);
+        close(out_pipe[0]);
+        close(err_pipe[0]);
+        close(out_pipe[1]);
+        close(err_pipe[1]);
+        const int devnull = open("/dev/null", O_RDONLY);
+        if (devnull >= 0) dup2(devnull, STDIN_FILENO);
+        if (as_uid >= 0) {
+            if (setgid(static_cast<gid_t>(as_uid)) != 0 || setuid(static_cast<uid_t>(as_uid)) != 0) _exit(126);
+        }
+        std::vector<char*> argv;
+        std::string binary = SHPROBE_BINARY;
+        argv.push_back(binary.data());
+        std::vector<std::string> copy = args;
+        for (std::string& a : copy) argv.push_back(a.data());
+        argv.push_back(nullptr);
+        execv(binary.c_str(), argv.data());
+        _exit(127);
+    }
+    close(out_pipe[1]);
+    close(err_pipe[1]);
+    ProcessResult r;
+    pollfd fds[2] = {{out_pipe[0], POLLIN, 0}, {err_pipe[0], POLLIN, 0}};
+    int open_fds = 2;
+    char buf[65536];
+    while (open_fds > 0) {
+        if (poll(fds, 2, -1) < 0) {
+            if (errno == EINTR) continue;
+            break;
+        }
+        for (int i = 0; i < 2; ++i) {
+            if (fds[i].fd < 0 || !(fds[i].revents & (POLLIN | POLLHUP | POLLERR))) continue;
+            const ssize_t n = read(fds[i].fd, buf, sizeof buf);
+            if (n <= 0) {
+                close(fds[i].fd);
+                fds[i].fd = -1;
+                --open_fds;
+            } else {
+                (i == 0 ? r.out : r.err).append(buf, static_cast<std::size_t>(n));
+            }
+        }
+    }
+    int status = 0;
+    rusage usage{};
+    wait4(pid, &status, 0, &usage);
+    r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    r.max_rss_kib = usage.ru_maxrss;
+    return r;
+}
+
+TempDir::TempDir() {
+    std::random_device rd;
+    const auto base = std::filesystem::temp_directory_path();
+    for (;;) {
+        path_ = base / ("shprobe-test-" + std::to_string(rd()));
+        if (std::filesystem::create_directory(path_)) break;
+    }
+}
+
+TempDir::~TempDir() {
+    std::error_code ec;
+    std::filesystem::permissions(path_, std::filesystem::perms::owner_all, std::filesystem::perm_options::add, ec);
+    std::filesystem::remove_all(path_, ec);
+}
+
+Image latlong_image(int width, int height, const std::function<RGB(const Vec3&)>& radiance) {
+    Image im;
+    im.width = width;
+    im.height = height;
+    im.texels.resize(static_cast<std::size_t>(width) * height * 3);
+    for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x) {
+            const RGB v = radiance(latlong_direction((x + 0.5) / width, (y + 0.5) / height));
+            for (int c = 0; c < 3; ++c) im.at(x, y, c) = static_cast<float>(v[c]);
+        }
+    return im;
+}
+
+Image constant_image(int width, int height, float value, int channels) {
+    Image im;
+    im.width = width;
+    im.height = height;
+    im.channels = channels;
+    im.texels.assign(static_cast<std::size_t>(width) * height * channels, value);
+    return im;
+}
+
+void write_image(const std::string& path, const Image& image, const WriteOptions& o) {
+    auto out = OIIO::ImageOutput::create(path);
+    if (!out) throw std::runtime_error("no writer for " + path + ": " + OIIO::geterror());
+    OIIO::ImageSpec spec(image.width, image.height, image.channels, o.pixel_type == "half" ? OIIO::TypeHalf : OIIO::TypeFloat);
+    if (!o.channel_names.empty()) {
+        spec.channelnames = o.channel_names;
+    } else if (image.channels == 1) {
+        spec.channelnames = {"Y"};
+    }
+    spec.attribute("compression", o.compression);
+    if (o.tile > 0) {
+        spec.tile_width = o.tile;
+        spec.tile_height = o.tile;
+    }
+    if (!out->open(path, spec) || !out->write_image(OIIO::TypeFloat, image.texels.data()) || !out->close())
+        throw std::runtime_error("writing " + path + ": " + out->geterror());
+}
+
+std::string read_text_file(const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    std::stringstream s;
+    s << f.rdbuf();
+    return s.str();
+}
+
+nlohmann::json read_json_file(const std::string& path) { return nlohmann::json::parse(read_text_file(path)); }
+
+SHCoefficients coefficients_from_json(const nlohmann::json& array, int order) {
+    SHCoefficients c(order);
+    EXPECT_EQ(array.size(), c.values.size());
+    for (std::size_t i = 0; i < c.values.size() && i < array.size(); ++i)
+        for (std::size_t ch = 0; ch < 3; ++ch) c.values[i][ch] = array.at(i).at(ch).get<double>();
+    return c;
+}
+
+}  // namespace shprobe::test

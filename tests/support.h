@@ -1,0 +1,60 @@
+// Test support: running the CLI, temporary directories, writing generated images with OpenImageIO.
+#pragma once
+
+#include <shprobe/sh.h>
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace shprobe::test {
+
+struct ProcessResult {
+    int exit_code = -1;
+    std::string out, err;
+    long max_rss_kib = 0;  // peak resident set of the child
+};
+
+// Runs SHPROBE_BINARY with the arguments (no shell), capturing stdout and stderr.
+ProcessResult run_shprobe(const std::vector<std::string>& args, int as_uid = -1);
+
+// A fresh directory under the system temp dir, removed on destruction.
+class TempDir {
+public:
+    TempDir();
+    ~TempDir();
+    std::filesystem::path path() const { return path_; }
+    std::string file(const std::string& name) const { return (path_ / name).string(); }
+
+private:
+    std::filesystem::path path_;
+};
+
+// An RGB float image, row-major, top row first.
+struct Image {
+    int width = 0, height = 0, channels = 3;
+    std::vector<float> texels;
+    float& at(int x, int y, int c) { return texels[(static_cast<std::size_t>(y) * width + x) * channels + c]; }
+};
+
+// A map with every texel's value a function of the direction through its centre.
+Image latlong_image(int width, int height, const std::function<RGB(const Vec3&)>& radiance);
+Image constant_image(int width, int height, float value, int channels = 3);
+
+struct WriteOptions {
+    std::string pixel_type = "float";  // "float" or "half"
+    std::string compression = "zip";
+    int tile = 0;  // tile size, 0 = scanlines
+    std::vector<std::string> channel_names;  // default R,G,B (or Y for one channel)
+};
+void write_image(const std::string& path, const Image& image, const WriteOptions& options = {});
+
+nlohmann::json read_json_file(const std::string& path);
+SHCoefficients coefficients_from_json(const nlohmann::json& array, int order);
+
+std::string read_text_file(const std::string& path);
+
+}  // namespace shprobe::test
