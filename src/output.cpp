@@ -39,7 +39,19 @@ void write_file_atomically(const std::string& path, const std::string& content) 
     }
     namespace fs = std::filesystem;
     std::error_code ec;
-    if (fs::is_directory(path, ec)) throw_output_failed("write: " + quote(path) + ": is a directory");
+    const fs::file_status st = fs::status(path, ec);
+    if (fs::is_directory(st)) throw_output_failed("write: " + quote(path) + ": is a directory");
+    if (fs::exists(st) && !fs::is_regular_file(st)) {
+        // A device or a FIFO (/dev/null, /dev/stdout, a named pipe): write through it. Renaming a
+        // file over it would replace the device itself.
+        const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
+        if (fd < 0) throw_output_failed("write: " + quote(path) + ": " + std::strerror(errno));
+        const bool ok = write_all(fd, content);
+        const int saved = errno;
+        ::close(fd);
+        if (!ok) throw_output_failed("write: " + quote(path) + ": " + std::strerror(saved));
+        return;
+    }
     const fs::path target(path);
     const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
     std::random_device rd;

@@ -14,6 +14,7 @@
 #include <numbers>
 #include <regex>
 #include <set>
+#include <thread>
 
 #include <sys/stat.h>
 #include <unistd.h>
@@ -244,6 +245,21 @@ TEST(Cli, OutputErrorsHaveTheirOwnCode) {
     const test::ProcessResult r2 = run_shprobe({"bake", good, "-o", dir.file("no/such/dir/out.json")});
     EXPECT_EQ(r2.exit_code, output_failed);
     EXPECT_NE(r2.err.find("out.json"), std::string::npos) << r2.err;
+}
+
+// A FIFO (like /dev/null or /dev/stdout) is written through, not replaced by a regular file.
+TEST(Cli, WritesThroughAFifoWithoutReplacingIt) {
+    test::TempDir dir;
+    const std::string map = dir.file("m.exr"), fifo = dir.file("out.fifo");
+    test::write_image(map, sky(64, 32));
+    ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+    std::string received;
+    std::thread reader([&] { received = test::read_text_file(fifo); });
+    const test::ProcessResult r = run_shprobe({"bake", map, "-o", fifo});
+    reader.join();
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_TRUE(fs::is_fifo(fifo));
+    EXPECT_EQ(nlohmann::json::parse(received).at("format"), "shprobe.sh/1");
 }
 
 TEST(Cli, UsageErrorsExitTwoAndNameTheFlag) {
