@@ -44,31 +44,6 @@ Mat3 latlong_pole_from_canonical() { return Mat3{{{0, 0, 1}, {1, 0, 0}, {0, 1, 0
 
 namespace {
 
-// q_lm(z) for every l ≤ order, m ≤ l, with K_lm P_l^m(z) = sin^m θ · q_lm(z) (see sh.cpp), packed
-// at l(l+1)/2 + m.
-void zonal_polynomials(int order, double z, double* out) {
-    double qmm = 0.5 / std::sqrt(std::numbers::pi);
-    for (int m = 0; m <= order; ++m) {
-        if (m > 0) qmm *= std::sqrt((2.0 * m + 1.0) / (2.0 * m));
-        double q_prev2 = 0, q_prev = qmm;
-        out[m * (m + 1) / 2 + m] = qmm;
-        for (int l = m + 1; l <= order; ++l) {
-            double q;
-            if (l == m + 1) {
-                q = std::sqrt(2.0 * m + 3.0) * z * qmm;
-            } else {
-                const double ll = l, mm = m;
-                const double a = std::sqrt((4 * ll * ll - 1) / (ll * ll - mm * mm));
-                const double b = std::sqrt(((ll - 1) * (ll - 1) - mm * mm) / (4 * (ll - 1) * (ll - 1) - 1));
-                q = a * (z * q_prev - b * q_prev2);
-            }
-            q_prev2 = q_prev;
-            q_prev = q;
-            out[l * (l + 1) / 2 + m] = q;
-        }
-    }
-}
-
 }  // namespace
 
 namespace {
@@ -142,7 +117,7 @@ LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConven
         for (int sidx = 0; sidx < samples; ++sidx) {
             const long long p = 2LL * sidx + 1, den = 2LL * samples;  // θ_s = π (s + ½)/M
             const auto [ct, st] = cos_sin_pi_ratio(p, den);
-            zonal_polynomials(order, ct, q.data());
+            legendre_polynomials(order, ct, q.data());
             for (int l = 0; l <= order; ++l)
                 for (int m = 0; m <= l; ++m) {
                     const std::size_t z = static_cast<std::size_t>(l * (l + 1) / 2 + m);

@@ -54,31 +54,19 @@ std::ostream& operator<<(std::ostream& os, const SHCoefficients& c) {
     return os;
 }
 
-// Y_lm = √2 K_lm P_l^m(z) · Re/Im (x + iy)^m / sin^m θ. Writing K_lm P_l^m(z) = sin^m θ · q_lm(z),
-// the q_lm are polynomials with the stable three-term recurrences
+// Writing K_lm P_l^m(z) = sin^m θ · q_lm(z), the q_lm are polynomials with the stable recurrences
 //     q_00 = 1/√(4π),  q_mm = √((2m+1)/(2m)) q_{m−1,m−1},  q_{m+1,m} = √(2m+3) z q_mm,
 //     q_lm = a_lm (z q_{l−1,m} − b_lm q_{l−2,m}),
-//     a_lm = √((4l²−1)/(l²−m²)),  b_lm = √(((l−1)²−m²)/(4(l−1)²−1)),
-// and the factor sin^m θ · (cos mφ, sin mφ) is (Re, Im) of (x + iy)^m: no trigonometry, no pole.
-void eval_basis(int order, const Vec3& d, double* out) {
-    const double z = d.z;
+//     a_lm = √((4l²−1)/(l²−m²)),  b_lm = √(((l−1)²−m²)/(4(l−1)²−1)).
+void legendre_polynomials(int order, double z, double* out) {
     double qmm = 0.5 / std::sqrt(std::numbers::pi);
-    double re = 1.0, im = 0.0;  // (x + iy)^m
     for (int m = 0; m <= order; ++m) {
-        if (m > 0) {
-            qmm *= std::sqrt((2.0 * m + 1.0) / (2.0 * m));
-            const double nre = re * d.x - im * d.y;
-            im = re * d.y + im * d.x;
-            re = nre;
-        }
-        const double cos_part = m == 0 ? 1.0 : std::numbers::sqrt2 * re;
-        const double sin_part = std::numbers::sqrt2 * im;
-        double q_prev2 = 0.0, q_prev = qmm;
-        for (int l = m; l <= order; ++l) {
+        if (m > 0) qmm *= std::sqrt((2.0 * m + 1.0) / (2.0 * m));
+        double q_prev2 = 0, q_prev = qmm;
+        out[zonal_index(m, m)] = qmm;
+        for (int l = m + 1; l <= order; ++l) {
             double q;
-            if (l == m) {
-                q = qmm;
-            } else if (l == m + 1) {
+            if (l == m + 1) {
                 q = std::sqrt(2.0 * m + 3.0) * z * qmm;
             } else {
                 const double ll = l, mm = m;
@@ -86,12 +74,30 @@ void eval_basis(int order, const Vec3& d, double* out) {
                 const double b = std::sqrt(((ll - 1) * (ll - 1) - mm * mm) / (4 * (ll - 1) * (ll - 1) - 1));
                 q = a * (z * q_prev - b * q_prev2);
             }
-            if (l > m) {
-                q_prev2 = q_prev;
-                q_prev = q;
-            }
-            out[sh_index(l, m)] = q * cos_part;
-            if (m > 0) out[sh_index(l, -m)] = q * sin_part;
+            q_prev2 = q_prev;
+            q_prev = q;
+            out[zonal_index(l, m)] = q;
+        }
+    }
+}
+
+// Y_lm = √2 q_lm(z) · (Re, Im) of (x + iy)^m: sin^m θ (cos mφ, sin mφ) without trigonometry or a pole.
+void eval_basis(int order, const Vec3& d, double* out) {
+    double q[zonal_index(max_order + 9, 0)];
+    if (order > max_order + 8) throw Error(ExitCode::internal, "eval_basis: order out of range");
+    legendre_polynomials(order, d.z, q);
+    double re = 1.0, im = 0.0;  // (x + iy)^m
+    for (int m = 0; m <= order; ++m) {
+        if (m > 0) {
+            const double nre = re * d.x - im * d.y;
+            im = re * d.y + im * d.x;
+            re = nre;
+        }
+        const double cos_part = m == 0 ? 1.0 : std::numbers::sqrt2 * re;
+        const double sin_part = std::numbers::sqrt2 * im;
+        for (int l = m; l <= order; ++l) {
+            out[sh_index(l, m)] = q[zonal_index(l, m)] * cos_part;
+            if (m > 0) out[sh_index(l, -m)] = q[zonal_index(l, m)] * sin_part;
         }
     }
 }

@@ -34,7 +34,7 @@ void expect_reads_back(const std::string& path, const test::Image& im, double to
             for (int x = b.first_column; x < b.end_column; ++x)
                 for (int c = 0; c < 3; ++c) {
                     const float got = b.data[r * b.row_stride + (x - b.first_column) * 3 + c];
-                    ASSERT_NEAR(got, const_cast<test::Image&>(im).at(x, b.first_row + r, c), tolerance);
+                    ASSERT_NEAR(got, im.at(x, b.first_row + r, c), tolerance);
                 }
         rows_seen += b.rows;
     }
@@ -88,9 +88,9 @@ TEST(ImageSource, PicksRgbByNameAndIgnoresOtherChannels) {
         for (int x = 0; x < 64; ++x) {
             test::Image& e = extra;
             e.at(x, y, 0) = 7;  // A
-            e.at(x, y, 1) = const_cast<test::Image&>(rgb).at(x, y, 2);  // B
-            e.at(x, y, 2) = const_cast<test::Image&>(rgb).at(x, y, 1);  // G
-            e.at(x, y, 3) = const_cast<test::Image&>(rgb).at(x, y, 0);  // R
+            e.at(x, y, 1) = rgb.at(x, y, 2);  // B
+            e.at(x, y, 2) = rgb.at(x, y, 1);  // G
+            e.at(x, y, 3) = rgb.at(x, y, 0);  // R
             e.at(x, y, 4) = -5;  // Z
             e.at(x, y, 5) = 9;   // N.x
         }

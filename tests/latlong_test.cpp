@@ -190,13 +190,18 @@ TEST(Orientation, AxesLandInBandOneWithTheirSigns) {
     }
 }
 
+Image random_image(int w, int h, unsigned seed, float lo = 0, float hi = 2) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<float> u(lo, hi);
+    Image im = test::constant_image(w, h, 0.0f);
+    for (float& v : im.texels) v = u(rng);
+    return im;
+}
+
 // A yaw of 360°·k/W is the same environment as the map shifted k columns to the right.
 TEST(Frame, YawByWholeColumnsEqualsShiftedMap) {
     const int w = 48, h = 24, k = 5;
-    std::mt19937_64 rng(5);
-    std::uniform_real_distribution<float> u(0, 2);
-    Image im = test::constant_image(w, h, 0.0f);
-    for (float& v : im.texels) v = u(rng);
+    const Image im = random_image(w, h, 5);
     Image shifted = im;
     for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x)
@@ -209,10 +214,7 @@ TEST(Frame, YawByWholeColumnsEqualsShiftedMap) {
 
 TEST(Frame, MirrorXEqualsFlippedMap) {
     const int w = 40, h = 20;
-    std::mt19937_64 rng(6);
-    std::uniform_real_distribution<float> u(0, 2);
-    Image im = test::constant_image(w, h, 0.0f);
-    for (float& v : im.texels) v = u(rng);
+    Image im = random_image(w, h, 6);
     Image flipped = im;
     for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x)
@@ -238,10 +240,7 @@ TEST(Frame, UpZTakesTheMapsUpToPlusZ) {
 // Thread count and band height change who computes a row and when, never what is summed.
 TEST(Determinism, BitIdenticalForAnyThreadCountAndBandHeight) {
     const int w = 256, h = 128;
-    std::mt19937_64 rng(9);
-    std::uniform_real_distribution<float> u(0, 10);
-    Image im = test::constant_image(w, h, 0.0f);
-    for (float& v : im.texels) v = u(rng);
+    const Image im = random_image(w, h, 9, 0, 10);
     auto run = [&](int workers, int band_rows) {
         LatLongProjector p(w, h, 8, workers);
         for (int y = 0; y < h; y += band_rows) {
@@ -268,11 +267,8 @@ TEST(Determinism, BitIdenticalForAnyThreadCountAndBandHeight) {
 
 // The AVX2 kernel and the portable one do the same operations in the same order.
 TEST(Determinism, Avx2AndPortableKernelsAgreeBitForBit) {
-    std::mt19937_64 rng(10);
-    std::uniform_real_distribution<float> u(-1, 10);
     for (int w : {2, 6, 50, 514}) {
-        Image im = test::constant_image(w, w / 2, 0.0f);
-        for (float& v : im.texels) v = u(rng);
+        const Image im = random_image(w, w / 2, 10 + w, -1, 10);
         set_portable_kernel(true);
         const SHCoefficients portable = project(im, 9);
         const bool avx2 = set_portable_kernel(false);

@@ -38,6 +38,7 @@ struct Image {
     int width = 0, height = 0, channels = 3;
     std::vector<float> texels;
     float& at(int x, int y, int c) { return texels[(static_cast<std::size_t>(y) * width + x) * channels + c]; }
+    float at(int x, int y, int c) const { return texels[(static_cast<std::size_t>(y) * width + x) * channels + c]; }
 };
 
 // A map with every texel's value a function of the direction through its centre.

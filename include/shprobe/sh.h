@@ -63,6 +63,11 @@ struct SHCoefficients {
 };
 std::ostream& operator<<(std::ostream& os, const SHCoefficients& c);
 
+// The polynomial part of the normalised associated Legendre functions: K_lm P_l^m(z) = sin^m θ · q_lm(z)
+// (no Condon–Shortley phase), for every 0 ≤ m ≤ l ≤ order, packed at l(l+1)/2 + m.
+inline constexpr int zonal_index(int l, int m) { return l * (l + 1) / 2 + m; }
+void legendre_polynomials(int order, double z, double* out);
+
 // Y_lm(d) for every l ≤ order into out[0 .. (order+1)²). `d` must be a unit vector.
 void eval_basis(int order, const Vec3& d, double* out);
 std::vector<double> eval_basis(int order, const Vec3& d);
