@@ -53,6 +53,7 @@ set(SHPROBE_PUBLIC_HDRS
   include/shprobe/sh.h
   include/shprobe/frame.h
   include/shprobe/latlong.h
+  include/shprobe/cube.h
   include/shprobe/projection.h
   include/shprobe/image_source.h
   include/shprobe/diagnostics.h
@@ -67,6 +68,7 @@ set(SHPROBE_SRCS
   src/sh.cpp
   src/frame.cpp
   src/latlong.cpp
+  src/cube.cpp
   src/projection.cpp
   src/image_source.cpp
   src/diagnostics.cpp

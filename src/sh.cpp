@@ -102,6 +102,50 @@ void eval_basis(int order, const Vec3& d, double* out) {
     }
 }
 
+void eval_basis_derivative(int order, const Vec3& d, const Vec3& t, double* out) {
+    if (order > max_order + 8) throw Error(ExitCode::internal, "eval_basis_derivative: order out of range");
+    // Along the curve c(ε) = cos ε d + sin ε t, dc/dε = t at ε = 0: differentiate q_lm(z) and (x + iy)^m.
+    double q[zonal_index(max_order + 9, 0)], dq[zonal_index(max_order + 9, 0)];
+    const double z = d.z, dz = t.z;
+    double qmm = 0.5 / std::sqrt(std::numbers::pi);
+    for (int m = 0; m <= order; ++m) {
+        if (m > 0) qmm *= std::sqrt((2.0 * m + 1.0) / (2.0 * m));
+        q[zonal_index(m, m)] = qmm;
+        dq[zonal_index(m, m)] = 0;
+        for (int l = m + 1; l <= order; ++l) {
+            if (l == m + 1) {
+                q[zonal_index(l, m)] = std::sqrt(2.0 * m + 3.0) * z * qmm;
+                dq[zonal_index(l, m)] = std::sqrt(2.0 * m + 3.0) * dz * qmm;
+            } else {
+                const double ll = l, mm = m;
+                const double a = std::sqrt((4 * ll * ll - 1) / (ll * ll - mm * mm));
+                const double b = std::sqrt(((ll - 1) * (ll - 1) - mm * mm) / (4 * (ll - 1) * (ll - 1) - 1));
+                const int i1 = zonal_index(l - 1, m), i2 = zonal_index(l - 2, m);
+                q[zonal_index(l, m)] = a * (z * q[i1] - b * q[i2]);
+                dq[zonal_index(l, m)] = a * (dz * q[i1] + z * dq[i1] - b * dq[i2]);
+            }
+        }
+    }
+    double re = 1.0, im = 0.0, dre = 0.0, dim = 0.0;  // (x + iy)^m and its derivative
+    for (int m = 0; m <= order; ++m) {
+        if (m > 0) {
+            const double nre = re * d.x - im * d.y, nim = re * d.y + im * d.x;
+            const double ndre = dre * d.x - dim * d.y + re * t.x - im * t.y;
+            const double ndim = dre * d.y + dim * d.x + re * t.y + im * t.x;
+            re = nre;
+            im = nim;
+            dre = ndre;
+            dim = ndim;
+        }
+        const double c = m == 0 ? 1.0 : std::numbers::sqrt2;
+        for (int l = m; l <= order; ++l) {
+            const double ql = q[zonal_index(l, m)], dql = dq[zonal_index(l, m)];
+            out[sh_index(l, m)] = c * (dql * re + ql * dre);
+            if (m > 0) out[sh_index(l, -m)] = c * (dql * im + ql * dim);
+        }
+    }
+}
+
 std::vector<double> eval_basis(int order, const Vec3& d) {
     std::vector<double> out(static_cast<std::size_t>(coefficient_count(order)));
     eval_basis(order, d, out.data());

@@ -8,6 +8,7 @@ add_executable(shprobe_tests
   image_source_test.cpp
   cli_test.cpp
   sha256_test.cpp
+  cube_test.cpp
   support.cpp
   support.h
 )

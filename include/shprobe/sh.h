@@ -72,6 +72,11 @@ void legendre_polynomials(int order, double z, double* out);
 void eval_basis(int order, const Vec3& d, double* out);
 std::vector<double> eval_basis(int order, const Vec3& d);
 
+// The derivative of every Y_lm along the great circle through unit d in the unit tangent direction t
+// (t ⊥ d): d/dε Y_lm(cos ε d + sin ε t) at ε = 0, which is ∇_S Y_lm(d) · t. Exact (forward-mode
+// differentiation of the recurrences), not a finite difference.
+void eval_basis_derivative(int order, const Vec3& d, const Vec3& t, double* out);
+
 // Â_l, the band-l factor of the clamped-cosine convolution.
 double irradiance_factor(int l);
 

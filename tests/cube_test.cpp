@@ -1,0 +1,172 @@
+// Cube faces: the exact boundary-integral projection against closed forms and brute-force quadrature.
+#include <shprobe/cube.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <numbers>
+#include <random>
+
+#include "support.h"
+
+namespace shprobe {
+namespace {
+
+constexpr double pi = std::numbers::pi;
+
+std::array<Mat3, 6> standard_frames() {
+    std::array<Mat3, 6> f;
+    for (int i = 0; i < 6; ++i) f[static_cast<std::size_t>(i)] = standard_face_frame(i);
+    return f;
+}
+
+using FaceImages = std::array<std::vector<float>, 6>;
+
+FaceImages faces_of(int size, const std::array<Mat3, 6>& frames, CubeGrid grid, const std::function<RGB(const Vec3&)>& radiance) {
+    FaceImages out;
+    for (int f = 0; f < 6; ++f) {
+        std::vector<float>& px = out[static_cast<std::size_t>(f)];
+        px.resize(static_cast<std::size_t>(size) * size * 3);
+        for (int b = 0; b < size; ++b)
+            for (int a = 0; a < size; ++a) {
+                const RGB v = radiance(cube_texel_direction(frames[static_cast<std::size_t>(f)], size, grid, a, b));
+                for (int c = 0; c < 3; ++c) px[(static_cast<std::size_t>(b) * size + a) * 3 + c] = static_cast<float>(v[c]);
+            }
+    }
+    return out;
+}
+
+SHCoefficients project_faces(const FaceImages& faces, int size, int order, const std::array<Mat3, 6>& frames,
+                             CubeGrid grid = CubeGrid::cells, int band = 7) {
+    CubeProjector p(size, order, frames, grid);
+    for (int f = 0; f < 6; ++f)
+        for (int y = 0; y < size; y += band) {
+            RowBand b;
+            b.first_row = y;
+            b.rows = std::min(band, size - y);
+            b.end_column = size;
+            b.channels = 3;
+            b.row_stride = static_cast<std::size_t>(size) * 3;
+            b.data = faces[static_cast<std::size_t>(f)].data() + static_cast<std::size_t>(y) * b.row_stride;
+            p.add_face_rows(f, b);
+        }
+    return p.result().pole_frame;
+}
+
+double max_abs_difference(const SHCoefficients& a, const SHCoefficients& b) {
+    double worst = 0;
+    for (std::size_t i = 0; i < a.values.size(); ++i)
+        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(a.values[i][c] - b.values[i][c]));
+    return worst;
+}
+
+// The furnace: L00 = 2√π, the rest 0, at every face size (1×1 included) and for both grids.
+TEST(CubeFurnace, ExactAtEverySize) {
+    constexpr double tolerance = 1e-12;
+    const double l00 = 2 * std::sqrt(pi);
+    const auto frames = standard_frames();
+    for (CubeGrid grid : {CubeGrid::cells, CubeGrid::points})
+        for (int f : {1, 2, 3, 8, 33, 128}) {
+            const SHCoefficients c = project_faces(faces_of(f, frames, grid, [](const Vec3&) { return RGB{1, 1, 1}; }), f, 8, frames, grid);
+            EXPECT_NEAR(c.values[0][0], l00, tolerance * l00) << "face " << f;
+            for (std::size_t i = 1; i < c.values.size(); ++i) EXPECT_NEAR(c.values[i][1], 0.0, tolerance * l00) << "index " << i << " face " << f;
+        }
+}
+
+TEST(CubeSolidAngle, FacesSumToTheSphereAndMatchClosedForm) {
+    for (int f : {1, 4, 100}) {
+        double total = 0;
+        for (int b = 0; b < f; ++b)
+            for (int a = 0; a < f; ++a) total += cube_texel_solid_angle(f, CubeGrid::cells, a, b);
+        EXPECT_NEAR(6 * total, 4 * pi, 1e-13);
+    }
+    // A whole face is 4π/6; a 2×2 face's texel is a quarter of it.
+    EXPECT_NEAR(cube_texel_solid_angle(1, CubeGrid::cells, 0, 0), 4 * pi / 6, 1e-15);
+    EXPECT_NEAR(cube_texel_solid_angle(2, CubeGrid::cells, 1, 0), pi / 6, 1e-15);
+}
+
+// ∫ over one cube texel of Y_lm by brute force: 40×40 Gauss–Legendre in (u, v) of Y_lm(d)·(1+u²+v²)^(−3/2).
+SHCoefficients brute_force_texel(const Mat3& frame, int size, CubeGrid grid, int a, int b, int order) {
+    const std::vector<double> u = cube_grid_lines(size, grid);
+    const GaussLegendre gl = gauss_legendre(40);
+    SHCoefficients out(order);
+    std::vector<double> y(static_cast<std::size_t>(coefficient_count(order)));
+    const double u0 = u[a], u1 = u[a + 1], v0 = u[b], v1 = u[b + 1];
+    for (std::size_t p = 0; p < gl.nodes.size(); ++p)
+        for (std::size_t q = 0; q < gl.nodes.size(); ++q) {
+            const double uu = u0 + (u1 - u0) * 0.5 * (gl.nodes[p] + 1), vv = v0 + (v1 - v0) * 0.5 * (gl.nodes[q] + 1);
+            const double r2 = 1 + uu * uu + vv * vv;
+            const double w = gl.weights[p] * gl.weights[q] * 0.25 * (u1 - u0) * (v1 - v0) / (r2 * std::sqrt(r2));
+            eval_basis(order, normalized(frame * Vec3{uu, vv, 1}), y.data());
+            for (std::size_t i = 0; i < y.size(); ++i)
+                for (int c = 0; c < 3; ++c) out.values[i][c] += w * y[i];
+        }
+    return out;
+}
+
+// A single hot texel gives its texel integral; the brute force is good to ~1e-15 here.
+TEST(CubeHotTexel, MatchesBruteForceTexelIntegral) {
+    const auto frames = standard_frames();
+    for (CubeGrid grid : {CubeGrid::cells, CubeGrid::points})
+        for (auto [f, face, a, b] : {std::tuple{1, 4, 0, 0}, {4, 0, 1, 2}, {16, 2, 0, 15}, {16, 5, 7, 8}, {32, 3, 31, 0}}) {
+            FaceImages faces;
+            for (auto& px : faces) px.assign(static_cast<std::size_t>(f) * f * 3, 0.0f);
+            for (int c = 0; c < 3; ++c) faces[face][(static_cast<std::size_t>(b) * f + a) * 3 + c] = 1.0f;
+            const SHCoefficients got = project_faces(faces, f, 6, frames, grid);
+            const SHCoefficients want = brute_force_texel(frames[face], f, grid, a, b, 6);
+            const double omega = cube_texel_solid_angle(f, grid, a, b);
+            EXPECT_LT(max_abs_difference(got, want), 1e-11 * omega + 1e-15) << "face " << face << " size " << f << " texel " << a << "," << b;
+        }
+}
+
+// The same smooth environment, sampled on faces, converges to its closed-form coefficients.
+TEST(CubeSmooth, ConvergesToClosedForm) {
+    std::mt19937_64 rng(3);
+    std::uniform_real_distribution<double> u(-1, 1);
+    SHCoefficients truth(3);
+    for (RGB& v : truth.values) v = {u(rng), u(rng), u(rng)};
+    const auto frames = standard_frames();
+    double previous = 0;
+    for (int f : {8, 16, 32, 64}) {
+        const double err = max_abs_difference(project_faces(faces_of(f, frames, CubeGrid::cells, [&](const Vec3& d) { return evaluate(truth, d); }), f, 3, frames), truth);
+        if (previous > 0) EXPECT_LT(err, previous / 3) << f;
+        previous = err;
+    }
+    EXPECT_LT(previous, 1e-3);
+}
+
+// Every edge of a standard face is shared with exactly one other face: points along it (corners
+// excepted) lie on the boundary of exactly one other face, inside that face's square.
+TEST(CubeFrames, StandardFacesShareEveryEdgeWithOneOtherFace) {
+    const auto frames = standard_frames();
+    const int n = 16;
+    for (int f = 0; f < 6; ++f)
+        for (int e = 0; e < 4; ++e)
+            for (int k = 1; k < n; ++k) {
+                const double t = -1 + 2.0 * k / n;
+                const Vec3 local = e == 0 ? Vec3{-1, t, 1} : e == 1 ? Vec3{1, t, 1} : e == 2 ? Vec3{t, -1, 1} : Vec3{t, 1, 1};
+                const Vec3 d = frames[f] * local;
+                int found = 0;
+                for (int g = 0; g < 6; ++g) {
+                    if (g == f) continue;
+                    const Vec3 in_g = transpose(frames[g]) * d;  // face g's local coordinates (its plane is z = 1)
+                    if (std::abs(in_g.z - 1) < 1e-12 && std::abs(in_g.x) <= 1 + 1e-12 && std::abs(in_g.y) <= 1 + 1e-12) ++found;
+                }
+                EXPECT_EQ(found, 1) << "face " << f << " edge " << e << " point " << k;
+            }
+}
+
+// Each face's centre direction is its axis.
+TEST(CubeFrames, FaceCentresAreTheAxes) {
+    const Vec3 axes[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    for (int f = 0; f < 6; ++f) {
+        const Vec3 c = standard_face_frame(f) * Vec3{0, 0, 1};
+        EXPECT_EQ(c.x, axes[f].x);
+        EXPECT_EQ(c.y, axes[f].y);
+        EXPECT_EQ(c.z, axes[f].z);
+    }
+}
+
+}  // namespace
+}  // namespace shprobe
