@@ -54,6 +54,7 @@ set(SHPROBE_PUBLIC_HDRS
   include/shprobe/frame.h
   include/shprobe/latlong.h
   include/shprobe/cube.h
+  include/shprobe/layout.h
   include/shprobe/projection.h
   include/shprobe/image_source.h
   include/shprobe/diagnostics.h
@@ -69,6 +70,8 @@ set(SHPROBE_SRCS
   src/frame.cpp
   src/latlong.cpp
   src/cube.cpp
+  src/layout.cpp
+  src/openexr_cube.cpp
   src/projection.cpp
   src/image_source.cpp
   src/diagnostics.cpp

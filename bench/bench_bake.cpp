@@ -76,7 +76,7 @@ double decode_bands(const std::string& path) {
 double bake(const std::string& path) {
     const auto t0 = std::chrono::steady_clock::now();
     shprobe::BakeOptions o;
-    o.input = path;
+    o.inputs = {path};
     const shprobe::BakeResult r = shprobe::bake(o);
     if (!(r.radiance.values[0][0] > 0)) std::abort();
     return seconds_since(t0);

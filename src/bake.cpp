@@ -1,11 +1,13 @@
 #include <shprobe/bake.h>
 
+#include <shprobe/cube.h>
 #include <shprobe/error.h>
 #include <shprobe/sha256.h>
 
 #include <algorithm>
 #include <cmath>
 #include <future>
+#include <limits>
 #include <thread>
 
 namespace shprobe {
@@ -13,10 +15,35 @@ namespace shprobe {
 void validate(const BakeOptions& o) {
     if (o.order < 0 || o.order > max_bake_order)
         throw_usage("--order: " + std::to_string(o.order) + " is outside 0.." + std::to_string(max_bake_order));
-    if (o.threads < 0) throw_usage("--threads: must be at least 1 (or 0 for every core)");
+    if (o.threads < 0 || o.threads > max_threads)
+        throw_usage("--threads: " + std::to_string(o.threads) + " is outside 1.." + std::to_string(max_threads) + " (or 0 for every core)");
     if (!std::isfinite(o.frame.yaw_degrees)) throw_usage("--yaw: must be a finite number of degrees");
-    if (o.nonfinite.policy == NonFinitePolicy::clamp && !(std::isfinite(o.nonfinite.clamp_value) && o.nonfinite.clamp_value >= 0))
-        throw_usage("--nonfinite: clamp=V needs a finite V >= 0");
+    if (o.nonfinite.policy == NonFinitePolicy::clamp &&
+        !(std::isfinite(o.nonfinite.clamp_value) && o.nonfinite.clamp_value >= 0 && o.nonfinite.clamp_value <= std::numeric_limits<float>::max()))
+        throw_usage("--nonfinite: clamp=V needs 0 <= V <= 3.4028235e38 (texels are 32-bit floats)");
+    if (o.inputs.empty()) throw_usage("MAP: no input given");
+    if (o.inputs.size() == 6 && o.layout != Layout::faces)
+        throw_usage("six inputs are six cube faces only with --layout faces (in +X, -X, +Y, -Y, +Z, -Z order)");
+    if (o.inputs.size() != 1 && o.inputs.size() != 6)
+        throw_usage("MAP: give one map, one path with a {face} placeholder, or six face files; got " + std::to_string(o.inputs.size()));
+    if (o.layout == Layout::faces && o.inputs.size() == 1 && !has_face_placeholder(o.inputs[0]))
+        throw_usage("--layout faces: give six face files, or one path with a {face} placeholder");
+    if (o.inputs.size() == 1 && has_face_placeholder(o.inputs[0]) && o.layout != Layout::automatic && o.layout != Layout::faces)
+        throw_usage("--layout " + to_string(o.layout) + ": the input has a {face} placeholder, which names six face files");
+    if (o.face_names && !(o.inputs.size() == 1 && has_face_placeholder(o.inputs[0])))
+        throw_usage("--face-names: only with a path that has a {face} placeholder");
+    bool transformed = false;
+    for (const FaceTransform& t : o.face_transforms) {
+        if (t.rotate_cw != 0 && t.rotate_cw != 90 && t.rotate_cw != 180 && t.rotate_cw != 270)
+            throw_usage("--face-rotate: the angle must be 0, 90, 180 or 270");
+        transformed = transformed || !t.is_identity();
+    }
+    if (transformed && o.layout != Layout::automatic && !is_cube_layout(o.layout))
+        throw_usage("--face-rotate/--face-flip: only for cube layouts, not --layout " + to_string(o.layout));
+}
+
+SHCoefficients canonical_to_output_frame(const SHCoefficients& canonical, const FrameOptions& frame) {
+    return SHRotation(canonical.order, frame_matrix(frame)).apply(canonical);
 }
 
 SHCoefficients to_output_frame(const SHCoefficients& pole_frame, const FrameOptions& frame) {
@@ -52,6 +79,192 @@ std::string texel_name(const TexelPosition& p, const std::vector<std::string>& c
     return "(" + std::to_string(p.x) + ", " + std::to_string(p.y) + ", " + ch + ")";
 }
 
+// One job in flight on a background thread (or none: run on the caller).
+class Pipeline {
+public:
+    explicit Pipeline(bool background) : background_(background) {}
+    ~Pipeline() {
+        if (inflight_.valid()) inflight_.wait();
+    }
+    template <typename F>
+    void submit(F&& job) {
+        wait();
+        if (background_)
+            inflight_ = std::async(std::launch::async, std::forward<F>(job));
+        else
+            job();
+    }
+    void wait() {
+        if (inflight_.valid()) inflight_.get();
+    }
+
+private:
+    bool background_;
+    std::future<void> inflight_;
+};
+
+struct Context {
+    const BakeOptions& options;
+    int threads;
+    int internal_order;
+    ReadOptions read;
+};
+
+void fail_nonfinite(const std::string& path, std::uint64_t count, const std::string& where) {
+    throw_bad_input("read: " + quote(path) + ": " + std::to_string(count) + " non-finite texel value(s) (NaN or infinity), the first at texel " +
+                    where + "; use --nonfinite zero or --nonfinite clamp=V to bake anyway");
+}
+
+// The lat-long path: one file, streamed through the lat-long projector.
+Projection bake_latlong(const Context& ctx, ImageSource& source, SourceDescription& desc) {
+    const ImageInfo& info = source.info();
+    const std::string& path = info.path;
+    desc.convention = info.envmap == "latlong" ? LatLongConvention::openexr : LatLongConvention::cells;
+    if (info.width != 2 * info.height)
+        throw_bad_input("read: " + quote(path) + ": " + std::to_string(info.width) + "x" + std::to_string(info.height) +
+                        " is not a 2:1 lat-long map (width must be twice the height)");
+    if (desc.convention == LatLongConvention::openexr && info.height < 2)
+        throw_bad_input("read: " + quote(path) + ": an OpenEXR lat-long map needs at least 4x2 texels");
+    if (desc.convention == LatLongConvention::openexr && ctx.options.note)
+        ctx.options.note("layout: OpenEXR envmap attribute is latlong: using Imf::LatLongMap's mapping (+X left of +Z)");
+    std::vector<float> buffers[2];  // before the projector: it may still read them while unwinding
+    LatLongProjector projector(info.width, info.height, ctx.internal_order, ctx.threads - 1, ctx.options.nonfinite, desc.convention);
+    const int bands = source.band_count();
+    for (int k = 0; k < bands; ++k) {
+        projector.submit(source.read_band(k, buffers[k % 2]));
+        if (ctx.options.progress) ctx.options.progress(static_cast<double>(k + 1) / bands);
+    }
+    Projection p = projector.result();
+    if (p.census.nonfinite > 0 && ctx.options.nonfinite.policy == NonFinitePolicy::error)
+        fail_nonfinite(path, p.census.nonfinite, texel_name(*p.census.first_nonfinite, info.channels_used));
+    p.pole_frame = to_output_frame(p.pole_frame, ctx.options.frame);
+    return p;
+}
+
+// Cube layouts stored in one image: bands of the image split into rows of the faces they cross.
+Projection bake_cube_image(const Context& ctx, ImageSource& source, SourceDescription& desc) {
+    const ImageInfo& info = source.info();
+    const CubeArrangement arr = cube_arrangement(desc.layout, info.width, info.height, info.path, ctx.options.face_transforms);
+    if (info.data_x != 0 || info.data_y != 0 || info.data_width != info.width || info.data_height != info.height)
+        throw_bad_input("read: " + quote(info.path) + ": a cube layout needs the data window to cover the whole image");
+    desc.face_size = arr.face_size;
+    desc.grid = arr.grid;
+    std::array<Mat3, 6> frames{};
+    for (const FaceRegion& r : arr.faces) frames[static_cast<std::size_t>(r.face)] = r.frame;
+    desc.face_frames = frames;
+    for (const BlankRegion& b : arr.blanks) desc.blanks.push_back({b.name, 0});
+
+    std::vector<float> buffers[2];  // before the pipeline, which drains on destruction
+    CubeProjector projector(arr.face_size, ctx.internal_order, frames, arr.grid, ctx.options.nonfinite);
+    Pipeline pipeline(ctx.threads > 1);
+    const int bands = source.band_count();
+    for (int k = 0; k < bands; ++k) {
+        const RowBand band = source.read_band(k, buffers[k % 2]);
+        pipeline.submit([&, band] {
+            for (const FaceRegion& r : arr.faces) {
+                const int r0 = std::max(band.first_row, r.y), r1 = std::min(band.first_row + band.rows, r.y + arr.face_size);
+                if (r1 <= r0) continue;
+                RowBand fb;
+                fb.first_row = r0 - r.y;
+                fb.rows = r1 - r0;
+                fb.first_column = 0;
+                fb.end_column = arr.face_size;
+                fb.channels = band.channels;
+                fb.row_stride = band.row_stride;
+                fb.data = band.data + static_cast<std::size_t>(r0 - band.first_row) * band.row_stride + static_cast<std::size_t>(r.x) * band.channels;
+                projector.add_face_rows(r.face, fb);
+            }
+            for (std::size_t b = 0; b < arr.blanks.size(); ++b) {
+                const BlankRegion& br = arr.blanks[b];
+                const int r0 = std::max(band.first_row, br.y), r1 = std::min(band.first_row + band.rows, br.y + br.height);
+                for (int y = r0; y < r1; ++y) {
+                    const float* row = band.data + static_cast<std::size_t>(y - band.first_row) * band.row_stride + static_cast<std::size_t>(br.x) * band.channels;
+                    for (int i = 0; i < br.width * band.channels; i += band.channels) {
+                        bool nonzero = false;
+                        for (int c = 0; c < band.channels; ++c) nonzero = nonzero || row[i + c] != 0.0f;
+                        desc.blanks[b].nonzero_texels += nonzero ? 1 : 0;
+                    }
+                }
+            }
+        });
+        if (ctx.options.progress) ctx.options.progress(static_cast<double>(k + 1) / bands);
+    }
+    pipeline.wait();
+    Projection p = projector.result();
+    if (p.census.nonfinite > 0 && ctx.options.nonfinite.policy == NonFinitePolicy::error) {
+        std::optional<TexelPosition> first;
+        for (const FaceRegion& r : arr.faces) {
+            const auto& f = projector.face_census(r.face).first_nonfinite;
+            if (!f) continue;
+            const TexelPosition at{r.x + f->x, r.y + f->y, f->channel};
+            if (!first || std::pair(at.y, at.x) < std::pair(first->y, first->x)) first = at;
+        }
+        fail_nonfinite(info.path, p.census.nonfinite, texel_name(*first, info.channels_used));
+    }
+    for (const BlankReport& b : desc.blanks)
+        if (b.nonzero_texels > 0 && ctx.options.warning)
+            ctx.options.warning(quote(info.path) + ": the " + b.region + " of the " + to_string(desc.layout) + " holds " +
+                             std::to_string(b.nonzero_texels) + " non-zero texel(s); they are not part of any face and were ignored");
+    p.pole_frame = canonical_to_output_frame(p.pole_frame, ctx.options.frame);
+    return p;
+}
+
+// Six face files, one after the other.
+Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>& paths, SourceDescription& desc) {
+    std::array<std::unique_ptr<ImageSource>, 6> sources;
+    int size = 0;
+    for (int f = 0; f < 6; ++f) {
+        sources[static_cast<std::size_t>(f)] = ImageSource::open(paths[static_cast<std::size_t>(f)], ctx.read);
+        const ImageInfo& info = sources[static_cast<std::size_t>(f)]->info();
+        if (info.width != info.height)
+            throw_bad_input("read: " + quote(info.path) + ": face " + cube_face_names[static_cast<std::size_t>(f)] + " is " +
+                            std::to_string(info.width) + "x" + std::to_string(info.height) + ", not square");
+        if (f == 0) size = info.width;
+        if (info.width != size)
+            throw_bad_input("read: " + quote(info.path) + ": face " + cube_face_names[static_cast<std::size_t>(f)] + " is " +
+                            std::to_string(info.width) + "x" + std::to_string(info.height) + " but face +X is " + std::to_string(size) +
+                            "x" + std::to_string(size) + "; faces must all be the same size");
+        if (info.data_x != 0 || info.data_y != 0 || info.data_width != info.width || info.data_height != info.height)
+            throw_bad_input("read: " + quote(info.path) + ": a face needs its data window to cover the whole image");
+    }
+    std::array<Mat3, 6> frames{};
+    for (int f = 0; f < 6; ++f) {
+        const FaceTransform& t = ctx.options.face_transforms[static_cast<std::size_t>(f)];
+        frames[static_cast<std::size_t>(f)] = transformed_face_frame(standard_face_frame(f), t.rotate_cw, t.flip_x, t.flip_y);
+    }
+    desc.face_size = size;
+    desc.face_frames = frames;
+    std::vector<float> buffers[2];
+    CubeProjector projector(size, ctx.internal_order, frames, CubeGrid::cells, ctx.options.nonfinite);
+    Pipeline pipeline(ctx.threads > 1);
+    int done = 0, total = 0;
+    for (const auto& s : sources) total += s->band_count();
+    for (int f = 0; f < 6; ++f) {
+        ImageSource& src = *sources[static_cast<std::size_t>(f)];
+        for (int k = 0; k < src.band_count(); ++k, ++done) {
+            const RowBand band = src.read_band(k, buffers[done % 2]);
+            pipeline.submit([&projector, f, band] { projector.add_face_rows(f, band); });
+            if (ctx.options.progress) ctx.options.progress(static_cast<double>(done + 1) / total);
+        }
+    }
+    pipeline.wait();
+    for (int f = 0; f < 6; ++f) {
+        SourceFile sf;
+        sf.path = paths[static_cast<std::size_t>(f)];
+        sf.image = sources[static_cast<std::size_t>(f)]->info();
+        sf.face = cube_face_names[static_cast<std::size_t>(f)];
+        desc.files.push_back(sf);
+    }
+    Projection p = projector.result();
+    if (p.census.nonfinite > 0 && ctx.options.nonfinite.policy == NonFinitePolicy::error)
+        for (int f = 0; f < 6; ++f)
+            if (const auto& first = projector.face_census(f).first_nonfinite)
+                fail_nonfinite(paths[static_cast<std::size_t>(f)], p.census.nonfinite,
+                               texel_name(*first, sources[static_cast<std::size_t>(f)]->info().channels_used));
+    p.pole_frame = canonical_to_output_frame(p.pole_frame, ctx.options.frame);
+    return p;
+}
+
 }  // namespace
 
 BakeResult bake(const BakeOptions& options) {
@@ -60,64 +273,79 @@ BakeResult bake(const BakeOptions& options) {
     result.options = options;
     result.options.progress = nullptr;
     result.options.note = nullptr;
+    result.options.warning = nullptr;
     const int threads = resolve_threads(options.threads);
+    Context ctx{options, threads, options.estimate_truncation ? std::min(max_order, std::max(options.order + 2, 8)) : options.order,
+                options.read};
+    ctx.read.threads = threads;
+    SourceDescription& desc = result.source;
+    auto note = [&](const std::string& s) {
+        if (options.note) options.note(s);
+    };
 
-    ReadOptions read = options.read;
-    read.threads = threads;
-    std::unique_ptr<ImageSource> source = ImageSource::open(options.input, read);
-    const ImageInfo& info = source->info();
-    const std::string& path = options.input;
-
-    LatLongConvention convention = LatLongConvention::cells;
-    if (info.envmap == "cube")
-        throw_bad_input("read: " + quote(path) + ": the OpenEXR envmap attribute says cube; only lat-long maps are baked so far");
-    if (info.envmap == "latlong") {
-        convention = LatLongConvention::openexr;
-        if (options.note) options.note("layout: OpenEXR envmap attribute is latlong: using Imf::LatLongMap's mapping (+X left of +Z)");
-    }
-    if (info.width != 2 * info.height)
-        throw_bad_input("read: " + quote(path) + ": " + std::to_string(info.width) + "x" + std::to_string(info.height) +
-                        " is not a 2:1 lat-long map (width must be twice the height)");
-    if (convention == LatLongConvention::openexr && (info.width < 2 || info.height < 2))
-        throw_bad_input("read: " + quote(path) + ": an OpenEXR lat-long map needs at least 2x2 texels");
-
-    // The content hash runs beside the decoder, on its own read of the file.
-    std::future<std::string> hash = std::async(std::launch::async, [&path] { return sha256_file(path); });
-
-    const int internal_order = options.estimate_truncation ? std::min(max_order, std::max(options.order + 2, 8)) : options.order;
-    // One thread decodes; the others project (with one thread, the decoder projects between bands).
-    LatLongProjector projector(info.width, info.height, internal_order, threads - 1, options.nonfinite, convention);
-    std::vector<float> buffers[2];
-    const int bands = source->band_count();
-    try {
-        for (int k = 0; k < bands; ++k) {
-            const RowBand band = source->read_band(k, buffers[k % 2]);
-            projector.submit(band);
-            if (options.progress) options.progress(static_cast<double>(k + 1) / bands);
+    Projection projection;
+    std::vector<std::string> hashed;
+    if (options.inputs.size() == 6 || has_face_placeholder(options.inputs[0])) {
+        desc.layout = Layout::faces;
+        std::array<std::string, 6> paths;
+        if (options.inputs.size() == 6) {
+            std::copy(options.inputs.begin(), options.inputs.end(), paths.begin());
+            desc.layout_reason = "--layout faces";
+        } else {
+            const FaceFiles ff = resolve_face_pattern(options.inputs[0], options.face_names);
+            paths = ff.paths;
+            desc.face_spelling = ff.spelling;
+            desc.layout_reason = "{face} placeholder";
+            note("layout: faces from " + quote(options.inputs[0]) + ", spelled " + ff.spelling);
         }
-        projector.wait();
-    } catch (...) {
+        hashed.assign(paths.begin(), paths.end());
+        auto hashes = std::async(std::launch::async, [hashed] {
+            std::vector<std::string> h;
+            for (const std::string& p : hashed) h.push_back(sha256_file(p));
+            return h;
+        });
+        projection = bake_face_files(ctx, paths, desc);
+        const std::vector<std::string> h = hashes.get();
+        for (std::size_t i = 0; i < desc.files.size(); ++i) desc.files[i].sha256 = h[i];
+    } else {
+        const std::string& path = options.inputs[0];
+        std::unique_ptr<ImageSource> source = ImageSource::open(path, ctx.read);
+        const ImageInfo& info = source->info();
+        std::future<std::string> hash = std::async(std::launch::async, [path] { return sha256_file(path); });
         try {
-            hash.wait();
+            if (options.layout == Layout::automatic) {
+                std::tie(desc.layout, desc.layout_reason) = detect_layout(info.width, info.height, info.envmap, path);
+            } else {
+                desc.layout = options.layout;
+                desc.layout_reason = "--layout";
+                const bool contradicts = (info.envmap == "latlong" && desc.layout != Layout::latlong) ||
+                                         (info.envmap == "cube" && desc.layout != Layout::exr_cube);
+                if (contradicts && !options.force_layout)
+                    throw_bad_input("layout: " + quote(path) + ": --layout " + to_string(desc.layout) + " contradicts the file's OpenEXR envmap attribute (" +
+                                    info.envmap + "); add --force-layout to override it");
+                if (desc.layout == Layout::exr_cube && info.envmap != "cube" && !options.force_layout)
+                    throw_bad_input("layout: " + quote(path) + ": --layout exr-cube needs an OpenEXR file whose envmap attribute is cube; add --force-layout to read it so anyway");
+            }
+            note("layout: " + to_string(desc.layout) + " (" + desc.layout_reason + ")");
+            if (desc.layout == Layout::latlong)
+                projection = bake_latlong(ctx, *source, desc);
+            else if (is_cube_layout(desc.layout))
+                projection = bake_cube_image(ctx, *source, desc);
+            else
+                throw_bad_input("layout: " + quote(path) + ": the " + to_string(desc.layout) + " layout is not available in this version");
         } catch (...) {
+            try {
+                hash.wait();
+            } catch (...) {
+            }
+            throw;
         }
-        throw;
+        desc.files.push_back({path, hash.get(), info, ""});
     }
-    Projection projection = projector.result();
-    result.source.sha256 = hash.get();
-    result.source.image = info;
-    result.source.convention = convention;
+
     result.census = projection.census;
-
-    if (projection.census.nonfinite > 0 && options.nonfinite.policy == NonFinitePolicy::error) {
-        throw_bad_input("read: " + quote(path) + ": " + std::to_string(projection.census.nonfinite) +
-                        " non-finite texel value(s) (NaN or infinity), the first at texel " +
-                        texel_name(*projection.census.first_nonfinite, info.channels_used) +
-                        "; use --nonfinite zero or --nonfinite clamp=V to bake anyway");
-    }
-
     result.frame_matrix = frame_matrix(options.frame);
-    const SHCoefficients full = to_output_frame(projection.pole_frame, options.frame);
+    const SHCoefficients& full = projection.pole_frame;
     result.radiance = full.truncated(options.order);
     result.irradiance = irradiance_from_radiance(result.radiance);
     result.minimum = minimum_irradiance(result.irradiance);

@@ -8,6 +8,7 @@ namespace shprobe {
 std::pair<double, double> cos_sin_degrees(double degrees) {
     double r = std::fmod(degrees, 360.0);
     if (r < 0) r += 360.0;
+    if (r >= 360.0) r = 0.0;  // −1e-20 + 360 rounds to 360
     if (r == 0.0) return {1.0, 0.0};
     if (r == 90.0) return {0.0, 1.0};
     if (r == 180.0) return {-1.0, 0.0};

@@ -8,12 +8,15 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <cctype>
 #include <filesystem>
 #include <sstream>
 
 namespace shprobe {
 
 namespace {
+
+constexpr int max_dimension = 1 << 18;
 
 std::string join(const std::vector<std::string>& v) {
     std::string s;
@@ -70,6 +73,16 @@ public:
             throw_bad_input("read: " + quote(path) + ": the image has no texels (" + std::to_string(spec.width) + "x" +
                             std::to_string(spec.height) + ", " + std::to_string(spec.nchannels) + " channels)");
 
+        // A header that claims far more texels than its bytes could hold (no codec packs a texel into
+        // less than 1/65536 of a byte) is refused before anything is allocated for it.
+        const std::uintmax_t file_bytes = std::filesystem::file_size(path);
+        const double texels = static_cast<double>(spec.width) * static_cast<double>(spec.height);
+        if (texels > 65536.0 * static_cast<double>(file_bytes) + 1048576.0)
+            throw_bad_input("read: " + quote(path) + ": header claims " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+                            " texels; the file holds " + std::to_string(file_bytes) + " bytes");
+        if (spec.width > max_dimension || spec.height > max_dimension)
+            throw_bad_input("read: " + quote(path) + ": " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
+                            " is larger than shprobe's bound of " + std::to_string(max_dimension) + " texels a side");
         info_.envmap = envmap_kind(spec.get_string_attribute("textureformat"));
         // An OpenEXR environment map is its data window (its display window is one cube face).
         const bool whole_data = !info_.envmap.empty();
@@ -179,7 +192,7 @@ private:
         if (r >= 0 && g >= 0 && b >= 0) {
             picked_ = {r, g, b};
             info_.channels_used = {"R", "G", "B"};
-        } else if (spec.nchannels == 1) {
+        } else if (spec.nchannels == 1 && !is_not_colour(spec.channel_name(0))) {
             picked_ = {0};
             info_.channels_used = {spec.channel_name(0)};
         } else {
@@ -189,6 +202,11 @@ private:
         }
         read_begin_ = *std::min_element(picked_.begin(), picked_.end());
         read_end_ = *std::max_element(picked_.begin(), picked_.end()) + 1;
+    }
+
+    static bool is_not_colour(std::string name) {
+        std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+        return name == "a" || name == "alpha" || name == "z" || name == "depth";
     }
 
     bool scratch_needed() const {

@@ -110,15 +110,16 @@ LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConven
 
     // Fourier series of g_lm(θ) = Q_l^m(cos θ) sin θ, degree ≤ order + 1.
     const int kmax = order + 1;
-    const int samples = order + 3;
+    // Band l uses its own M = l + 3 samples, so its bits do not depend on the order asked for.
     std::vector<double> coeff(zonal_count_ * static_cast<std::size_t>(kmax + 1), 0.0);
     {
         std::vector<double> q(zonal_count_);
-        for (int sidx = 0; sidx < samples; ++sidx) {
-            const long long p = 2LL * sidx + 1, den = 2LL * samples;  // θ_s = π (s + ½)/M
-            const auto [ct, st] = cos_sin_pi_ratio(p, den);
-            legendre_polynomials(order, ct, q.data());
-            for (int l = 0; l <= order; ++l)
+        for (int l = 0; l <= order; ++l) {
+            const int samples = l + 3;
+            for (int sidx = 0; sidx < samples; ++sidx) {
+                const long long p = 2LL * sidx + 1, den = 2LL * samples;  // θ_s = π (s + ½)/M
+                const auto [ct, st] = cos_sin_pi_ratio(p, den);
+                legendre_polynomials(l, ct, q.data());
                 for (int m = 0; m <= l; ++m) {
                     const std::size_t z = static_cast<std::size_t>(l * (l + 1) / 2 + m);
                     const double g = q[z] * std::pow(st, m) * st;
@@ -132,6 +133,7 @@ LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConven
                         }
                     }
                 }
+            }
         }
     }
 
@@ -166,6 +168,37 @@ LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConven
             for (std::size_t z = 0; z < zonal_count_; ++z) row[z] = g_next[z] - g_prev[z];
         }
         std::swap(g_prev, g_next);
+    }
+
+    // Near the poles Q_l^m sin θ ~ sin^(m+1) θ is far smaller than the antiderivative it is the
+    // difference of, and the difference loses relative precision (1 % for l = m = 2 in the top row of
+    // an 8192-row map). For m ≥ 1 on narrow rows, integrate directly instead: the integrand is a
+    // trigonometric polynomial of degree ≤ K+1 on a row of width ≤ π/(4(K+1)), where 12 Gauss–Legendre
+    // nodes leave an error below 1e-30 of its size, and every node is evaluated without cancellation.
+    // (m = 0 keeps the telescoping rows that make the furnace exact; for m ≥ 1 the column factors
+    // sum to exactly zero around the circle, so the furnace is exact either way.)
+    if (order >= 1 && height >= 4 * (order + 1)) {
+        const GaussLegendre gl = gauss_legendre(12);
+        std::vector<double> q(zonal_count_);
+        for (int j = 0; j < height; ++j) {
+            const double t0 = std::numbers::pi * static_cast<double>(row_numerator(convention, height, j)) / static_cast<double>(rq);
+            const double t1 = std::numbers::pi * static_cast<double>(row_numerator(convention, height, j + 1)) / static_cast<double>(rq);
+            double* row = rows_.data() + static_cast<std::size_t>(j) * zonal_count_;
+            std::vector<double> sum(zonal_count_, 0.0);
+            for (std::size_t n = 0; n < gl.nodes.size(); ++n) {
+                const double theta = t0 + (t1 - t0) * 0.5 * (gl.nodes[n] + 1);
+                const double w = gl.weights[n] * 0.5 * (t1 - t0);
+                const double st = std::sin(theta);
+                legendre_polynomials(order, std::cos(theta), q.data());
+                double sm = 1.0;  // sin^m θ
+                for (int m = 1; m <= order; ++m) {
+                    sm *= st;
+                    for (int l = m; l <= order; ++l) sum[static_cast<std::size_t>(zonal_index(l, m))] += w * q[static_cast<std::size_t>(zonal_index(l, m))] * sm * st;
+                }
+            }
+            for (int m = 1; m <= order; ++m)
+                for (int l = m; l <= order; ++l) row[zonal_index(l, m)] = sum[static_cast<std::size_t>(zonal_index(l, m))];
+        }
     }
 }
 

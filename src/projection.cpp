@@ -52,7 +52,8 @@ constexpr int m_chunk = 3;  // m values summed per pass: 9 accumulators + 4 oper
 // identical bits, and so does every machine.
 //
 //   deinterleave: n texels (1 or 3 channels of float) → planes of doubles, zero-padded to a multiple
-//                 of 4; returns the smallest value seen (NaN never wins).
+//                 of 4; returns the smallest value seen (meaningless for rows with NaN, which are
+//                 rescanned texel by texel anyway).
 //   accumulate:   acc[(m·3 + c)·4 + k] += plane_c[i] · phi_m[i] over the block, for m < nm and the
 //                 `planes` channels present (1 for grey).
 
@@ -324,7 +325,10 @@ struct LatLongProjector::Impl {
 
     ~Impl() {
         {
-            std::lock_guard lock(mutex);
+            // Drain: a band may still be in flight when an exception unwinds the caller.
+            std::unique_lock lock(mutex);
+            accepting = false;
+            work_done.wait(lock, [&] { return busy == 0; });
             stopping = true;
         }
         work_ready.notify_all();

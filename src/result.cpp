@@ -49,25 +49,59 @@ json to_json(const BakeResult& r) {
                     {"mirror_x", r.options.frame.mirror_x},
                     {"up", to_string(r.options.frame.up)},
                     {"matrix", matrix}};
-    doc["colorspace"] = {{"name", r.source.image.colorspace.empty() ? "unspecified" : r.source.image.colorspace},
-                         {"origin", r.source.image.colorspace.empty() ? "none: the file does not say" : "file metadata (oiio:ColorSpace)"},
+    const std::string colorspace = r.source.files.empty() ? "" : r.source.files[0].image.colorspace;
+    doc["colorspace"] = {{"name", colorspace.empty() ? "unspecified" : colorspace},
+                         {"origin", colorspace.empty() ? "none: the file does not say" : "file metadata (oiio:ColorSpace)"},
                          {"converted", false}};
-    const ImageInfo& im = r.source.image;
-    json mapping = {{"convention", convention_name(r.source.convention)}};
-    if (r.source.convention == LatLongConvention::openexr)
-        mapping["note"] = "OpenEXR envmap=latlong: Imf::LatLongMap, the mirror image of the canonical frame (+X left of +Z)";
-    doc["source"] = {{"path", r.options.input},
-                     {"sha256", r.source.sha256},
-                     {"format", im.format},
-                     {"layout", r.source.layout},
-                     {"mapping", mapping},
-                     {"width", im.width},
-                     {"height", im.height},
-                     {"data_window", {{"x", im.data_x}, {"y", im.data_y}, {"width", im.data_width}, {"height", im.data_height}}},
-                     {"channels_in_file", im.file_channels},
-                     {"channels_used", im.channels_used},
-                     {"pixel_type", im.pixel_type}};
+    const SourceDescription& src = r.source;
+    json source = {{"layout", to_string(src.layout)}, {"layout_decided_by", src.layout_reason}};
+    if (src.layout == Layout::latlong) {
+        json mapping = {{"convention", convention_name(src.convention)}};
+        if (src.convention == LatLongConvention::openexr)
+            mapping["note"] = "OpenEXR envmap=latlong: Imf::LatLongMap, the mirror image of the canonical frame (+X left of +Z)";
+        source["mapping"] = mapping;
+    }
+    if (is_cube_layout(src.layout)) {
+        source["face_size"] = src.face_size;
+        source["face_grid"] = src.grid == CubeGrid::points ? "points (Imf::CubeMap: pixel centres on the face edges)" : "cells";
+        if (!src.face_spelling.empty()) source["face_spelling"] = src.face_spelling;
+        json frames = json::object();
+        for (int f = 0; f < 6; ++f) {
+            json m = json::array();
+            for (const auto& row : src.face_frames[static_cast<std::size_t>(f)]) m.push_back({row[0], row[1], row[2]});
+            frames[cube_face_names[static_cast<std::size_t>(f)]] = m;
+        }
+        source["face_frames"] = frames;
+        json transforms = json::object();
+        for (int f = 0; f < 6; ++f) {
+            const FaceTransform& t = r.options.face_transforms[static_cast<std::size_t>(f)];
+            if (!t.is_identity())
+                transforms[cube_face_names[static_cast<std::size_t>(f)]] = {{"rotate_cw", t.rotate_cw}, {"flip_x", t.flip_x}, {"flip_y", t.flip_y}};
+        }
+        source["face_transforms"] = transforms;
+        json blanks = json::array();
+        for (const BlankReport& b : src.blanks) blanks.push_back({{"region", b.region}, {"nonzero_texels", b.nonzero_texels}});
+        source["blank_regions"] = blanks;
+    }
+    json files = json::array();
+    for (const SourceFile& f : src.files) {
+        const ImageInfo& im = f.image;
+        json j = {{"path", f.path}, {"sha256", f.sha256}};
+        if (!f.face.empty()) j["face"] = f.face;
+        j["format"] = im.format;
+        j["width"] = im.width;
+        j["height"] = im.height;
+        j["data_window"] = {{"x", im.data_x}, {"y", im.data_y}, {"width", im.data_width}, {"height", im.data_height}};
+        j["channels_in_file"] = im.file_channels;
+        j["channels_used"] = im.channels_used;
+        j["pixel_type"] = im.pixel_type;
+        files.push_back(j);
+    }
+    source["files"] = files;
+    doc["source"] = source;
     doc["options"] = {{"order", r.options.order},
+                      {"layout", to_string(r.options.layout)},
+                      {"force_layout", r.options.force_layout},
                       {"nonfinite", to_string(r.options.nonfinite)},
                       {"estimate_truncation", r.options.estimate_truncation}};
     doc["radiance"] = coefficients(r.radiance);

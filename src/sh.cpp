@@ -216,23 +216,25 @@ GaussLegendre gauss_legendre(int n) {
 SHRotation::SHRotation(int order, const Mat3& t) : order_(order), bands_(static_cast<std::size_t>(order + 1)) {
     if (order < 0 || order > max_order + 8) throw Error(ExitCode::internal, "SHRotation: order out of range");
     for (int l = 0; l <= order; ++l) bands_[static_cast<std::size_t>(l)].assign(static_cast<std::size_t>((2 * l + 1) * (2 * l + 1)), 0.0);
-    // One quadrature exact for degree 2·order serves every band at once.
-    const GaussLegendre gl = gauss_legendre(order + 1);
-    const int nphi = 2 * order + 2;
+    // Band 0 is invariant: exactly 1. Band l ≥ 1 by its own quadrature, exact for degree 2l, so its
+    // bits do not depend on how many bands were asked for.
+    bands_[0][0] = 1.0;
     std::vector<double> yu(static_cast<std::size_t>(coefficient_count(order)));
     std::vector<double> ytu(yu.size());
-    for (std::size_t iz = 0; iz < gl.nodes.size(); ++iz) {
-        const double z = gl.nodes[iz];
-        const double s = std::sqrt(std::max(0.0, 1 - z * z));
-        for (int ip = 0; ip < nphi; ++ip) {
-            const double phi = 2 * std::numbers::pi * (ip + 0.5) / nphi;
-            const Vec3 u{s * std::cos(phi), s * std::sin(phi), z};
-            const double w = gl.weights[iz] * 2 * std::numbers::pi / nphi;
-            eval_basis(order, u, yu.data());
-            eval_basis(order, t * u, ytu.data());
-            for (int l = 0; l <= order; ++l) {
-                std::vector<double>& d = bands_[static_cast<std::size_t>(l)];
-                const int n = 2 * l + 1, base = l * l;
+    for (int l = 1; l <= order; ++l) {
+        const GaussLegendre gl = gauss_legendre(l + 1);
+        const int nphi = 2 * l + 2;
+        std::vector<double>& d = bands_[static_cast<std::size_t>(l)];
+        const int n = 2 * l + 1, base = l * l;
+        for (std::size_t iz = 0; iz < gl.nodes.size(); ++iz) {
+            const double z = gl.nodes[iz];
+            const double s = std::sqrt(std::max(0.0, 1 - z * z));
+            for (int ip = 0; ip < nphi; ++ip) {
+                const double phi = 2 * std::numbers::pi * (ip + 0.5) / nphi;
+                const Vec3 u{s * std::cos(phi), s * std::sin(phi), z};
+                const double w = gl.weights[iz] * 2 * std::numbers::pi / nphi;
+                eval_basis(l, u, yu.data());
+                eval_basis(l, t * u, ytu.data());
                 for (int r = 0; r < n; ++r) {
                     const double a = w * ytu[static_cast<std::size_t>(base + r)];
                     for (int c = 0; c < n; ++c) d[static_cast<std::size_t>(r * n + c)] += a * yu[static_cast<std::size_t>(base + c)];

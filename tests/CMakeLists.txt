@@ -9,6 +9,7 @@ add_executable(shprobe_tests
   cli_test.cpp
   sha256_test.cpp
   cube_test.cpp
+  layout_test.cpp
   support.cpp
   support.h
 )

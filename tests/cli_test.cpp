@@ -78,11 +78,13 @@ TEST(Cli, BakesAnExrAndWritesTheDocumentedJson) {
     EXPECT_EQ(j.at("basis").at("order"), 2);
     EXPECT_EQ(j.at("basis").at("count"), 9);
     EXPECT_EQ(j.at("basis").at("condon_shortley_phase"), false);
-    EXPECT_EQ(j.at("source").at("path"), map);
-    EXPECT_EQ(j.at("source").at("sha256"), sha256_file(map));
-    EXPECT_EQ(j.at("source").at("width"), 256);
-    EXPECT_EQ(j.at("source").at("pixel_type"), "half");
+    const nlohmann::json& file = j.at("source").at("files").at(0);
+    EXPECT_EQ(file.at("path"), map);
+    EXPECT_EQ(file.at("sha256"), sha256_file(map));
+    EXPECT_EQ(file.at("width"), 256);
+    EXPECT_EQ(file.at("pixel_type"), "half");
     EXPECT_EQ(j.at("source").at("layout"), "latlong");
+    EXPECT_EQ(j.at("source").at("layout_decided_by"), "aspect ratio 2:1");
     EXPECT_EQ(j.at("diagnostics").at("texels"), 256 * 128);
 
     // The numbers: the same half texels through the library agree to rounding.
@@ -102,10 +104,11 @@ TEST(Cli, BakesAnExrAndWritesTheDocumentedJson) {
     EXPECT_GT(j.at("diagnostics").at("truncation").at("relative_rms").at(0).get<double>(), 0);
 }
 
+// 2048×1024 float RGB is 24 MiB: several bands of about 8 MiB, so the decode/projection pipeline runs.
 TEST(Cli, WritesToStdoutWithDashAndIsByteIdenticalForAnyThreadCount) {
     test::TempDir dir;
     const std::string map = dir.file("sky.exr");
-    test::write_image(map, sky(512, 256), {"float", "piz", 0, {}});
+    test::write_image(map, sky(2048, 1024), {"float", "piz", 0, {}});
     const test::ProcessResult one = run_shprobe({"bake", map, "-o", "-", "--threads", "1", "--order", "6"});
     ASSERT_EQ(one.exit_code, 0) << one.err;
     EXPECT_TRUE(one.err.empty()) << one.err;
@@ -123,7 +126,7 @@ TEST(Cli, DoublesReadBackExactly) {
     ASSERT_EQ(run_shprobe({"bake", map, "-o", out}).exit_code, 0);
     const nlohmann::json j = test::read_json_file(out);
     BakeOptions o;
-    o.input = map;
+    o.inputs = {map};
     const BakeResult r = bake(o);
     for (std::size_t i = 0; i < 9; ++i)
         for (int c = 0; c < 3; ++c) EXPECT_EQ(j.at("radiance").at(i).at(c).get<double>(), r.radiance.values[i][c]);
@@ -165,6 +168,38 @@ TEST(Cli, NonFiniteTexelsFailByDefaultNamingCountAndFirstTexel) {
     EXPECT_EQ(test::read_json_file(out).at("options").at("nonfinite"), "clamp=100");
 }
 
+// An OpenEXR lat-long file (envmap attribute) follows Imf::LatLongMap: +X to the left of +Z, pixel
+// centres on the seam and the poles. A bright patch left of centre lands in +L11.
+TEST(Cli, OpenExrLatLongFileFollowsOpenExrsMapping) {
+    test::TempDir dir;
+    const std::string map = dir.file("env.exr");
+    const int w = 128, h = 64;
+    test::Image im = test::constant_image(w, h, 0.0f);
+    for (int y = h / 2 - 3; y <= h / 2 + 3; ++y)
+        for (int x = w / 4 - 3; x <= w / 4 + 3; ++x)  // a quarter turn left of centre: OpenEXR's +X
+            for (int c = 0; c < 3; ++c) im.at(x, y, c) = 1;
+    {
+        auto out = OIIO::ImageOutput::create(map);
+        OIIO::ImageSpec spec(w, h, 3, OIIO::TypeFloat);
+        spec.attribute("textureformat", "LatLong Environment");
+        ASSERT_TRUE(out->open(map, spec));
+        ASSERT_TRUE(out->write_image(OIIO::TypeFloat, im.texels.data()));
+        ASSERT_TRUE(out->close());
+    }
+    const test::ProcessResult r = run_shprobe({"bake", map, "-v"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("Imf::LatLongMap"), std::string::npos) << r.err;
+    const nlohmann::json j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j.at("source").at("mapping").at("convention"), "openexr");
+    EXPECT_EQ(j.at("source").at("layout_decided_by"), "OpenEXR envmap attribute (latlong)");
+    const double l11 = j.at("radiance").at(3).at(0).get<double>(), l1m1 = j.at("radiance").at(1).at(0).get<double>(),
+                 l10 = j.at("radiance").at(2).at(0).get<double>();
+    EXPECT_GT(l11, 0);
+    // The patch sits a fraction of a texel off OpenEXR's +X (its pixel grid includes the seam).
+    EXPECT_LT(std::abs(l1m1), 0.05 * l11);
+    EXPECT_LT(std::abs(l10), 0.05 * l11);
+}
+
 TEST(Cli, NegativeTexelsAreReported) {
     test::TempDir dir;
     const std::string map = dir.file("neg.exr");
@@ -186,18 +221,29 @@ TEST(Cli, BadInputIsOneLineWithExitCodeThreeAndNoOutput) {
     std::ofstream(garbage) << "this is not an OpenEXR file at all, just text pretending";
     expect_failure({"bake", garbage, "-o", out}, bad_input, "garbage.exr", out);
 
+    // Large enough for several bands: the failure arrives while an earlier band is being projected.
     const std::string good = dir.file("good.exr");
-    test::write_image(good, sky(256, 128), {"float", "zip", 0, {}});
+    test::write_image(good, sky(2048, 1024), {"float", "zip", 0, {}});
     const std::string truncated = dir.file("truncated.exr");
     {
         const std::string bytes = test::read_text_file(good);
-        std::ofstream(truncated, std::ios::binary) << bytes.substr(0, bytes.size() / 2);
+        std::ofstream(truncated, std::ios::binary) << bytes.substr(0, bytes.size() * 6 / 10);
     }
-    expect_failure({"bake", truncated, "-o", out}, bad_input, "truncated.exr", out);
+    for (const char* threads : {"1", "2", "4"})
+        expect_failure({"bake", truncated, "-o", out, "--threads", threads}, bad_input, "truncated.exr", out);
 
-    const std::string square = dir.file("square.exr");
-    test::write_image(square, sky(64, 64));
-    expect_failure({"bake", square, "-o", out}, bad_input, "64x64 is not a 2:1 lat-long map", out);
+    const std::string bomb = dir.file("bomb.hdr");
+    std::ofstream(bomb, std::ios::binary) << "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\n-Y 11000000 +X 22000000\n";
+    expect_failure({"bake", bomb, "-o", out}, bad_input, "header claims 22000000x11000000 texels; the file holds", out);
+
+    const std::string alpha = dir.file("alpha.exr");
+    test::write_image(alpha, test::constant_image(64, 32, 1.0f, 1), {"float", "zip", 0, {"A"}});
+    expect_failure({"bake", alpha, "-o", out}, bad_input, "has 1 channels (A)", out);
+
+    const std::string odd = dir.file("odd.exr");
+    test::write_image(odd, sky(64, 40));
+    expect_failure({"bake", odd, "-o", out}, bad_input, "no layout has the size 64x40", out);
+    expect_failure({"bake", odd, "-o", out, "--layout", "latlong"}, bad_input, "64x40 is not a 2:1 lat-long map", out);
 
     const std::string two = dir.file("two.exr");
     test::Image im2 = test::constant_image(64, 32, 1.0f, 2);
@@ -279,6 +325,9 @@ TEST(Cli, UsageErrorsExitTwoAndNameTheFlag) {
     expect_failure({"frobnicate"}, usage, "frobnicate", out);
     expect_failure({}, usage, "subcommand", out);
     expect_failure({"bake", map, "-o", out, "-q", "-v"}, usage, "--quiet", out);
+    expect_failure({"bake", map, "-o", out, "--threads", "100000"}, usage, "--threads", out);
+    expect_failure({"bake", map, "-o", out, "--nonfinite", "clamp=1e39"}, usage, "--nonfinite", out);
+    expect_failure({"bake", map, "-o", map}, usage, "is the input map", map);
 }
 
 TEST(Cli, HelpAndVersion) {
@@ -320,7 +369,9 @@ TEST(Streaming, PeakMemoryIsBoundedAsTheMapGrows) {
     const long rss_growth_kib = b.max_rss_kib - a.max_rss_kib;
     RecordProperty("rss_small_kib", std::to_string(a.max_rss_kib));
     RecordProperty("rss_large_kib", std::to_string(b.max_rss_kib));
-    EXPECT_LT(rss_growth_kib, raw_growth_kib / 3) << a.max_rss_kib << " KiB -> " << b.max_rss_kib << " KiB";
+    // Two bands of about 8 MiB and the decoder's own buffers: measured 16–34 MiB. Holding the image
+    // would add all 90 MiB; half of it separates the two with room for allocator noise.
+    EXPECT_LT(rss_growth_kib, raw_growth_kib / 2) << a.max_rss_kib << " KiB -> " << b.max_rss_kib << " KiB";
     // And the large furnace is still exact.
     const nlohmann::json j = nlohmann::json::parse(b.out);
     EXPECT_NEAR(j.at("radiance").at(0).at(0).get<double>(), 2 * std::sqrt(std::numbers::pi), 1e-12 * 3.55);

@@ -152,7 +152,7 @@ TEST(ImageSource, DataWindowInsideDisplayWindow) {
         for (int x = 5; x < 25; ++x)
             for (int c = 0; c < 3; ++c) full.at(x, y, c) = 1;
     BakeOptions o;
-    o.input = path;
+    o.inputs = {path};
     o.threads = 1;
     const BakeResult r = bake(o);
     const SHCoefficients want = project_latlong(full.texels.data(), 64, 32, 2);

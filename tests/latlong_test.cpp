@@ -123,6 +123,24 @@ TEST(HotTexel, MatchesBruteForceTexelIntegral) {
     }
 }
 
+// At the poles of a tall map the texel integrals are tiny (Y_22 ~ sin²θ) and still exact relative to
+// themselves: 1e-9 of each coefficient's own size (plus 1e-14 of the texel's solid angle for the ones
+// that vanish).
+TEST(HotTexel, PoleTexelsOfATallMapAreRelativelyExact) {
+    const int w = 4096, h = 2048, order = 4;
+    for (auto [x, y] : {std::pair{5, 0}, {3000, 2047}, {100, 1}}) {
+        Image im = test::constant_image(w, h, 0.0f);
+        for (int c = 0; c < 3; ++c) im.at(x, y, c) = 1.0f;
+        const SHCoefficients got = project(im, order);
+        const double phi0 = 2 * pi * (double(x) / w - 0.5), phi1 = 2 * pi * (double(x + 1) / w - 0.5);
+        const SHCoefficients want = brute_force_cell(phi0, phi1, pi * y / h, pi * (y + 1) / h, order, cell_direction);
+        const double omega = latlong_texel_solid_angle(w, h, y);
+        for (std::size_t i = 0; i < want.values.size(); ++i)
+            EXPECT_NEAR(got.values[i][0], want.values[i][0], 1e-9 * std::abs(want.values[i][0]) + 1e-14 * omega)
+                << "index " << i << " texel " << x << ", " << y;
+    }
+}
+
 // Under OpenEXR's convention the hot texel's cell is the one around Imf::LatLongMap's pixel centre,
 // clipped to the sphere; its centre direction is OpenEXR's own.
 TEST(HotTexel, OpenExrConventionMatchesImfLatLongMap) {

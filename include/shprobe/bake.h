@@ -6,17 +6,27 @@
 #include <shprobe/frame.h>
 #include <shprobe/image_source.h>
 #include <shprobe/latlong.h>
+#include <shprobe/layout.h>
 #include <shprobe/projection.h>
 #include <shprobe/sh.h>
 
 #include <functional>
+#include <array>
+#include <cstdint>
 #include <optional>
+#include <vector>
 #include <string>
 
 namespace shprobe {
 
 struct BakeOptions {
-    std::string input;  // path of the map
+    // One map, one path with a {face} placeholder, or six face files (+X −X +Y −Y +Z −Z, with
+    // layout = faces).
+    std::vector<std::string> inputs;
+    Layout layout = Layout::automatic;
+    bool force_layout = false;  // let `layout` contradict an OpenEXR envmap attribute
+    std::array<FaceTransform, 6> face_transforms{};
+    std::optional<std::array<std::string, 6>> face_names;  // spellings for the {face} placeholder
     int order = 2;      // 0 … max_order
     int threads = 0;    // 0 = every core; the result does not depend on it
     FrameOptions frame;
@@ -28,13 +38,32 @@ struct BakeOptions {
     std::function<void(double)> progress;
     // Called with notes worth telling a user who asked for -v (one line each, no newline).
     std::function<void(const std::string&)> note;
+    // Called with warnings (non-zero data in a cross's blank regions, …), one line each.
+    std::function<void(const std::string&)> warning;
+};
+
+struct SourceFile {
+    std::string path;  // as given (or as the {face} placeholder resolved)
+    std::string sha256;
+    ImageInfo image;
+    std::string face;  // "+X" … for face files, else ""
+};
+
+struct BlankReport {
+    std::string region;
+    std::uint64_t nonzero_texels = 0;
 };
 
 struct SourceDescription {
-    ImageInfo image;
-    std::string sha256;
-    std::string layout = "latlong";
-    LatLongConvention convention = LatLongConvention::cells;
+    Layout layout = Layout::latlong;
+    std::string layout_reason;  // "--layout", "aspect ratio 4:3", "OpenEXR envmap attribute (cube)", …
+    std::vector<SourceFile> files;
+    LatLongConvention convention = LatLongConvention::cells;  // latlong
+    int face_size = 0;                                          // cube layouts
+    CubeGrid grid = CubeGrid::cells;
+    std::string face_spelling;          // how {face} was spelled
+    std::vector<BlankReport> blanks;    // unused regions of a cross, with what they held
+    std::array<Mat3, 6> face_frames{};  // cube layouts: R_f of each face as stored
 };
 
 struct BakeResult {
@@ -50,6 +79,8 @@ struct BakeResult {
 
 // The largest order a bake accepts (the truncation estimate projects two bands more).
 inline constexpr int max_bake_order = max_order - 2;
+// The most threads a bake accepts.
+inline constexpr int max_threads = 256;
 
 // Checks the options before anything is read (Error(usage) naming the flag).
 void validate(const BakeOptions& options);
@@ -65,5 +96,8 @@ SHCoefficients project_latlong(const float* rgb, int width, int height, int orde
 
 // Pole-frame coefficients of a lat-long map → output-frame coefficients.
 SHCoefficients to_output_frame(const SHCoefficients& pole_frame, const FrameOptions& frame);
+
+// Canonical-frame coefficients → output-frame coefficients.
+SHCoefficients canonical_to_output_frame(const SHCoefficients& canonical, const FrameOptions& frame);
 
 }  // namespace shprobe

@@ -8,6 +8,8 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
+#include <limits>
 #include <iostream>
 #include <new>
 
@@ -26,8 +28,9 @@ NonFiniteOptions parse_nonfinite(const std::string& s) {
         const std::string v = s.substr(6);
         char* end = nullptr;
         const double value = std::strtod(v.c_str(), &end);
-        if (!v.empty() && end && *end == '\0' && std::isfinite(value) && value >= 0) return {NonFinitePolicy::clamp, value};
-        throw_usage("--nonfinite: clamp=V needs a finite number V >= 0, got " + quote(v));
+        if (!v.empty() && end && *end == '\0' && std::isfinite(value) && value >= 0 && value <= std::numeric_limits<float>::max())
+            return {NonFinitePolicy::clamp, static_cast<double>(static_cast<float>(value))};  // the value texels get
+        throw_usage("--nonfinite: clamp=V needs a number 0 <= V <= 3.4028235e38, got " + quote(v));
     }
     throw_usage("--nonfinite: expected error, zero or clamp=V, got " + quote(s));
 }
@@ -61,9 +64,26 @@ private:
 }  // namespace
 
 void setup_bake(CLI::App& app, BakeCommand& cmd) {
-    app.add_option("map", cmd.bake.input, "The environment map (lat-long, 2:1), in any format OpenImageIO reads")
+    app.add_option("map", cmd.bake.inputs,
+                   "The environment map, in any format OpenImageIO reads; or one path with a {face} placeholder; or six face "
+                   "files (+X -X +Y -Y +Z -Z) with --layout faces")
         ->required()
         ->type_name("MAP");
+    app.add_option("--layout", cmd.layout,
+                   "auto (the OpenEXR envmap attribute, else the aspect ratio), latlong, hcross, vcross, hstrip, vstrip, faces, "
+                   "exr-cube, angular, mirrorball")
+        ->type_name("LAYOUT")
+        ->capture_default_str();
+    app.add_flag("--force-layout", cmd.bake.force_layout, "Let --layout contradict the file's OpenEXR envmap attribute");
+    app.add_option("--face-rotate", cmd.face_rotate,
+                   "FACE=DEGREES: the face as stored is the standard (OpenGL) face turned 90, 180 or 270 degrees clockwise; repeatable")
+        ->type_name("FACE=DEG");
+    app.add_option("--face-flip", cmd.face_flip,
+                   "FACE=x|y|xy: the face as stored is mirrored left-right (x) and/or top-bottom (y), after any rotation; repeatable")
+        ->type_name("FACE=AXES");
+    app.add_option("--face-names", cmd.face_names,
+                   "Six comma-separated names that {face} stands for, in +X,-X,+Y,-Y,+Z,-Z order (e.g. right,left,top,bottom,front,back)")
+        ->type_name("NAMES");
     app.add_option("-o,--output", cmd.output, "Where to write the shprobe.sh/1 JSON result ('-' for standard output)")
         ->type_name("PATH")
         ->capture_default_str();
@@ -90,16 +110,70 @@ void setup_bake(CLI::App& app, BakeCommand& cmd) {
     app.add_flag("-v,--verbose", cmd.verbosity.verbose, "Say what was decided and how long it took, on stderr");
 }
 
+int parse_face(const std::string& flag, const std::string& name) {
+    static const char* spellings[6][4] = {{"+X", "px", "posx", "+x"}, {"-X", "nx", "negx", "-x"}, {"+Y", "py", "posy", "+y"},
+                                          {"-Y", "ny", "negy", "-y"}, {"+Z", "pz", "posz", "+z"}, {"-Z", "nz", "negz", "-z"}};
+    for (int f = 0; f < 6; ++f)
+        for (const char* s : spellings[f])
+            if (name == s) return f;
+    throw_usage(flag + ": unknown face " + quote(name) + " (faces: +X -X +Y -Y +Z -Z, or px nx py ny pz nz)");
+}
+
+std::pair<int, std::string> split_face_value(const std::string& flag, const std::string& spec) {
+    const std::size_t eq = spec.find('=');
+    if (eq == std::string::npos) throw_usage(flag + ": expected FACE=VALUE, got " + quote(spec));
+    return {parse_face(flag, spec.substr(0, eq)), spec.substr(eq + 1)};
+}
+
 int run_bake(BakeCommand& cmd) {
     cmd.bake.nonfinite = parse_nonfinite(cmd.nonfinite);
+    cmd.bake.layout = parse_layout(cmd.layout);
+    for (const std::string& spec : cmd.face_rotate) {
+        const auto [face, value] = split_face_value("--face-rotate", spec);
+        if (value != "0" && value != "90" && value != "180" && value != "270")
+            throw_usage("--face-rotate: " + quote(spec) + ": the angle must be 0, 90, 180 or 270");
+        cmd.bake.face_transforms[static_cast<std::size_t>(face)].rotate_cw = std::stoi(value);
+    }
+    for (const std::string& spec : cmd.face_flip) {
+        const auto [face, value] = split_face_value("--face-flip", spec);
+        if (value != "x" && value != "y" && value != "xy" && value != "yx") throw_usage("--face-flip: " + quote(spec) + ": expected x, y or xy");
+        cmd.bake.face_transforms[static_cast<std::size_t>(face)].flip_x = value.find('x') != std::string::npos;
+        cmd.bake.face_transforms[static_cast<std::size_t>(face)].flip_y = value.find('y') != std::string::npos;
+    }
+    if (!cmd.face_names.empty()) {
+        std::array<std::string, 6> names;
+        std::size_t start = 0;
+        int n = 0;
+        for (; n < 7; ++n) {
+            const std::size_t comma = cmd.face_names.find(',', start);
+            const std::string part = cmd.face_names.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+            if (part.empty() || n == 6) throw_usage("--face-names: expected six non-empty comma-separated names, got " + quote(cmd.face_names));
+            names[static_cast<std::size_t>(n)] = part;
+            if (comma == std::string::npos) break;
+            start = comma + 1;
+        }
+        if (n != 5) throw_usage("--face-names: expected six non-empty comma-separated names, got " + quote(cmd.face_names));
+        cmd.bake.face_names = names;
+    }
     cmd.bake.frame.up = cmd.up == "z" ? UpAxis::z : UpAxis::y;
     cmd.bake.estimate_truncation = !cmd.no_truncation_estimate;
     if (cmd.verbosity.quiet && cmd.verbosity.verbose > 0) throw_usage("--quiet and --verbose: choose one");
     validate(cmd.bake);
+    if (cmd.output != "-") {
+        std::error_code ec;
+        for (const std::string& in : cmd.bake.inputs)
+            if (std::filesystem::equivalent(in, cmd.output, ec))
+                throw_usage("-o: " + quote(cmd.output) + " is the input map; refusing to overwrite it");
+    }
 
-    Progress progress(!cmd.verbosity.quiet, "bake " + cmd.bake.input);
+    const std::string& input = cmd.bake.inputs.front();
+    Progress progress(!cmd.verbosity.quiet, "bake " + input);
     cmd.bake.progress = [&](double f) { progress.update(f); };
     if (cmd.verbosity.verbose > 0) cmd.bake.note = [&](const std::string& s) { message("bake: " + s); };
+    if (!cmd.verbosity.quiet) cmd.bake.warning = [&](const std::string& s) {
+        progress.clear();
+        message("warning: " + s);
+    };
 
     const auto start = std::chrono::steady_clock::now();
     const BakeResult result = bake(cmd.bake);
@@ -110,20 +184,20 @@ int run_bake(BakeCommand& cmd) {
     if (!cmd.verbosity.quiet) {
         for (int c = 0; c < 3; ++c)
             if (result.minimum[static_cast<std::size_t>(c)].value < 0) {
-                message("warning: " + quote(cmd.bake.input) + ": the order-" + std::to_string(result.radiance.order) +
+                message("warning: " + quote(input) + ": the order-" + std::to_string(result.radiance.order) +
                         " irradiance goes negative (ringing); see diagnostics.min_irradiance");
                 break;
             }
         if (result.census.nonfinite > 0)
-            message("warning: " + quote(cmd.bake.input) + ": " + std::to_string(result.census.nonfinite) +
+            message("warning: " + quote(input) + ": " + std::to_string(result.census.nonfinite) +
                     " non-finite texel value(s) replaced (--nonfinite " + to_string(result.options.nonfinite) + ")");
     }
     if (cmd.verbosity.verbose > 0) {
-        const ImageInfo& im = result.source.image;
+        const ImageInfo& im = result.source.files.front().image;
         char line[512];
-        std::snprintf(line, sizeof line, "bake: %s: %dx%d %s %s, order %d, %.3f s -> %s", quote(cmd.bake.input).c_str(), im.width,
-                      im.height, im.format.c_str(), im.pixel_type.c_str(), result.radiance.order, seconds,
-                      cmd.output == "-" ? "standard output" : quote(cmd.output).c_str());
+        std::snprintf(line, sizeof line, "bake: %s: %s, %dx%d %s %s, order %d, %.3f s -> %s", quote(input).c_str(),
+                      to_string(result.source.layout).c_str(), im.width, im.height, im.format.c_str(), im.pixel_type.c_str(),
+                      result.radiance.order, seconds, cmd.output == "-" ? "standard output" : quote(cmd.output).c_str());
         message(line);
     }
     return 0;

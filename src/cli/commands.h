@@ -19,6 +19,9 @@ struct BakeCommand {
     std::string output = "-";
     std::string nonfinite = "error";
     std::string up = "y";
+    std::string layout = "auto";
+    std::vector<std::string> face_rotate, face_flip;
+    std::string face_names;
     bool no_truncation_estimate = false;
     Verbosity verbosity;
 };
