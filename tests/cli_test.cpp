@@ -200,6 +200,58 @@ TEST(Cli, OpenExrLatLongFileFollowsOpenExrsMapping) {
     EXPECT_LT(std::abs(l10), 0.05 * l11);
 }
 
+// Layouts through the CLI: the automatic decision is told with -v and recorded; six face files need
+// --layout faces; warnings for data in a cross's blank regions go to stderr.
+TEST(Cli, LayoutsAreDetectedReportedAndRecorded) {
+    test::TempDir dir;
+    test::Image cross = test::constant_image(64, 48, 1.0f);
+    const std::string map = dir.file("cross.exr");
+    test::write_image(map, cross);
+    const test::ProcessResult r = run_shprobe({"bake", map, "-v"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("layout: hcross (aspect ratio 4:3)"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("top-left blank"), std::string::npos) << r.err;  // the constant fills the blanks too
+    const nlohmann::json j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j.at("source").at("layout"), "hcross");
+    EXPECT_EQ(j.at("source").at("face_size"), 16);
+    EXPECT_EQ(j.at("source").at("blank_regions").size(), 6u);
+    EXPECT_NEAR(j.at("radiance").at(0).at(0).get<double>(), 2 * std::sqrt(std::numbers::pi), 1e-12);
+
+    std::vector<std::string> faces;
+    for (const char* n : {"px", "nx", "py", "ny", "pz", "nz"}) {
+        faces.push_back(dir.file(std::string(n) + ".exr"));
+        test::write_image(faces.back(), test::constant_image(8, 8, 2.0f));
+    }
+    std::vector<std::string> args = {"bake"};
+    args.insert(args.end(), faces.begin(), faces.end());
+    const test::ProcessResult no_layout = run_shprobe(args);
+    EXPECT_EQ(no_layout.exit_code, usage);
+    EXPECT_NE(no_layout.err.find("--layout faces"), std::string::npos) << no_layout.err;
+    args.push_back("--layout");
+    args.push_back("faces");
+    const test::ProcessResult six = run_shprobe(args);
+    ASSERT_EQ(six.exit_code, 0) << six.err;
+    const nlohmann::json k = nlohmann::json::parse(six.out);
+    EXPECT_EQ(k.at("source").at("files").size(), 6u);
+    EXPECT_EQ(k.at("source").at("files").at(5).at("face"), "-Z");
+    EXPECT_NEAR(k.at("radiance").at(0).at(0).get<double>(), 4 * std::sqrt(std::numbers::pi), 1e-12);
+    const test::ProcessResult placeholder = run_shprobe({"bake", dir.file("{face}.exr"), "-v"});
+    ASSERT_EQ(placeholder.exit_code, 0) << placeholder.err;
+    EXPECT_EQ(nlohmann::json::parse(placeholder.out).at("source").at("face_spelling"), "px nx py ny pz nz");
+
+    const std::string square = dir.file("square.exr");
+    test::write_image(square, test::constant_image(32, 32, 1.0f));
+    const test::ProcessResult sq = run_shprobe({"bake", square});
+    EXPECT_EQ(sq.exit_code, bad_input);
+    EXPECT_NE(sq.err.find("--layout angular or --layout mirrorball"), std::string::npos) << sq.err;
+    const test::ProcessResult unknown = run_shprobe({"bake", square, "--layout", "sphere"});
+    EXPECT_EQ(unknown.exit_code, usage);
+    EXPECT_NE(unknown.err.find("unknown layout \"sphere\" (known: auto, latlong"), std::string::npos) << unknown.err;
+    const test::ProcessResult rot = run_shprobe({"bake", map, "--face-rotate", "+Q=90"});
+    EXPECT_EQ(rot.exit_code, usage);
+    EXPECT_NE(rot.err.find("--face-rotate: unknown face \"+Q\""), std::string::npos) << rot.err;
+}
+
 TEST(Cli, NegativeTexelsAreReported) {
     test::TempDir dir;
     const std::string map = dir.file("neg.exr");
