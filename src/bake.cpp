@@ -161,19 +161,20 @@ Projection bake_cube_image(const Context& ctx, ImageSource& source, SourceDescri
     for (int k = 0; k < bands; ++k) {
         const RowBand band = source.read_band(k, buffers[k % 2]);
         pipeline.submit([&, band] {
-            for (const FaceRegion& r : arr.faces) {
-                const int r0 = std::max(band.first_row, r.y), r1 = std::min(band.first_row + band.rows, r.y + arr.face_size);
-                if (r1 <= r0) continue;
-                RowBand fb;
-                fb.first_row = r0 - r.y;
-                fb.rows = r1 - r0;
-                fb.first_column = 0;
-                fb.end_column = arr.face_size;
-                fb.channels = band.channels;
-                fb.row_stride = band.row_stride;
-                fb.data = band.data + static_cast<std::size_t>(r0 - band.first_row) * band.row_stride + static_cast<std::size_t>(r.x) * band.channels;
-                projector.add_face_rows(r.face, fb);
-            }
+            // Row by row across the faces side by side, so that they share each row's geometry.
+            for (int y = band.first_row; y < band.first_row + band.rows; ++y)
+                for (const FaceRegion& r : arr.faces) {
+                    if (y < r.y || y >= r.y + arr.face_size) continue;
+                    RowBand fb;
+                    fb.first_row = y - r.y;
+                    fb.rows = 1;
+                    fb.first_column = 0;
+                    fb.end_column = arr.face_size;
+                    fb.channels = band.channels;
+                    fb.row_stride = band.row_stride;
+                    fb.data = band.data + static_cast<std::size_t>(y - band.first_row) * band.row_stride + static_cast<std::size_t>(r.x) * band.channels;
+                    projector.add_face_rows(r.face, fb);
+                }
             for (std::size_t b = 0; b < arr.blanks.size(); ++b) {
                 const BlankRegion& br = arr.blanks[b];
                 const int r0 = std::max(band.first_row, br.y), r1 = std::min(band.first_row + band.rows, br.y + br.height);

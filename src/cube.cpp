@@ -106,6 +106,7 @@ struct CubeProjector::Impl {
     // Fourier coefficients of ∂Y_lm/∂ν along each grid line, packed per line: for l ≥ 1 and every m,
     // [a0, A1, B1, …, A_{l−1}, B_{l−1}]; offset(l, m) locates them.
     std::vector<std::size_t> offset;
+    std::vector<double> dft_trig;
     std::size_t per_line = 0;
     std::vector<double> vertical, horizontal;  // (size + 1) · per_line each
     int nmom;                                  // moments per channel: α, cos kα (k < order), sin kα
@@ -131,6 +132,12 @@ struct CubeProjector::Impl {
           rotations{SHRotation(k, fr[0]), SHRotation(k, fr[1]), SHRotation(k, fr[2]), SHRotation(k, fr[3]), SHRotation(k, fr[4]),
                     SHRotation(k, fr[5])},
           frames(fr) {
+        const int samples = 2 * std::max(k, 1);
+        for (int t = 0; t < samples; ++t) {  // cos, sin of 2π t/M: the DFT's only angles
+            const auto [c, sn] = cos_sin_pi_ratio(2LL * t, samples);
+            dft_trig.push_back(c);
+            dft_trig.push_back(sn);
+        }
         offset.assign(static_cast<std::size_t>(ncoef), 0);
         for (int l = 1; l <= order; ++l)
             for (int m = -l; m <= l; ++m) {
@@ -172,9 +179,9 @@ struct CubeProjector::Impl {
                     const double v = g[static_cast<std::size_t>(sh_index(l, m))];
                     o[0] += v / samples;
                     for (int k = 1; k < l; ++k) {
-                        const auto [ck, sk] = cos_sin_pi_ratio(2LL * s * k, samples);
-                        o[2 * k - 1] += 2.0 / samples * v * ck;
-                        o[2 * k] += 2.0 / samples * v * sk;
+                        const std::size_t t = 2 * static_cast<std::size_t>((s * k) % samples);
+                        o[2 * k - 1] += 2.0 / samples * v * dft_trig[t];
+                        o[2 * k] += 2.0 / samples * v * dft_trig[t + 1];
                     }
                 }
         }
@@ -220,6 +227,15 @@ struct CubeProjector::Impl {
 
     // Vertex row j lies between texel rows j−1 (`above`) and j (`below`); either may be absent (zeros).
     void vertex_row(Face& face, int j, const double* above, const double* below) {
+        // The geometry of vertex row j is the same on every face: faces side by side in a cross
+        // arrive row by row, so the last row computed is usually the one needed.
+        if (geometry_row != j) compute_geometry(j);
+        vertex_row_values(face, j, above, below);
+    }
+
+    int geometry_row = -1;
+    void compute_geometry(int j) {
+        geometry_row = j;
         const double v = lines[static_cast<std::size_t>(j)];
         for (int i = 0; i <= size; ++i) {
             const double u = lines[static_cast<std::size_t>(i)];
@@ -234,6 +250,9 @@ struct CubeProjector::Impl {
             beta[ii] = std::atan2(u, nv);
             corner[ii] = std::atan(u * v / r);
         }
+    }
+
+    void vertex_row_values(Face& face, int j, const double* above, const double* below) {
         std::fill(row_moments.begin(), row_moments.end(), 0.0);
         for (int i = 0; i <= size; ++i) {
             double w[3];
