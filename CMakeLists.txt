@@ -55,6 +55,7 @@ set(SHPROBE_PUBLIC_HDRS
   include/shprobe/latlong.h
   include/shprobe/cube.h
   include/shprobe/layout.h
+  include/shprobe/lights.h
   include/shprobe/projection.h
   include/shprobe/image_source.h
   include/shprobe/diagnostics.h
@@ -72,6 +73,7 @@ set(SHPROBE_SRCS
   src/cube.cpp
   src/layout.cpp
   src/openexr_cube.cpp
+  src/lights.cpp
   src/projection.cpp
   src/image_source.cpp
   src/diagnostics.cpp

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <future>
 #include <limits>
+#include <numbers>
 #include <thread>
 
 namespace shprobe {
@@ -21,13 +22,17 @@ void validate(const BakeOptions& o) {
     if (o.nonfinite.policy == NonFinitePolicy::clamp &&
         !(std::isfinite(o.nonfinite.clamp_value) && o.nonfinite.clamp_value >= 0 && o.nonfinite.clamp_value <= std::numeric_limits<float>::max()))
         throw_usage("--nonfinite: clamp=V needs 0 <= V <= 3.4028235e38 (texels are 32-bit floats)");
-    if (o.inputs.empty()) throw_usage("MAP: no input given");
+    if (o.inputs.empty() && !o.lights) throw_usage("MAP: no input given (and no --lights for a lights-only bake)");
+    if (o.keep < 0) throw_usage("--keep: must be 0 or more");
+    if (!(std::isfinite(o.importance_c1) && std::isfinite(o.importance_c2) && o.importance_c1 >= 0 && o.importance_c2 >= 0))
+        throw_usage("--importance-weights: expected two finite numbers >= 0");
     if (o.inputs.size() == 6 && o.layout != Layout::faces)
         throw_usage("six inputs are six cube faces only with --layout faces (in +X, -X, +Y, -Y, +Z, -Z order)");
-    if (o.inputs.size() != 1 && o.inputs.size() != 6)
+    if (o.inputs.size() != 1 && o.inputs.size() != 6 && !o.inputs.empty())
         throw_usage("MAP: give one map, one path with a {face} placeholder, or six face files; got " + std::to_string(o.inputs.size()));
     if (o.layout == Layout::faces && o.inputs.size() == 1 && !has_face_placeholder(o.inputs[0]))
         throw_usage("--layout faces: give six face files, or one path with a {face} placeholder");
+    if (o.inputs.empty() && o.layout != Layout::automatic) throw_usage("--layout: a lights-only bake reads no map");
     if (o.inputs.size() == 1 && has_face_placeholder(o.inputs[0]) && o.layout != Layout::automatic && o.layout != Layout::faces)
         throw_usage("--layout " + to_string(o.layout) + ": the input has a {face} placeholder, which names six face files");
     if (o.face_names && !(o.inputs.size() == 1 && has_face_placeholder(o.inputs[0])))
@@ -284,9 +289,17 @@ BakeResult bake(const BakeOptions& options) {
         if (options.note) options.note(s);
     };
 
+    // The lights file is read first: a bad one fails before any image is decoded.
+    std::optional<LightScene> scene;
+    if (options.lights) scene = read_lights(*options.lights);
+
     Projection projection;
     std::vector<std::string> hashed;
-    if (options.inputs.size() == 6 || has_face_placeholder(options.inputs[0])) {
+    if (options.inputs.empty()) {
+        desc.layout = Layout::none;
+        desc.layout_reason = "no map: lights only";
+        projection.pole_frame = SHCoefficients(ctx.internal_order);
+    } else if (options.inputs.size() == 6 || has_face_placeholder(options.inputs[0])) {
         desc.layout = Layout::faces;
         std::array<std::string, 6> paths;
         if (options.inputs.size() == 6) {
@@ -346,7 +359,25 @@ BakeResult bake(const BakeOptions& options) {
 
     result.census = projection.census;
     result.frame_matrix = frame_matrix(options.frame);
-    const SHCoefficients& full = projection.pole_frame;
+    SHCoefficients& full = projection.pole_frame;
+    if (scene) {
+        LightsReport report;
+        report.ranking = rank_lights(*scene, options.importance_c1, options.importance_c2, options.keep);
+        const double y00 = 0.5 / std::sqrt(std::numbers::pi);
+        for (const Light& l : scene->lights) {
+            if (report.ranking[static_cast<std::size_t>(l.index)].kept) {
+                report.mean_irradiance.push_back({0, 0, 0});
+                continue;
+            }
+            const SHCoefficients c = project_light(l, scene->probe_position, full.order);
+            for (std::size_t i = 0; i < c.values.size(); ++i)
+                for (std::size_t ch = 0; ch < 3; ++ch) full.values[i][ch] += c.values[i][ch];
+            report.mean_irradiance.push_back({irradiance_factor(0) * c.values[0][0] * y00, irradiance_factor(0) * c.values[0][1] * y00,
+                                              irradiance_factor(0) * c.values[0][2] * y00});
+        }
+        report.scene = std::move(*scene);
+        result.lights = std::move(report);
+    }
     result.radiance = full.truncated(options.order);
     result.irradiance = irradiance_from_radiance(result.radiance);
     result.minimum = minimum_irradiance(result.irradiance);

@@ -25,6 +25,7 @@ std::string size_text(int w, int h) { return std::to_string(w) + "x" + std::to_s
 }  // namespace
 
 std::string to_string(Layout layout) {
+    if (layout == Layout::none) return "none";
     for (const LayoutName& n : layout_names)
         if (n.layout == layout) return n.name;
     return "auto";

@@ -2,6 +2,7 @@
 
 #include <shprobe/version.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace shprobe {
@@ -106,7 +107,39 @@ json to_json(const BakeResult& r) {
                       {"estimate_truncation", r.options.estimate_truncation}};
     doc["radiance"] = coefficients(r.radiance);
     doc["irradiance"] = coefficients(r.irradiance);
-    doc["lights"] = {{"folded", json::array()}, {"kept", json::array()}};
+    if (r.lights) {
+        const LightsReport& lr = *r.lights;
+        json folded = json::array(), kept = json::array();
+        for (const Light& l : lr.scene.lights) {
+            const RankedLight& k = lr.ranking[static_cast<std::size_t>(l.index)];
+            json entry = {{"index", l.index}, {"type", to_string(l.type)}};
+            if (!l.name.empty()) entry["name"] = l.name;
+            entry["rank"] = k.rank;
+            entry["score"] = k.score;
+            entry["received"] = rgb(k.received);
+            if (l.pin_keep || l.pin_fold) entry["pinned"] = l.pin_keep ? "keep" : "fold";
+            if (k.kept) {
+                entry["light"] = json::parse(l.source_json);
+                kept.push_back(entry);
+            } else {
+                entry["mean_irradiance"] = rgb(lr.mean_irradiance[static_cast<std::size_t>(l.index)]);
+                folded.push_back(entry);
+            }
+        }
+        // Kept lights in rank order: the renderer shades the first ones first.
+        std::vector<json> sorted(kept.begin(), kept.end());
+        std::stable_sort(sorted.begin(), sorted.end(), [](const json& a, const json& b) { return a.at("rank").get<int>() < b.at("rank").get<int>(); });
+        doc["lights"] = {{"file", {{"path", lr.scene.path}, {"sha256", lr.scene.sha256}}},
+                         {"probe_position", vec(lr.scene.probe_position)},
+                         {"importance_weights", {r.options.importance_c1, r.options.importance_c2}},
+                         {"keep", r.options.keep},
+                         {"count", lr.scene.lights.size()},
+                         {"frame", "output frame: positions and directions as given, not moved by the frame options"},
+                         {"folded", folded},
+                         {"kept", json(sorted)}};
+    } else {
+        doc["lights"] = {{"folded", json::array()}, {"kept", json::array()}};
+    }
 
     json minimum = json::array();
     bool negative = false;

@@ -10,6 +10,7 @@ add_executable(shprobe_tests
   sha256_test.cpp
   cube_test.cpp
   layout_test.cpp
+  lights_test.cpp
   support.cpp
   support.h
 )

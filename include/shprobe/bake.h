@@ -7,6 +7,7 @@
 #include <shprobe/image_source.h>
 #include <shprobe/latlong.h>
 #include <shprobe/layout.h>
+#include <shprobe/lights.h>
 #include <shprobe/projection.h>
 #include <shprobe/sh.h>
 
@@ -24,6 +25,11 @@ struct BakeOptions {
     // layout = faces).
     std::vector<std::string> inputs;
     Layout layout = Layout::automatic;
+    // Analytical lights (shprobe.lights/1) to fold in; with no inputs, a lights-only bake. Light
+    // positions and directions are in the output frame (the frame options do not move them).
+    std::optional<std::string> lights;
+    int keep = 0;  // lights kept out of the SH for full shading
+    double importance_c1 = 0.7, importance_c2 = 0.3;
     bool force_layout = false;  // let `layout` contradict an OpenEXR envmap attribute
     std::array<FaceTransform, 6> face_transforms{};
     std::optional<std::array<std::string, 6>> face_names;  // spellings for the {face} placeholder
@@ -66,6 +72,12 @@ struct SourceDescription {
     std::array<Mat3, 6> face_frames{};  // cube layouts: R_f of each face as stored
 };
 
+struct LightsReport {
+    LightScene scene;
+    std::vector<RankedLight> ranking;  // in file order
+    std::vector<RGB> mean_irradiance;  // per light: its folded contribution to the mean irradiance
+};
+
 struct BakeResult {
     BakeOptions options;  // as used (progress callbacks are not kept)
     Mat3 frame_matrix{};
@@ -75,6 +87,7 @@ struct BakeResult {
     TexelCensus census;
     std::array<ChannelMinimum, 3> minimum{};
     std::optional<TruncationEstimate> truncation;
+    std::optional<LightsReport> lights;
 };
 
 // The largest order a bake accepts (the truncation estimate projects two bands more).

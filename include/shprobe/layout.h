@@ -25,7 +25,7 @@
 
 namespace shprobe {
 
-enum class Layout { automatic, latlong, hcross, vcross, hstrip, vstrip, faces, exr_cube, angular, mirrorball };
+enum class Layout { automatic, latlong, hcross, vcross, hstrip, vstrip, faces, exr_cube, angular, mirrorball, none /* lights only */ };
 
 std::string to_string(Layout layout);
 // Throws Error(usage) naming --layout and listing the names.

@@ -66,9 +66,15 @@ private:
 void setup_bake(CLI::App& app, BakeCommand& cmd) {
     app.add_option("map", cmd.bake.inputs,
                    "The environment map, in any format OpenImageIO reads; or one path with a {face} placeholder; or six face "
-                   "files (+X -X +Y -Y +Z -Z) with --layout faces")
-        ->required()
+                   "files (+X -X +Y -Y +Z -Z) with --layout faces; none with --lights for a lights-only bake")
         ->type_name("MAP");
+    app.add_option("--lights", cmd.lights, "A shprobe.lights/1 JSON file of analytical lights to fold into the SH")->type_name("FILE");
+    app.add_option("--keep", cmd.bake.keep, "Keep the N most important lights out of the SH, listed for full shading")
+        ->type_name("N")
+        ->capture_default_str();
+    app.add_option("--importance-weights", cmd.importance_weights,
+                   "c1,c2 of the importance score c1*chroma + c2*intensity (default 0.7,0.3)")
+        ->type_name("C1,C2");
     app.add_option("--layout", cmd.layout,
                    "auto (the OpenEXR envmap attribute, else the aspect ratio), latlong, hcross, vcross, hstrip, vstrip, faces, "
                    "exr-cube, angular, mirrorball")
@@ -127,6 +133,19 @@ std::pair<int, std::string> split_face_value(const std::string& flag, const std:
 
 int run_bake(BakeCommand& cmd) {
     cmd.bake.nonfinite = parse_nonfinite(cmd.nonfinite);
+    if (!cmd.lights.empty()) cmd.bake.lights = cmd.lights;
+    if (cmd.bake.inputs.empty() && cmd.lights.empty()) throw_usage("MAP is required (or --lights for a lights-only bake)");
+    if (!cmd.importance_weights.empty()) {
+        const std::size_t comma = cmd.importance_weights.find(',');
+        char* e1 = nullptr;
+        char* e2 = nullptr;
+        const std::string a = cmd.importance_weights.substr(0, comma);
+        const std::string b = comma == std::string::npos ? "" : cmd.importance_weights.substr(comma + 1);
+        cmd.bake.importance_c1 = std::strtod(a.c_str(), &e1);
+        cmd.bake.importance_c2 = std::strtod(b.c_str(), &e2);
+        if (comma == std::string::npos || a.empty() || b.empty() || *e1 || *e2)
+            throw_usage("--importance-weights: expected C1,C2 (two numbers), got " + quote(cmd.importance_weights));
+    }
     cmd.bake.layout = parse_layout(cmd.layout);
     for (const std::string& spec : cmd.face_rotate) {
         const auto [face, value] = split_face_value("--face-rotate", spec);
@@ -161,12 +180,14 @@ int run_bake(BakeCommand& cmd) {
     validate(cmd.bake);
     if (cmd.output != "-") {
         std::error_code ec;
-        for (const std::string& in : cmd.bake.inputs)
+        std::vector<std::string> read = cmd.bake.inputs;
+        if (cmd.bake.lights) read.push_back(*cmd.bake.lights);
+        for (const std::string& in : read)
             if (std::filesystem::equivalent(in, cmd.output, ec))
                 throw_usage("-o: " + quote(cmd.output) + " is the input map; refusing to overwrite it");
     }
 
-    const std::string& input = cmd.bake.inputs.front();
+    const std::string input = cmd.bake.inputs.empty() ? cmd.lights : cmd.bake.inputs.front();
     Progress progress(!cmd.verbosity.quiet, "bake " + input);
     cmd.bake.progress = [&](double f) { progress.update(f); };
     if (cmd.verbosity.verbose > 0) cmd.bake.note = [&](const std::string& s) { message("bake: " + s); };
@@ -193,7 +214,7 @@ int run_bake(BakeCommand& cmd) {
                     " non-finite texel value(s) replaced (--nonfinite " + to_string(result.options.nonfinite) + ")");
     }
     if (cmd.verbosity.verbose > 0) {
-        const ImageInfo& im = result.source.files.front().image;
+        const ImageInfo im = result.source.files.empty() ? ImageInfo{} : result.source.files.front().image;
         char line[512];
         std::snprintf(line, sizeof line, "bake: %s: %s, %dx%d %s %s, order %d, %.3f s -> %s", quote(input).c_str(),
                       to_string(result.source.layout).c_str(), im.width, im.height, im.format.c_str(), im.pixel_type.c_str(),

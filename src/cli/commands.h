@@ -22,6 +22,8 @@ struct BakeCommand {
     std::string layout = "auto";
     std::vector<std::string> face_rotate, face_flip;
     std::string face_names;
+    std::string lights;
+    std::string importance_weights;
     bool no_truncation_estimate = false;
     Verbosity verbosity;
 };

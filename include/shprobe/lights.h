@@ -1,0 +1,107 @@
+// shprobe — analytical lights (`shprobe.lights/1`), projected in closed form and ranked.
+//
+// Every light is a radiance distribution L(ω) seen from the probe position, expressed on the SH basis
+// exactly: all types are zonal about an axis a, so by the Funk–Hecke theorem
+//     L_lm = 2π (∫_{−1}^{1} g(t) P_l(t) dt) · Y_lm(a)     for L(ω) = g(ω·a),
+// with the Legendre integrals in closed form (delta, cap, step, constant).
+//
+// Types, fields and units (colours are linear RGB in the bake's colour space; `intensity` scales them;
+// a light travels along `direction`, from the light into the scene, so it arrives from −direction):
+//   directional  direction, color, intensity: the irradiance on a surface facing it (lux or W/m²).
+//                L = E δ(ω − a), a = −direction: L_lm = E Y_lm(a).
+//   point        position, color, intensity (candela, as glTF), and either range (glTF's window
+//                (clamp(1 − (d/range)⁴, 0, 1))²; absent = none) or the seed's constant/linear/quadratic
+//                (E = I / (constant + linear d + quadratic d²)); without them, E = I/d².
+//                A delta toward the light.
+//   spot         point's fields plus direction (where the spot points), inner_cone_angle and
+//                outer_cone_angle (radians, glTF: 0 ≤ inner < outer ≤ π/2, defaults 0 and π/4): the
+//                smooth glTF angular falloff at the probe.
+//   sphere       position, radius, color, intensity (candela): a sphere of uniform radiance
+//                L = I/(πR²); from outside it is a cap of half-angle asin(R/d) whose irradiance facing
+//                it is exactly I/d² (like a point light of that intensity); from inside, a constant L.
+//                Optional range (the glTF window, on d).
+//   cone         direction, angle (half-angle, radians, 0 < angle ≤ π), color, intensity: uniform
+//                radiance over a cone of directions around −direction whose irradiance on a surface
+//                facing it is `intensity` when angle ≤ π/2 (L = E/(π sin² angle)); for wider cones
+//                L = intensity/π. Shrinking it tends to the directional light of the same irradiance.
+//   hemisphere   up, sky_color, ground_color, intensity: radiance sky above the plane ⊥ up, ground below.
+//   ambient      color, intensity: constant radiance.
+// Every light may carry "name" (a string, kept in the result) and "keep": true or "fold": true.
+//
+// Importance (the seed's): from the RGB a light delivers at the probe (the irradiance on a surface
+// facing it: E for delta and cone lights, I/d² for spheres (π L inside), π·sky for hemispheres,
+// π·color for ambient, all times intensity and attenuation),
+//     C = max(|R−G|, |G−B|, |R−B|),  I = R + G + B,  score = c1·C + c2·I  (c1 = 0.7, c2 = 0.3).
+#pragma once
+
+#include <shprobe/sh.h>
+
+#include <array>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace shprobe {
+
+inline constexpr const char* lights_format = "shprobe.lights/1";
+
+enum class LightType { directional, point, spot, sphere, cone, hemisphere, ambient };
+std::string to_string(LightType t);
+
+struct Light {
+    LightType type = LightType::directional;
+    std::string name;
+    Vec3 direction{0, -1, 0};  // directional, spot, cone: where the light travels
+    Vec3 position{};           // point, spot, sphere
+    Vec3 up{0, 1, 0};          // hemisphere
+    RGB color{1, 1, 1};
+    RGB sky_color{1, 1, 1}, ground_color{0, 0, 0};
+    double intensity = 1;
+    double radius = 0;          // sphere
+    double angle = 0;           // cone half-angle
+    std::optional<double> range;
+    std::optional<std::array<double, 3>> attenuation;  // constant, linear, quadratic
+    double inner_cone_angle = 0, outer_cone_angle = 0.7853981633974483;
+    bool pin_keep = false, pin_fold = false;
+    int index = 0;              // position in the file
+    std::string source_json;    // the light's object as given, compact, for the result
+};
+
+struct LightScene {
+    std::string path;
+    std::string sha256;
+    Vec3 probe_position{};
+    std::vector<Light> lights;
+};
+
+// Parses and checks a shprobe.lights/1 document. Throws Error(bad_input) naming the file and the JSON
+// pointer (`/lights/3/intensity`) or line and column, with what was expected. Unknown keys, unknown
+// types, duplicate keys, wrong types, non-finite numbers, zero-length vectors, negative intensities or
+// radii, inner ≥ outer cone angles and point/spot lights at the probe's own position are errors.
+LightScene parse_lights(const std::string& text, const std::string& path);
+LightScene read_lights(const std::string& path);
+
+// What the light delivers at the probe (for ranking): RGB irradiance on a surface facing it.
+RGB received_rgb(const Light& light, const Vec3& probe);
+double importance(const RGB& received, double c1, double c2);
+
+// The light's radiance coefficients, to `order`, in the canonical frame.
+SHCoefficients project_light(const Light& light, const Vec3& probe, int order);
+
+struct RankedLight {
+    int index = 0;  // in the file
+    double score = 0;
+    int rank = 0;   // 1 = most important
+    RGB received{};
+    bool kept = false;
+};
+
+// Ranks by score (ties: file order), then keeps the lights pinned with "keep" and, up to `keep` kept
+// in all, the highest-ranked lights not pinned with "fold".
+std::vector<RankedLight> rank_lights(const LightScene& scene, double c1, double c2, int keep);
+
+// ∫_{cos α}^{1} P_l(t) dt for l = 0 … order, without cancellation for tiny caps (Gauss–Legendre on
+// the cap, exact for the polynomial P_l, with 1 − cos α = 2 sin²(α/2)).
+std::vector<double> cap_legendre_integrals(double alpha, int order);
+
+}  // namespace shprobe
