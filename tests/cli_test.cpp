@@ -373,7 +373,7 @@ TEST(Cli, UsageErrorsExitTwoAndNameTheFlag) {
     expect_failure({"bake", map, "-o", out, "--threads", "-2"}, usage, "--threads", out);
     expect_failure({"bake", map, "-o", out, "--bogus"}, usage, "--bogus", out);
     expect_failure({"bake", map, "-o", out, "--yaw", "north"}, usage, "--yaw", out);
-    expect_failure({"bake", "-o", out}, usage, "map", out);
+    expect_failure({"bake", "-o", out}, usage, "MAP is required", out);
     expect_failure({"frobnicate"}, usage, "frobnicate", out);
     expect_failure({}, usage, "subcommand", out);
     expect_failure({"bake", map, "-o", out, "-q", "-v"}, usage, "--quiet", out);
