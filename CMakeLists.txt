@@ -56,6 +56,7 @@ set(SHPROBE_PUBLIC_HDRS
   include/shprobe/cube.h
   include/shprobe/layout.h
   include/shprobe/lights.h
+  include/shprobe/disc.h
   include/shprobe/projection.h
   include/shprobe/image_source.h
   include/shprobe/diagnostics.h
@@ -74,6 +75,7 @@ set(SHPROBE_SRCS
   src/layout.cpp
   src/openexr_cube.cpp
   src/lights.cpp
+  src/disc.cpp
   src/projection.cpp
   src/image_source.cpp
   src/diagnostics.cpp

@@ -1,6 +1,7 @@
 #include <shprobe/bake.h>
 
 #include <shprobe/cube.h>
+#include <shprobe/disc.h>
 #include <shprobe/error.h>
 #include <shprobe/sha256.h>
 
@@ -215,6 +216,27 @@ Projection bake_cube_image(const Context& ctx, ImageSource& source, SourceDescri
     return p;
 }
 
+// Angular probes and mirror balls: square images streamed through the disc projector.
+Projection bake_disc(const Context& ctx, ImageSource& source, SourceDescription& desc) {
+    const ImageInfo& info = source.info();
+    if (info.width != info.height)
+        throw_bad_input("read: " + quote(info.path) + ": " + std::to_string(info.width) + "x" + std::to_string(info.height) + " is not square; an " +
+                        to_string(desc.layout) + " image is N x N");
+    const DiscMapping mapping = desc.layout == Layout::angular ? DiscMapping::angular : DiscMapping::mirrorball;
+    std::vector<float> buffers[2];  // before the projector: it may still read them while unwinding
+    DiscProjector projector(info.width, ctx.internal_order, mapping, ctx.threads - 1, ctx.options.nonfinite);
+    const int bands = source.band_count();
+    for (int k = 0; k < bands; ++k) {
+        projector.submit(source.read_band(k, buffers[k % 2]));
+        if (ctx.options.progress) ctx.options.progress(static_cast<double>(k + 1) / bands);
+    }
+    Projection p = projector.result();
+    if (p.census.nonfinite > 0 && ctx.options.nonfinite.policy == NonFinitePolicy::error)
+        fail_nonfinite(info.path, p.census.nonfinite, texel_name(*p.census.first_nonfinite, info.channels_used));
+    p.pole_frame = canonical_to_output_frame(p.pole_frame, ctx.options.frame);
+    return p;
+}
+
 // Six face files, one after the other.
 Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>& paths, SourceDescription& desc) {
     std::array<std::unique_ptr<ImageSource>, 6> sources;
@@ -346,7 +368,7 @@ BakeResult bake(const BakeOptions& options) {
             else if (is_cube_layout(desc.layout))
                 projection = bake_cube_image(ctx, *source, desc);
             else
-                throw_bad_input("layout: " + quote(path) + ": the " + to_string(desc.layout) + " layout is not available in this version");
+                projection = bake_disc(ctx, *source, desc);
         } catch (...) {
             try {
                 hash.wait();

@@ -104,6 +104,33 @@ void write_exr_cube(const std::string& path, int f, const Radiance& rad) {
     if (!out->open(path, spec) || !out->write_image(OIIO::TypeFloat, im.texels.data()) || !out->close()) throw std::runtime_error("exr cube");
 }
 
+// Angular probe and mirror ball, from DESIGN.md's formulas written out here: pixel centre (u, v), v up.
+test::Image disc_image(Layout l, int n, const Radiance& rad, float outside = 0.0f) {
+    test::Image im = test::constant_image(n, n, outside);
+    for (int j = 0; j < n; ++j)
+        for (int i = 0; i < n; ++i) {
+            double u = -1 + (2.0 * i + 1) / n, v = 1 - (2.0 * j + 1) / n, r = std::sqrt(u * u + v * v);
+            const double half_diagonal = std::sqrt(2.0) / n;
+            if (r - half_diagonal > 1) continue;  // wholly outside: left as junk, which must be ignored
+            if (r > 1) {                          // straddles the rim: the rim's value
+                u /= r;
+                v /= r;
+                r = 1;
+            }
+            Vec3 d;
+            if (l == Layout::angular) {
+                const double theta = pi * r, phi = std::atan2(v, u);
+                d = {std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)};
+            } else {
+                const double s = std::sqrt(1 - r * r);
+                d = {2 * u * s, 2 * v * s, 1 - 2 * r * r};
+            }
+            const RGB val = rad(normalized(d));
+            for (int c = 0; c < 3; ++c) im.at(i, j, c) = static_cast<float>(val[c]);
+        }
+    return im;
+}
+
 struct Baked {
     SHCoefficients radiance;
     BakeResult result;
@@ -132,6 +159,11 @@ BakeResult bake_layout(const test::TempDir& dir, Layout layout, int f, const Rad
         write_exr_cube(stem + ".exr", f, rad);
         return bake_files({stem + ".exr"}, Layout::automatic, order);
     }
+    if (layout == Layout::angular || layout == Layout::mirrorball) {
+        // Disc images are 4f across, about as many texels as six faces of f; outside the disc, junk.
+        test::write_image(stem + ".exr", disc_image(layout, 4 * f, rad, 7.0f));
+        return bake_files({stem + ".exr"}, layout, order);
+    }
     test::write_image(stem + ".exr", cross_image(layout, f, rad));
     return bake_files({stem + ".exr"}, Layout::automatic, order);
 }
@@ -149,6 +181,8 @@ double max_abs_difference(const SHCoefficients& a, const SHCoefficients& b) {
 }
 
 constexpr Layout cube_layouts[] = {Layout::hcross, Layout::vcross, Layout::hstrip, Layout::vstrip, Layout::faces, Layout::exr_cube};
+constexpr Layout all_layouts[] = {Layout::hcross, Layout::vcross, Layout::hstrip, Layout::vstrip, Layout::faces,
+                                  Layout::exr_cube, Layout::angular, Layout::mirrorball};
 
 // One smooth environment in every layout bakes to the coefficients of a fine lat-long bake of it,
 // with an error that falls (about 4× per doubling: texel-centre sampling of a smooth function).
@@ -156,7 +190,7 @@ TEST(Layouts, OneEnvironmentAgreesInEveryLayout) {
     test::TempDir dir;
     test::write_image(dir.file("ref.exr"), test::latlong_image(2048, 1024, sky));
     const SHCoefficients reference = bake_files({dir.file("ref.exr")}).radiance;
-    for (Layout l : cube_layouts) {
+    for (Layout l : all_layouts) {
         const double coarse = max_abs_difference(bake_layout(dir, l, 16, sky).radiance, reference);
         const double fine = max_abs_difference(bake_layout(dir, l, 64, sky).radiance, reference);
         EXPECT_LT(fine, coarse / 4) << to_string(l) << ": " << coarse << " -> " << fine;
@@ -167,7 +201,7 @@ TEST(Layouts, OneEnvironmentAgreesInEveryLayout) {
 TEST(Layouts, WhiteFurnaceInEveryLayout) {
     test::TempDir dir;
     const double l00 = 2 * std::sqrt(pi);
-    for (Layout l : cube_layouts)
+    for (Layout l : all_layouts)
         for (int f : {1, 5, 32}) {
             if (l == Layout::exr_cube && f == 1) continue;  // OpenIO's cube needs a face of 2 or more texels to carry a direction
             const BakeResult r = bake_layout(dir, l, f, [](const Vec3&) { return RGB{1, 1, 1}; }, 6);
@@ -189,15 +223,18 @@ TEST(Layouts, OrientationOfALabelledEnvironment) {
         if (az >= ax && az >= ay) v[2] = d.z > 0 ? 1.0 : 0.2;
         return v;
     };
-    for (Layout l : cube_layouts) {
+    for (Layout l : all_layouts) {
         const SHCoefficients c = bake_layout(dir, l, 16, labelled).radiance;
         EXPECT_GT(c.at(1, 1)[0], 0.1) << to_string(l);   // red: +X
         EXPECT_GT(c.at(1, -1)[1], 0.1) << to_string(l);  // green: +Y
         EXPECT_GT(c.at(1, 0)[2], 0.1) << to_string(l);   // blue: +Z
-        EXPECT_NEAR(c.at(1, -1)[0], 0.0, 1e-12) << to_string(l);
-        EXPECT_NEAR(c.at(1, 0)[0], 0.0, 1e-12) << to_string(l);
-        EXPECT_NEAR(c.at(1, 1)[1], 0.0, 1e-12) << to_string(l);
-        EXPECT_NEAR(c.at(1, 1)[2], 0.0, 1e-12) << to_string(l);
+        // Cube grids share the labelled faces' symmetries exactly; a disc's grid only approximately
+        // (its texels straddle the face boundaries), so there the cross terms are small, not zero.
+        const double zero = is_cube_layout(l) ? 1e-12 : 0.05;
+        EXPECT_NEAR(c.at(1, -1)[0], 0.0, zero) << to_string(l);
+        EXPECT_NEAR(c.at(1, 0)[0], 0.0, zero) << to_string(l);
+        EXPECT_NEAR(c.at(1, 1)[1], 0.0, zero) << to_string(l);
+        EXPECT_NEAR(c.at(1, 1)[2], 0.0, zero) << to_string(l);
     }
 }
 
