@@ -244,6 +244,13 @@ TEST(Cli, LayoutsAreDetectedReportedAndRecorded) {
     const test::ProcessResult sq = run_shprobe({"bake", square});
     EXPECT_EQ(sq.exit_code, bad_input);
     EXPECT_NE(sq.err.find("--layout angular or --layout mirrorball"), std::string::npos) << sq.err;
+    for (const char* disc : {"angular", "mirrorball"}) {
+        const test::ProcessResult d = run_shprobe({"bake", square, "--layout", disc});
+        ASSERT_EQ(d.exit_code, 0) << d.err;
+        const nlohmann::json dj = nlohmann::json::parse(d.out);
+        EXPECT_EQ(dj.at("source").at("layout"), disc);
+        EXPECT_NEAR(dj.at("radiance").at(0).at(0).get<double>(), 2 * std::sqrt(std::numbers::pi), 1e-12);
+    }
     const test::ProcessResult unknown = run_shprobe({"bake", square, "--layout", "sphere"});
     EXPECT_EQ(unknown.exit_code, usage);
     EXPECT_NE(unknown.err.find("unknown layout \"sphere\" (known: auto, latlong"), std::string::npos) << unknown.err;
