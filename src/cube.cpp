@@ -2,6 +2,8 @@
 
 #include <shprobe/error.h>
 
+#include "row_pool.h"
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -16,19 +18,6 @@ Mat3 from_columns(const Vec3& eu, const Vec3& ev, const Vec3& en) {
     return Mat3{{{eu.x, ev.x, en.x}, {eu.y, ev.y, en.y}, {eu.z, ev.z, en.z}}};
 }
 
-// Neumaier's compensated sum (as in projection.cpp).
-struct CompensatedSum {
-    double sum = 0, compensation = 0;
-    void add(double v) {
-        const double t = sum + v;
-        if (std::abs(sum) >= std::abs(v))
-            compensation += (sum - t) + v;
-        else
-            compensation += (v - t) + sum;
-        sum = t;
-    }
-    double value() const { return sum + compensation; }
-};
 
 double corner_solid_angle(double u, double v) { return std::atan(u * v / std::sqrt(1 + u * u + v * v)); }
 
@@ -119,7 +108,7 @@ struct CubeProjector::Impl {
         std::vector<double> previous;        // texel row j−1 (size · 3)
         std::vector<double> moments;         // per vertical line: 3 · nmom
         std::vector<double> previous_corner; // corner solid-angle function on vertex row j
-        std::vector<CompensatedSum> local;   // ncoef · 3, face-local frame
+        std::vector<detail::CompensatedSum> local;   // ncoef · 3, face-local frame
         TexelCensus census;
     };
     std::array<Face, 6> faces;
@@ -188,7 +177,7 @@ struct CubeProjector::Impl {
     }
 
     // Σ_w G(α) over one line's moments, added to `local` (face-local coefficients).
-    void contract(const double* coeff, const double* moments, std::vector<CompensatedSum>& local) const {
+    void contract(const double* coeff, const double* moments, std::vector<detail::CompensatedSum>& local) const {
         for (int l = 1; l <= order; ++l) {
             const double scale = -1.0 / (l * (l + 1.0));
             for (int m = -l; m <= l; ++m) {
@@ -339,7 +328,7 @@ Projection CubeProjector::result() {
     Projection p;
     p.pole_frame = SHCoefficients(s.order);
     // Faces are rotated into the canonical frame and added in face order, with compensation.
-    std::vector<CompensatedSum> total(static_cast<std::size_t>(s.ncoef) * 3);
+    std::vector<detail::CompensatedSum> total(static_cast<std::size_t>(s.ncoef) * 3);
     for (int f = 0; f < 6; ++f) {
         Impl::Face& face = s.faces[static_cast<std::size_t>(f)];
         if (!face.finished) throw Error(ExitCode::internal, std::string("CubeProjector: face ") + cube_face_names[static_cast<std::size_t>(f)] + " incomplete");

@@ -2,6 +2,8 @@
 
 #include <shprobe/error.h>
 
+#include "row_pool.h"
+
 #include <algorithm>
 
 #if defined(__x86_64__)
@@ -184,19 +186,6 @@ float replace_nonfinite(float v, const NonFiniteOptions& o) {
     return v > 0 ? c : -c;
 }
 
-// Neumaier's compensated sum: sum + compensation carries about twice the precision of a double.
-struct CompensatedSum {
-    double sum = 0, compensation = 0;
-    void add(double v) {
-        const double t = sum + v;
-        if (std::abs(sum) >= std::abs(v))
-            compensation += (sum - t) + v;
-        else
-            compensation += (v - t) + sum;
-        sum = t;
-    }
-    double value() const { return sum + compensation; }
-};
 
 }  // namespace
 
@@ -295,86 +284,15 @@ struct LatLongProjector::Impl {
     LatLongGeometry geometry;
     NonFiniteOptions nonfinite;
     int ncoef3;
-    std::vector<CompensatedSum> sums;
+    std::vector<detail::CompensatedSum> sums;
     TexelCensus census;
-
-    // The band in flight and its per-row results.
-    RowBand band{};
-    bool in_flight = false;
-    std::vector<double> row_out;
-    std::vector<TexelCensus> row_census;
-    std::atomic<int> next_row{0};
-    int rows_done = 0;
-    std::exception_ptr failure;
-
-    std::vector<RowKernel> kernels;  // one per worker (index 0 also serves the caller)
-    std::vector<std::thread> workers;
-    std::mutex mutex;
-    std::condition_variable work_ready, work_done;
-    std::uint64_t generation = 0;
-    bool accepting = false;
-    int busy = 0;
-    bool stopping = false;
+    std::vector<RowKernel> kernels;  // one per worker (or one for the caller)
+    detail::RowPool pool;            // last: destroyed (drained) before the kernels it calls
 
     Impl(int w, int h, int order, int nworkers, NonFiniteOptions nf, LatLongConvention convention)
         : geometry(w, h, order, convention), nonfinite(nf), ncoef3(3 * coefficient_count(order)),
-          sums(static_cast<std::size_t>(ncoef3)) {
-        for (int i = 0; i < std::max(1, nworkers); ++i) kernels.emplace_back(geometry);
-        for (int i = 0; i < nworkers; ++i) workers.emplace_back([this, i] { worker_loop(i); });
-    }
-
-    ~Impl() {
-        {
-            // Drain: a band may still be in flight when an exception unwinds the caller.
-            std::unique_lock lock(mutex);
-            accepting = false;
-            work_done.wait(lock, [&] { return busy == 0; });
-            stopping = true;
-        }
-        work_ready.notify_all();
-        for (std::thread& t : workers) t.join();
-    }
-
-    // Projects rows of the band until none is left; returns how many it did.
-    int run_rows(int worker) {
-        int done = 0;
-        try {
-            for (;;) {
-                const int i = next_row.fetch_add(1);
-                if (i >= band.rows) break;
-                row_census[static_cast<std::size_t>(i)] =
-                    kernels[static_cast<std::size_t>(worker)].project_row(band, band.first_row + i, nonfinite,
-                                                                          row_out.data() + static_cast<std::size_t>(i) * ncoef3);
-                ++done;
-            }
-        } catch (...) {
-            std::lock_guard lock(mutex);
-            if (!failure) failure = std::current_exception();
-        }
-        return done;
-    }
-
-    // A worker joins a band only while it is accepting; wait() closes it once every row is done and
-    // no worker is inside run_rows(), so no worker ever touches a band that is being replaced.
-    void worker_loop(int worker) {
-        std::uint64_t seen = 0;
-        for (;;) {
-            {
-                std::unique_lock lock(mutex);
-                work_ready.wait(lock, [&] { return stopping || generation != seen; });
-                if (stopping) return;
-                seen = generation;
-                if (!accepting) continue;
-                ++busy;
-            }
-            const int done = run_rows(worker);
-            {
-                std::lock_guard lock(mutex);
-                --busy;
-                rows_done += done;
-            }
-            work_done.notify_all();
-        }
+          sums(static_cast<std::size_t>(ncoef3)), pool(nworkers, static_cast<std::size_t>(ncoef3)) {
+        for (int i = 0; i < pool.kernel_count(); ++i) kernels.emplace_back(geometry);
     }
 
     void submit(const RowBand& b) {
@@ -383,42 +301,16 @@ struct LatLongProjector::Impl {
         if (b.first_row < 0 || b.first_row + b.rows > geometry.height() || b.first_column < 0 ||
             b.end_column > geometry.width() || b.first_column > b.end_column || (b.channels != 1 && b.channels != 3))
             throw Error(ExitCode::internal, "LatLongProjector: band outside the map");
-        band = b;
-        row_out.assign(static_cast<std::size_t>(b.rows) * ncoef3, 0.0);
-        row_census.assign(static_cast<std::size_t>(b.rows), TexelCensus{});
-        next_row = 0;
-        rows_done = 0;
-        in_flight = true;
-        if (workers.empty()) {
-            rows_done = run_rows(0);
-            return;
-        }
-        {
-            std::lock_guard lock(mutex);
-            accepting = true;
-            ++generation;
-        }
-        work_ready.notify_all();
+        pool.submit(b.rows, [this, b](int worker, int i, double* out) {
+            return kernels[static_cast<std::size_t>(worker)].project_row(b, b.first_row + i, nonfinite, out);
+        });
     }
 
     void wait() {
-        if (!in_flight) return;
-        if (!workers.empty()) {
-            std::unique_lock lock(mutex);
-            work_done.wait(lock, [&] { return busy == 0 && (rows_done >= band.rows || failure); });
-            accepting = false;
-        }
-        in_flight = false;
-        if (failure) std::rethrow_exception(std::exchange(failure, nullptr));
-        for (int i = 0; i < band.rows; ++i) {
-            const double* r = row_out.data() + static_cast<std::size_t>(i) * ncoef3;
+        pool.wait([&](const double* r, const TexelCensus& c) {
             for (int k = 0; k < ncoef3; ++k) sums[static_cast<std::size_t>(k)].add(r[k]);
-            const TexelCensus& c = row_census[static_cast<std::size_t>(i)];
-            census.texels += c.texels;
-            census.nonfinite += c.nonfinite;
-            census.negative += c.negative;
-            if (!census.first_nonfinite && c.first_nonfinite) census.first_nonfinite = c.first_nonfinite;
-        }
+            detail::add_census(census, c);
+        });
     }
 };
 

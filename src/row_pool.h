@@ -1,0 +1,162 @@
+// Internal: the machinery every streaming projector shares — a fixed pool of workers that projects the
+// rows of one band at a time, and the compensated sum that adds row results in row order. Who computes
+// a row, and when, never changes what is summed: results are bit-identical for any worker count.
+#pragma once
+
+#include <shprobe/projection.h>
+
+#include <atomic>
+#include <cmath>
+#include <condition_variable>
+#include <cstddef>
+#include <exception>
+#include <functional>
+#include <mutex>
+#include <thread>
+#include <utility>
+#include <vector>
+
+namespace shprobe::detail {
+
+// Neumaier's compensated sum: sum + compensation carries about twice the precision of a double.
+struct CompensatedSum {
+    double sum = 0, compensation = 0;
+    void add(double v) {
+        const double t = sum + v;
+        if (std::abs(sum) >= std::abs(v))
+            compensation += (sum - t) + v;
+        else
+            compensation += (v - t) + sum;
+        sum = t;
+    }
+    double value() const { return sum + compensation; }
+};
+
+// Runs `row(worker, i, out)` for i = 0 … rows−1 of a band on `workers` threads (0: on the caller), each
+// row writing `values_per_row` doubles; wait() hands the rows to `consume` in row order. At most one
+// band is in flight. A worker joins a band only while it is accepting; wait() closes it once every row
+// is done and no worker is inside it, and the destructor drains a band still in flight (an exception
+// unwinding the caller), so no worker ever touches memory the caller has released.
+class RowPool {
+public:
+    using RowFunction = std::function<TexelCensus(int worker, int row, double* out)>;
+
+    RowPool(int workers, std::size_t values_per_row) : values_per_row_(values_per_row) {
+        for (int i = 0; i < workers; ++i) threads_.emplace_back([this, i] { worker_loop(i); });
+    }
+    ~RowPool() {
+        {
+            std::unique_lock lock(mutex_);
+            accepting_ = false;
+            work_done_.wait(lock, [&] { return busy_ == 0; });
+            stopping_ = true;
+        }
+        work_ready_.notify_all();
+        for (std::thread& t : threads_) t.join();
+    }
+    RowPool(const RowPool&) = delete;
+    RowPool& operator=(const RowPool&) = delete;
+
+    // Kernels are indexed by worker: max(1, workers) of them.
+    int kernel_count() const { return std::max<int>(1, static_cast<int>(threads_.size())); }
+
+    void submit(int rows, RowFunction row) {
+        if (in_flight_) throw Error(ExitCode::internal, "RowPool: a band is already in flight");
+        row_ = std::move(row);
+        rows_ = rows;
+        out_.assign(static_cast<std::size_t>(rows) * values_per_row_, 0.0);
+        census_.assign(static_cast<std::size_t>(rows), TexelCensus{});
+        next_ = 0;
+        rows_done_ = 0;
+        in_flight_ = true;
+        if (threads_.empty()) {
+            rows_done_ = run_rows(0);
+            return;
+        }
+        {
+            std::lock_guard lock(mutex_);
+            accepting_ = true;
+            ++generation_;
+        }
+        work_ready_.notify_all();
+    }
+
+    template <typename Consume>  // consume(const double* out, const TexelCensus&)
+    void wait(Consume&& consume) {
+        if (!in_flight_) return;
+        if (!threads_.empty()) {
+            std::unique_lock lock(mutex_);
+            work_done_.wait(lock, [&] { return busy_ == 0 && (rows_done_ >= rows_ || failure_); });
+            accepting_ = false;
+        }
+        in_flight_ = false;
+        if (failure_) std::rethrow_exception(std::exchange(failure_, nullptr));
+        for (int i = 0; i < rows_; ++i)
+            consume(out_.data() + static_cast<std::size_t>(i) * values_per_row_, census_[static_cast<std::size_t>(i)]);
+    }
+
+private:
+    int run_rows(int worker) {
+        int done = 0;
+        try {
+            for (;;) {
+                const int i = next_.fetch_add(1);
+                if (i >= rows_) break;
+                census_[static_cast<std::size_t>(i)] = row_(worker, i, out_.data() + static_cast<std::size_t>(i) * values_per_row_);
+                ++done;
+            }
+        } catch (...) {
+            std::lock_guard lock(mutex_);
+            if (!failure_) failure_ = std::current_exception();
+        }
+        return done;
+    }
+
+    void worker_loop(int worker) {
+        std::uint64_t seen = 0;
+        for (;;) {
+            {
+                std::unique_lock lock(mutex_);
+                work_ready_.wait(lock, [&] { return stopping_ || generation_ != seen; });
+                if (stopping_) return;
+                seen = generation_;
+                if (!accepting_) continue;
+                ++busy_;
+            }
+            const int done = run_rows(worker);
+            {
+                std::lock_guard lock(mutex_);
+                --busy_;
+                rows_done_ += done;
+            }
+            work_done_.notify_all();
+        }
+    }
+
+    std::size_t values_per_row_;
+    RowFunction row_;
+    int rows_ = 0;
+    bool in_flight_ = false;
+    std::vector<double> out_;
+    std::vector<TexelCensus> census_;
+    std::atomic<int> next_{0};
+    int rows_done_ = 0;
+    std::exception_ptr failure_;
+    std::vector<std::thread> threads_;
+    std::mutex mutex_;
+    std::condition_variable work_ready_, work_done_;
+    std::uint64_t generation_ = 0;
+    bool accepting_ = false;
+    int busy_ = 0;
+    bool stopping_ = false;
+};
+
+// Adds one row's census to a band's or a map's total (the first non-finite texel in row order wins).
+inline void add_census(TexelCensus& total, const TexelCensus& row) {
+    total.texels += row.texels;
+    total.nonfinite += row.nonfinite;
+    total.negative += row.negative;
+    if (!total.first_nonfinite && row.first_nonfinite) total.first_nonfinite = row.first_nonfinite;
+}
+
+}  // namespace shprobe::detail
