@@ -121,6 +121,22 @@ void fail_nonfinite(const std::string& path, std::uint64_t count, const std::str
                     where + "; use --nonfinite zero or --nonfinite clamp=V to bake anyway");
 }
 
+// Streams every band of `source` through a row projector (LatLongProjector, DiscProjector), decoding
+// band k+1 while band k is projected, and fails on non-finite texels under the error policy.
+template <typename Projector>
+Projection stream_bands(const Context& ctx, ImageSource& source, Projector& projector, std::vector<float> (&buffers)[2]) {
+    const ImageInfo& info = source.info();
+    const int bands = source.band_count();
+    for (int k = 0; k < bands; ++k) {
+        projector.submit(source.read_band(k, buffers[k % 2]));
+        if (ctx.options.progress) ctx.options.progress(static_cast<double>(k + 1) / bands);
+    }
+    Projection p = projector.result();
+    if (p.census.nonfinite > 0 && ctx.options.nonfinite.policy == NonFinitePolicy::error)
+        fail_nonfinite(info.path, p.census.nonfinite, texel_name(*p.census.first_nonfinite, info.channels_used));
+    return p;
+}
+
 // The lat-long path: one file, streamed through the lat-long projector.
 Projection bake_latlong(const Context& ctx, ImageSource& source, SourceDescription& desc) {
     const ImageInfo& info = source.info();
@@ -135,14 +151,7 @@ Projection bake_latlong(const Context& ctx, ImageSource& source, SourceDescripti
         ctx.options.note("layout: OpenEXR envmap attribute is latlong: using Imf::LatLongMap's mapping (+X left of +Z)");
     std::vector<float> buffers[2];  // before the projector: it may still read them while unwinding
     LatLongProjector projector(info.width, info.height, ctx.internal_order, ctx.threads - 1, ctx.options.nonfinite, desc.convention);
-    const int bands = source.band_count();
-    for (int k = 0; k < bands; ++k) {
-        projector.submit(source.read_band(k, buffers[k % 2]));
-        if (ctx.options.progress) ctx.options.progress(static_cast<double>(k + 1) / bands);
-    }
-    Projection p = projector.result();
-    if (p.census.nonfinite > 0 && ctx.options.nonfinite.policy == NonFinitePolicy::error)
-        fail_nonfinite(path, p.census.nonfinite, texel_name(*p.census.first_nonfinite, info.channels_used));
+    Projection p = stream_bands(ctx, source, projector, buffers);
     p.pole_frame = to_output_frame(p.pole_frame, ctx.options.frame);
     return p;
 }
@@ -225,14 +234,7 @@ Projection bake_disc(const Context& ctx, ImageSource& source, SourceDescription&
     const DiscMapping mapping = desc.layout == Layout::angular ? DiscMapping::angular : DiscMapping::mirrorball;
     std::vector<float> buffers[2];  // before the projector: it may still read them while unwinding
     DiscProjector projector(info.width, ctx.internal_order, mapping, ctx.threads - 1, ctx.options.nonfinite);
-    const int bands = source.band_count();
-    for (int k = 0; k < bands; ++k) {
-        projector.submit(source.read_band(k, buffers[k % 2]));
-        if (ctx.options.progress) ctx.options.progress(static_cast<double>(k + 1) / bands);
-    }
-    Projection p = projector.result();
-    if (p.census.nonfinite > 0 && ctx.options.nonfinite.policy == NonFinitePolicy::error)
-        fail_nonfinite(info.path, p.census.nonfinite, texel_name(*p.census.first_nonfinite, info.channels_used));
+    Projection p = stream_bands(ctx, source, projector, buffers);
     p.pole_frame = canonical_to_output_frame(p.pole_frame, ctx.options.frame);
     return p;
 }

@@ -2,6 +2,8 @@
 
 #include <shprobe/error.h>
 
+#include "row_pool.h"
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -18,7 +20,7 @@
 // The tensor and accumulation kernels are element-wise loops over a fixed number of lanes: every lane
 // does the same IEEE operations in the same order whatever the vector width, so the AVX2 clone and the
 // portable one give the same bits.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && !defined(SHPROBE_SANITIZE_BUILD)
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
 #define SHPROBE_DISC_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define SHPROBE_DISC_CLONES
@@ -177,8 +179,9 @@ Tables make_tables(int order) {
 // intervals of half-length a = 1/D. Two error models, both relative to the integral:
 //   * smooth: an integrand whose derivatives grow like K^j loses (2aK)^2n (n!)^4 / ((2n+1)((2n)!)^3);
 //   * branch point at distance d beyond the interval: ρ^−2n with ρ = 1 + β + √((1+β)² − 1), β = d/a.
-// The rule takes the smallest n meeting a target for both; the constants are calibrated against
-// rules of 40 nodes and more (tests/disc_test.cpp keeps them honest).
+// The rule takes the smallest n meeting a target for both (per axis). Checked against long-double
+// quadrature of 30-node rules on 2×2 to 6×6 sub-cells: the chosen rules sit at the rounding floor
+// (≤ 4e-15 of a texel's scale, most ≤ 1e-15); tests/disc_test.cpp keeps them honest.
 
 constexpr double rule_target = 1e-17;
 
@@ -196,12 +199,22 @@ int smooth_nodes(double kappa) {  // kappa = 2aK
     return max_nodes + 1;
 }
 
+// The smallest β at which n nodes meet the target: ρ_n = target^(−1/2n), β_n = (ρ_n + 1/ρ_n)/2 − 1.
+struct BranchThresholds {
+    double beta[max_nodes + 1];
+    BranchThresholds() {
+        for (int n = 1; n <= max_nodes; ++n) {
+            const double rho = std::exp(-std::log(rule_target) / (2.0 * n));
+            beta[n] = (rho + 1 / rho) / 2 - 1;
+        }
+    }
+};
+const BranchThresholds branch_thresholds;
+
 int branch_nodes(double beta) {
-    if (!(beta > 0)) return max_nodes + 1;
-    const double b1 = 1 + beta;
-    const double rho = b1 + std::sqrt(b1 * b1 - 1);
-    const double n = -std::log(rule_target) / (2 * std::log(rho));
-    return n > max_nodes ? max_nodes + 1 : std::max(1, static_cast<int>(std::ceil(n)));
+    for (int n = 1; n <= max_nodes; ++n)
+        if (beta >= branch_thresholds.beta[n]) return n;
+    return max_nodes + 1;
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -234,6 +247,7 @@ Geometry make_geometry(int size, int order, DiscMapping mapping) {
     // is the branch point, counted separately).
     const double K = mapping == DiscMapping::angular ? pi * (order + 2) : 2.0 * (order + 1);
     g.smooth_n = order == 0 && mapping == DiscMapping::mirrorball ? 1 : smooth_nodes(2 * a * K);
+    if (g.smooth_n > max_nodes) throw Error(ExitCode::internal, "disc: order too high for the cell size");
     g.tensor_cap = 12;
     return g;
 }
@@ -268,9 +282,15 @@ CellPlan plan_cell(const Geometry& g, long long U, long long V) {
         }
         const double bu = gap / (std::sqrt(static_cast<double>(D2 - fv * fv)) + static_cast<double>(fu));
         const double bv = gap / (std::sqrt(static_cast<double>(D2 - fu * fu)) + static_cast<double>(fv));
-        p.nu = std::max(p.nu, branch_nodes(bu));
-        p.nv = std::max(p.nv, branch_nodes(bv));
-        if (p.nu > g.tensor_cap || p.nv > g.tensor_cap) p.kind = CellKind::green;
+        const int branch_u = branch_nodes(bu), branch_v = branch_nodes(bv);
+        // Too close to the branch line for Gauss–Legendre: Green's theorem (such cells lie far from the
+        // centre, where the rim-referenced form is valid).
+        if (branch_u > g.tensor_cap || branch_v > g.tensor_cap) {
+            p.kind = CellKind::green;
+            return p;
+        }
+        p.nu = std::max(p.nu, branch_u);
+        p.nv = std::max(p.nv, branch_v);
     }
     return p;
 }
@@ -280,9 +300,9 @@ CellPlan plan_cell(const Geometry& g, long long U, long long V) {
 //
 // I[c · lanes + t] = ∫_cell t Y_c dω for cells [ucn[t] − 1, ucn[t] + 1] × [vcn − 1, vcn + 1] / D.
 
-// cos(πr/2) and sin(πr/2)/r as polynomials in r² (Taylor, |error| < 2e-17 for r ≤ 1): no libm call in the
-// kernel, and the same bits in every lane.
-constexpr int cos_terms = 12, sin_terms = 12;
+// cos(πx/2) and sin(πx/2)/x as polynomials in x² (Taylor, |error| < 1e-20 for x ≤ 1.6): no libm call in
+// the kernel, and the same bits in every lane.
+constexpr int cos_terms = 14, sin_terms = 14;
 struct HalfAngleSeries {
     double c[cos_terms], s[sin_terms];
     HalfAngleSeries() {
@@ -301,11 +321,33 @@ struct HalfAngleSeries {
 };
 const HalfAngleSeries half_angle;
 
-SHPROBE_DISC_CLONES
-void tensor_kernel(const Tables& tb, bool angular, double D, double vcn, int nu, int nv, const double* ucn, double* I) {
+// Four lanes as one GCC vector: element-wise IEEE arithmetic, whichever instructions carry it.
+typedef double v4d __attribute__((vector_size(4 * sizeof(double))));
+typedef double v4d_unaligned __attribute__((vector_size(4 * sizeof(double)), aligned(alignof(double))));
+static_assert(lanes == 4);
+#define splat(x) (v4d{} + (x))
+
+// Lane-wise square root of non-negative lanes. In the kernels (built without errno) this is one vector
+// square root, correctly rounded, so the bits are those of std::sqrt.
+#define sqrt4(x) (v4d{__builtin_sqrt((x)[0]), __builtin_sqrt((x)[1]), __builtin_sqrt((x)[2]), __builtin_sqrt((x)[3])})
+
+// How a tensor batch turns nodes into directions.
+enum class Regime {
+    angular_centre,  // r ≤ ½ at the cell centre: cos(πr/2), sin(πr/2)/r from r²
+    angular_rim,     // r > ½: from s = 1 − r = (1 − r²)/(1 + r), so sin(πr) = sin(πs) keeps its digits
+    mirrorball,
+};
+
+// Uc, Vc: cell-centre numerators (integers), G = D² − Uc² − Vc² (an exact integer), so that at a node
+//     D² (1 − r²) = G − 2 Uc x_a − x_a² − 2 Vc x_b − x_b²
+// without the cancellation of 1 − u² − v² near the rim.
+template <Regime regime>
+__attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc_,
+                                                             const double* G_, double* I) {
     const int order = tb.order;
     const int ncoef = tb.ncoef;
-    std::fill(I, I + static_cast<std::size_t>(ncoef) * lanes, 0.0);
+    v4d_unaligned* acc = reinterpret_cast<v4d_unaligned*>(I);  // one vector of lanes per coefficient
+    for (int c = 0; c < ncoef; ++c) acc[c] = splat(0.0);
     const double* xu = tb.nodes[static_cast<std::size_t>(nu)].data();
     const double* wu = tb.weights[static_cast<std::size_t>(nu)].data();
     const double* xv = tb.nodes[static_cast<std::size_t>(nv)].data();
@@ -315,88 +357,101 @@ void tensor_kernel(const Tables& tb, bool angular, double D, double vcn, int nu,
     const double* step = tb.step.data();
     const double* ra = tb.ra.data();
     const double* rb = tb.rb.data();
+    const v4d Uc{Uc_[0], Uc_[1], Uc_[2], Uc_[3]};
+    const v4d G{G_[0], G_[1], G_[2], G_[3]};
+    const v4d Dv = splat(D);
 
     for (int b = 0; b < nv; ++b) {
-        const double v = (vcn + xv[b]) / D;
+        const double v = (Vc + xv[b]) / D;
         const double v2 = v * v;
+        const double vterm = 2 * Vc * xv[b] + xv[b] * xv[b];
         for (int a = 0; a < nu; ++a) {
             const double wab = wu[a] * wv[b] * area;
-            double X[lanes], Y[lanes], Z[lanes], W[lanes];
-            for (int t = 0; t < lanes; ++t) {
-                const double u = (ucn[t] + xu[a]) / D;
-                const double r2 = u * u + v2;
-                if (angular) {
-                    double c = half_angle.c[cos_terms - 1], s = half_angle.s[sin_terms - 1];
-                    for (int i = cos_terms - 2; i >= 0; --i) c = c * r2 + half_angle.c[i];
-                    for (int i = sin_terms - 2; i >= 0; --i) s = s * r2 + half_angle.s[i];
-                    const double sr = 2 * c * s;  // sin(πr)/r
-                    X[t] = sr * u;
-                    Y[t] = sr * v;
-                    Z[t] = c * c - r2 * (s * s);  // cos(πr) = cos²(πr/2) − sin²(πr/2)
-                    W[t] = wab * (pi * sr);
-                } else {
-                    const double om = (1.0 - v2) - u * u;  // 1 − r² > 0 inside the disc
-                    const double w = std::sqrt(om);
-                    X[t] = 2 * u * w;
-                    Y[t] = 2 * v * w;
-                    Z[t] = 2 * om - 1;
-                    W[t] = wab * 4.0;
-                }
+            const v4d u = (Uc + xu[a]) / Dv;
+            const v4d om = ((G - 2 * Uc * xu[a]) - xu[a] * xu[a] - vterm) * area;  // 1 − r²
+            v4d X, Y, Z, W;
+            if constexpr (regime == Regime::angular_centre) {
+                const v4d r2 = u * u + v2;
+                v4d c = splat(half_angle.c[cos_terms - 1]), s = splat(half_angle.s[sin_terms - 1]);
+                for (int i = cos_terms - 2; i >= 0; --i) c = c * r2 + half_angle.c[i];
+                for (int i = sin_terms - 2; i >= 0; --i) s = s * r2 + half_angle.s[i];
+                const v4d sr = 2 * c * s;  // sin(πr)/r
+                X = sr * u;
+                Y = sr * v;
+                Z = c * c - r2 * (s * s);  // cos(πr) = cos²(πr/2) − sin²(πr/2)
+                W = wab * (pi * sr);
+            } else if constexpr (regime == Regime::angular_rim) {
+                const v4d r2 = u * u + v2;
+                const v4d r = sqrt4(r2);
+                const v4d x = 2 * om / (1 + r);  // 2s
+                const v4d x2 = x * x;
+                v4d c = splat(half_angle.c[cos_terms - 1]), s = splat(half_angle.s[sin_terms - 1]);
+                for (int i = cos_terms - 2; i >= 0; --i) c = c * x2 + half_angle.c[i];
+                for (int i = sin_terms - 2; i >= 0; --i) s = s * x2 + half_angle.s[i];
+                const v4d sr = s * x / r;  // sin(πs)/r = sin(πr)/r
+                X = sr * u;
+                Y = sr * v;
+                Z = -c;  // cos(πr) = −cos(πs)
+                W = wab * (pi * sr);
+            } else {
+                const v4d w = sqrt4(om);
+                X = 2 * u * w;
+                Y = 2 * v * w;
+                Z = 2 * om - 1;
+                W = splat(wab * 4.0);
             }
-            double re[lanes], im[lanes];
-            for (int t = 0; t < lanes; ++t) {
-                re[t] = 1.0;
-                im[t] = 0.0;
-            }
+            v4d re = splat(1.0), im = splat(0.0);
             for (int m = 0; m <= order; ++m) {
-                if (m > 0)
-                    for (int t = 0; t < lanes; ++t) {
-                        const double nre = re[t] * X[t] - im[t] * Y[t];
-                        im[t] = re[t] * Y[t] + im[t] * X[t];
-                        re[t] = nre;
-                    }
-                double wr[lanes], wi[lanes], q1[lanes], q2[lanes];
-                for (int t = 0; t < lanes; ++t) {
-                    wr[t] = W[t] * re[t];
-                    wi[t] = W[t] * im[t];
-                    q1[t] = seed[m];
+                if (m > 0) {
+                    const v4d nre = re * X - im * Y;
+                    im = re * Y + im * X;
+                    re = nre;
                 }
-                {
-                    double* ip = I + static_cast<std::size_t>(sh_index(m, m)) * lanes;
-                    double* im_ = I + static_cast<std::size_t>(sh_index(m, -m)) * lanes;
-                    for (int t = 0; t < lanes; ++t) ip[t] += q1[t] * wr[t];
-                    if (m > 0)
-                        for (int t = 0; t < lanes; ++t) im_[t] += q1[t] * wi[t];
-                }
+                const v4d wr = W * re, wi = W * im;
+                v4d q1 = splat(seed[m]), q2;
+                acc[sh_index(m, m)] += q1 * wr;
+                if (m > 0) acc[sh_index(m, -m)] += q1 * wi;
                 if (m + 1 > order) break;
-                for (int t = 0; t < lanes; ++t) {
-                    q2[t] = q1[t];
-                    q1[t] = step[m] * Z[t] * q2[t];
-                }
-                {
-                    double* ip = I + static_cast<std::size_t>(sh_index(m + 1, m)) * lanes;
-                    double* im_ = I + static_cast<std::size_t>(sh_index(m + 1, -m)) * lanes;
-                    for (int t = 0; t < lanes; ++t) ip[t] += q1[t] * wr[t];
-                    if (m > 0)
-                        for (int t = 0; t < lanes; ++t) im_[t] += q1[t] * wi[t];
-                }
+                q2 = q1;
+                q1 = step[m] * Z * q2;
+                acc[sh_index(m + 1, m)] += q1 * wr;
+                if (m > 0) acc[sh_index(m + 1, -m)] += q1 * wi;
                 for (int l = m + 2; l <= order; ++l) {
                     const double A = ra[zonal_index(l, m)], B = rb[zonal_index(l, m)];
-                    double* ip = I + static_cast<std::size_t>(sh_index(l, m)) * lanes;
-                    double* im_ = I + static_cast<std::size_t>(sh_index(l, -m)) * lanes;
-                    for (int t = 0; t < lanes; ++t) {
-                        const double q = A * (Z[t] * q1[t] - B * q2[t]);
-                        q2[t] = q1[t];
-                        q1[t] = q;
-                        ip[t] += q * wr[t];
-                    }
-                    if (m > 0)
-                        for (int t = 0; t < lanes; ++t) im_[t] += q1[t] * wi[t];
+                    const v4d q = A * (Z * q1 - B * q2);
+                    q2 = q1;
+                    q1 = q;
+                    acc[sh_index(l, m)] += q * wr;
+                    if (m > 0) acc[sh_index(l, -m)] += q * wi;
                 }
             }
         }
     }
 }
+
+SHPROBE_DISC_CLONES __attribute__((optimize("no-math-errno")))
+void tensor_kernel_centre(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
+    tensor_kernel_impl<Regime::angular_centre>(tb, D, Vc, nu, nv, Uc, G, I);
+}
+SHPROBE_DISC_CLONES __attribute__((optimize("no-math-errno")))
+void tensor_kernel_rim(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
+    tensor_kernel_impl<Regime::angular_rim>(tb, D, Vc, nu, nv, Uc, G, I);
+}
+SHPROBE_DISC_CLONES __attribute__((optimize("no-math-errno")))
+void tensor_kernel_mirror(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
+    tensor_kernel_impl<Regime::mirrorball>(tb, D, Vc, nu, nv, Uc, G, I);
+}
+
+void tensor_kernel(const Tables& tb, Regime regime, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
+    switch (regime) {
+        case Regime::angular_centre: return tensor_kernel_centre(tb, D, Vc, nu, nv, Uc, G, I);
+        case Regime::angular_rim: return tensor_kernel_rim(tb, D, Vc, nu, nv, Uc, G, I);
+        case Regime::mirrorball: return tensor_kernel_mirror(tb, D, Vc, nu, nv, Uc, G, I);
+    }
+}
+
+#undef splat
+#undef sqrt4
 
 // ---------------------------------------------------------------------------------------------------
 // Green's theorem for cells that straddle the rim (or hug it, mirror ball).
@@ -451,12 +506,11 @@ struct GreenContext {
     GreenScratch* scratch;
 };
 
-int edge_node_boost = 0;  // CALIBRATION ONLY
 int edge_nodes(const Geometry& g, double half_length_x) {
-    if (edge_node_boost) return std::min(max_nodes, edge_node_boost);
     // The edge integrand, as a function of σ (angular) or √σ (mirror ball), is smooth with derivatives
-    // growing like K ≈ (order + 2)·π (angular) or (order + 2)·2√2 (mirror ball, dψ/d√σ ≤ 2√(2 p_s)), plus
-    // the 1/r² and t_m factors (r ≥ 0.6 on these cells). Calibrated generously.
+    // growing like (order + 1)·π (angular) or (order + 1)·2√2 (mirror ball: dψ/d√σ ≤ 2√(2 p_s)), plus the
+    // 1/r² and t_m factors (r > 0.6 on these cells); two more in K and two more nodes for margin.
+    // Checked against 64-node rules on every rim cell of maps from 1×1 to 1000×1000.
     const double K = g.mapping == DiscMapping::angular ? pi * (g.order + 3) : 2.0 * std::numbers::sqrt2 * (g.order + 3);
     return std::min(max_nodes, smooth_nodes(2 * half_length_x * K) + 2);
 }
@@ -588,6 +642,8 @@ void green_edge(const GreenContext& ctx, long long C, bool vertical, long long P
 }
 
 void green_cell(const GreenContext& ctx, long long U, long long V, double* out) {
+    // The form vanishes on the rim but not at the centre: it is valid on cells that do not reach r = 0.
+    if (U <= 0 && U + 2 >= 0 && V <= 0 && V + 2 >= 0) throw Error(ExitCode::internal, "disc: Green's theorem on a cell at the centre");
     std::fill(out, out + ctx.g->tables.ncoef, 0.0);
     green_edge(ctx, V, false, U, U + 2, out);          // bottom, left to right
     green_edge(ctx, U + 2, true, V, V + 2, out);       // right, upward
@@ -620,14 +676,18 @@ public:
         return {begin, size - begin};
     }
 
-    // Fills T for the texels [begin, end) of row j (zeros elsewhere in [0, size)). Texels of the right
-    // half are mirror images of the left half's; only [i0, i1) (clipped to the row's disc columns) is
-    // guaranteed to be filled when a narrower range is asked for.
+    // Fills T for the texels [i0, i1) of row j (texels that miss the disc get 0; texels outside [i0, i1)
+    // may be written too). Texels of the right half are mirror images of the left half's.
     void integrate(int j, double* T, std::size_t stride, int i0, int i1) {
         const Geometry& g = *g_;
         const int N = g.size, k = g.k, nc = g.tables.ncoef;
-        for (int c = 0; c < nc; ++c) std::fill(T + static_cast<std::size_t>(c) * stride, T + static_cast<std::size_t>(c) * stride + N, 0.0);
         const auto [begin, end] = disc_columns(N, j);
+        // Every texel of [begin, end) is written below; the others meet no disc and are 0.
+        for (int c = 0; c < nc; ++c) {
+            double* row = T + static_cast<std::size_t>(c) * stride;
+            std::fill(row, row + begin, 0.0);
+            std::fill(row + std::max(begin, end), row + N, 0.0);
+        }
         if (begin >= end) return;
         const int half = N / 2;  // texels [0, half) are integrated; [N − half, N) mirrored; N odd: centre too
         // The texels to integrate: left-half images of [i0, i1) ∩ [begin, end).
@@ -664,7 +724,7 @@ public:
                         for (int c = 0; c < nc; ++c) dst[static_cast<std::size_t>(c) * dstride] = cell_[static_cast<std::size_t>(c)];
                         continue;
                     }
-                    add_to_batch(p, static_cast<double>(U + 1), static_cast<double>(V + 1), dst, dstride);
+                    add_to_batch(p, U + 1, V + 1, dst, dstride);
                 }
             for (Pending& q : pending_)
                 if (q.count > 0) run_batch(q);
@@ -690,24 +750,31 @@ public:
 private:
     struct Pending {
         int nu = 0, nv = 0, count = 0;
-        double vcn = 0;
-        double ucn[lanes] = {};
+        Regime regime = Regime::mirrorball;
+        double vc = 0;
+        double uc[lanes] = {}, gap[lanes] = {};
         double* dst[lanes] = {};
         std::size_t dstride[lanes] = {};
     };
 
-    void add_to_batch(const CellPlan& p, double ucn, double vcn, double* dst, std::size_t dstride) {
+    // Cells of one cell row wait in a batch per (n_u, n_v, regime) until `lanes` of them are there.
+    void add_to_batch(const CellPlan& p, long long Uc, long long Vc, double* dst, std::size_t dstride) {
+        const Geometry& g = *g_;
+        Regime regime = Regime::mirrorball;
+        if (g.mapping == DiscMapping::angular) regime = 4 * (Uc * Uc + Vc * Vc) > g.D * g.D ? Regime::angular_rim : Regime::angular_centre;
         Pending* q = nullptr;
         for (Pending& e : pending_)
-            if (e.nu == p.nu && e.nv == p.nv) q = &e;
+            if (e.nu == p.nu && e.nv == p.nv && e.regime == regime) q = &e;
         if (!q) {
             pending_.push_back(Pending{});
             q = &pending_.back();
             q->nu = p.nu;
             q->nv = p.nv;
+            q->regime = regime;
         }
-        q->vcn = vcn;
-        q->ucn[q->count] = ucn;
+        q->vc = static_cast<double>(Vc);
+        q->uc[q->count] = static_cast<double>(Uc);
+        q->gap[q->count] = static_cast<double>(g.D * g.D - Uc * Uc - Vc * Vc);
         q->dst[q->count] = dst;
         q->dstride[q->count] = dstride;
         if (++q->count == lanes) run_batch(*q);
@@ -715,12 +782,26 @@ private:
 
     void run_batch(Pending& q) {
         const Geometry& g = *g_;
-        for (int t = q.count; t < lanes; ++t) q.ucn[t] = q.ucn[0];  // idle lanes repeat a real cell
-        tensor_kernel(g.tables, g.mapping == DiscMapping::angular, static_cast<double>(g.D), q.vcn, q.nu, q.nv, q.ucn, batch_.data());
+        for (int t = q.count; t < lanes; ++t) {  // idle lanes repeat a real cell
+            q.uc[t] = q.uc[0];
+            q.gap[t] = q.gap[0];
+        }
+        double* I = batch_.data();
+        tensor_kernel(g.tables, q.regime, static_cast<double>(g.D), q.vc, q.nu, q.nv, q.uc, q.gap, I);
         const int nc = g.tables.ncoef;
-        for (int t = 0; t < q.count; ++t)
-            for (int c = 0; c < nc; ++c)
-                q.dst[t][static_cast<std::size_t>(c) * q.dstride[t]] = batch_[static_cast<std::size_t>(c) * lanes + static_cast<std::size_t>(t)];
+        bool adjacent = q.count == lanes;
+        for (int t = 1; t < q.count; ++t) adjacent = adjacent && q.dst[t] == q.dst[0] + t && q.dstride[t] == q.dstride[0];
+        if (adjacent) {  // four neighbouring texels of the row table: one block per coefficient
+            for (int c = 0; c < nc; ++c) {
+                const double* from = I + static_cast<std::size_t>(c) * lanes;
+                double* to = q.dst[0] + static_cast<std::size_t>(c) * q.dstride[0];
+                for (int t = 0; t < lanes; ++t) to[t] = from[t];
+            }
+        } else {
+            for (int t = 0; t < q.count; ++t)
+                for (int c = 0; c < nc; ++c)
+                    q.dst[t][static_cast<std::size_t>(c) * q.dstride[t]] = I[static_cast<std::size_t>(c) * lanes + static_cast<std::size_t>(t)];
+        }
         q.count = 0;
     }
 
@@ -740,30 +821,25 @@ float replace_nonfinite(float v, const NonFiniteOptions& o) {
     return v > 0 ? c : -c;
 }
 
-// Neumaier's compensated sum, as in projection.cpp.
-struct CompensatedSum {
-    double sum = 0, compensation = 0;
-    void add(double v) {
-        const double t = sum + v;
-        if (std::abs(sum) >= std::abs(v))
-            compensation += (sum - t) + v;
-        else
-            compensation += (v - t) + sum;
-        sum = t;
-    }
-    double value() const { return sum + compensation; }
-};
 
-// acc[(c·planes + p)·4 + k] += T[c][i] · plane_p[i] for i = k (mod 4), i ascending; n a multiple of 4.
+// acc[(c·planes + p)·4 + k] = Σ T[c][i] · plane_p[i] over i = k (mod 4), n a multiple of 4: in blocks of 64
+// columns, each summed in increasing i and then added to the lane's total, so that a long row of
+// near-equal terms does not drift (a 4096-wide furnace row would otherwise lose ~1e-14).
 SHPROBE_DISC_CLONES
 void accumulate_row(const double* T, std::size_t stride, int ncoef, const double* const* planes, int nplanes, int n, double* acc) {
+    constexpr int block = 64;
     for (int c = 0; c < ncoef; ++c) {
         const double* f = T + static_cast<std::size_t>(c) * stride;
         for (int p = 0; p < nplanes; ++p) {
             double a[4] = {0, 0, 0, 0};
             const double* v = planes[p];
-            for (int i = 0; i < n; i += 4)
-                for (int t = 0; t < 4; ++t) a[t] = a[t] + f[i + t] * v[i + t];
+            for (int i0 = 0; i0 < n; i0 += block) {
+                const int i1 = std::min(n, i0 + block);
+                double b[4] = {0, 0, 0, 0};
+                for (int i = i0; i < i1; i += 4)
+                    for (int t = 0; t < 4; ++t) b[t] = b[t] + f[i + t] * v[i + t];
+                for (int t = 0; t < 4; ++t) a[t] = a[t] + b[t];
+            }
             double* o = acc + (static_cast<std::size_t>(c) * static_cast<std::size_t>(nplanes) + static_cast<std::size_t>(p)) * 4;
             for (int t = 0; t < 4; ++t) o[t] = a[t];
         }
@@ -843,12 +919,22 @@ double disc_texel_solid_angle(DiscMapping mapping, int size, int i, int j) {
 
 void disc_texel_integrals(DiscMapping mapping, int size, int order, int i, int j, double* out) {
     if (i < 0 || j < 0 || i >= size || j >= size) throw Error(ExitCode::internal, "disc_texel_integrals: texel outside the image");
-    const Geometry g = make_geometry(size, order, mapping);
-    RowIntegrator integrator(g);
-    const std::size_t stride = static_cast<std::size_t>(size) + 8;
-    std::vector<double> T(static_cast<std::size_t>(g.tables.ncoef) * stride);
-    integrator.integrate(j, T.data(), stride, i, i + 1);
-    for (int c = 0; c < g.tables.ncoef; ++c) out[c] = T[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(i)];
+    // The tables of the last (size, order, mapping) asked for on this thread, so that a loop over
+    // texels does not rebuild them.
+    struct Cache {
+        Geometry g;
+        RowIntegrator integrator;
+        std::size_t stride;
+        std::vector<double> T;
+        explicit Cache(Geometry geo)
+            : g(std::move(geo)), integrator(g), stride(static_cast<std::size_t>(g.size) + 8),
+              T(static_cast<std::size_t>(g.tables.ncoef) * stride) {}
+    };
+    thread_local std::unique_ptr<Cache> cache;
+    if (!cache || cache->g.size != size || cache->g.order != order || cache->g.mapping != mapping)
+        cache = std::make_unique<Cache>(make_geometry(size, order, mapping));
+    cache->integrator.integrate(j, cache->T.data(), cache->stride, i, i + 1);
+    for (int c = 0; c < cache->g.tables.ncoef; ++c) out[c] = cache->T[static_cast<std::size_t>(c) * cache->stride + static_cast<std::size_t>(i)];
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -858,79 +944,16 @@ struct DiscProjector::Impl {
     Geometry geometry;
     NonFiniteOptions nonfinite;
     int ncoef3;
-    std::vector<CompensatedSum> sums;
+    std::vector<detail::CompensatedSum> sums;
     TexelCensus census;
-
-    RowBand band{};
-    bool in_flight = false;
-    std::vector<double> row_out;
-    std::vector<TexelCensus> row_census;
-    std::atomic<int> next_row{0};
-    int rows_done = 0;
-    std::exception_ptr failure;
-
-    std::vector<DiscRowKernel> kernels;  // one per worker (index 0 also serves the caller)
-    std::vector<std::thread> workers;
-    std::mutex mutex;
-    std::condition_variable work_ready, work_done;
-    std::uint64_t generation = 0;
-    bool accepting = false;
-    int busy = 0;
-    bool stopping = false;
+    std::vector<DiscRowKernel> kernels;  // one per worker (or one for the caller)
+    detail::RowPool pool;                // last: destroyed (drained) before the kernels it calls
 
     Impl(int size, int order, DiscMapping mapping, int nworkers, NonFiniteOptions nf)
         : geometry(make_geometry(size, order, mapping)), nonfinite(nf), ncoef3(3 * coefficient_count(order)),
-          sums(static_cast<std::size_t>(ncoef3)) {
-        kernels.reserve(static_cast<std::size_t>(std::max(1, nworkers)));
-        for (int i = 0; i < std::max(1, nworkers); ++i) kernels.emplace_back(geometry);
-        for (int i = 0; i < nworkers; ++i) workers.emplace_back([this, i] { worker_loop(i); });
-    }
-
-    ~Impl() {
-        {
-            std::lock_guard lock(mutex);
-            stopping = true;
-        }
-        work_ready.notify_all();
-        for (std::thread& t : workers) t.join();
-    }
-
-    int run_rows(int worker) {
-        int done = 0;
-        try {
-            for (;;) {
-                const int i = next_row.fetch_add(1);
-                if (i >= band.rows) break;
-                row_census[static_cast<std::size_t>(i)] = kernels[static_cast<std::size_t>(worker)].project_row(
-                    band, band.first_row + i, nonfinite, row_out.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(ncoef3));
-                ++done;
-            }
-        } catch (...) {
-            std::lock_guard lock(mutex);
-            if (!failure) failure = std::current_exception();
-        }
-        return done;
-    }
-
-    void worker_loop(int worker) {
-        std::uint64_t seen = 0;
-        for (;;) {
-            {
-                std::unique_lock lock(mutex);
-                work_ready.wait(lock, [&] { return stopping || generation != seen; });
-                if (stopping) return;
-                seen = generation;
-                if (!accepting) continue;
-                ++busy;
-            }
-            const int done = run_rows(worker);
-            {
-                std::lock_guard lock(mutex);
-                --busy;
-                rows_done += done;
-            }
-            work_done.notify_all();
-        }
+          sums(static_cast<std::size_t>(ncoef3)), pool(nworkers, static_cast<std::size_t>(ncoef3)) {
+        kernels.reserve(static_cast<std::size_t>(pool.kernel_count()));
+        for (int i = 0; i < pool.kernel_count(); ++i) kernels.emplace_back(geometry);
     }
 
     void submit(const RowBand& b) {
@@ -939,42 +962,16 @@ struct DiscProjector::Impl {
         if (b.first_row < 0 || b.first_row + b.rows > geometry.size || b.first_column < 0 || b.end_column > geometry.size ||
             b.first_column > b.end_column || (b.channels != 1 && b.channels != 3))
             throw Error(ExitCode::internal, "DiscProjector: band outside the image");
-        band = b;
-        row_out.assign(static_cast<std::size_t>(b.rows) * static_cast<std::size_t>(ncoef3), 0.0);
-        row_census.assign(static_cast<std::size_t>(b.rows), TexelCensus{});
-        next_row = 0;
-        rows_done = 0;
-        in_flight = true;
-        if (workers.empty()) {
-            rows_done = run_rows(0);
-            return;
-        }
-        {
-            std::lock_guard lock(mutex);
-            accepting = true;
-            ++generation;
-        }
-        work_ready.notify_all();
+        pool.submit(b.rows, [this, b](int worker, int i, double* out) {
+            return kernels[static_cast<std::size_t>(worker)].project_row(b, b.first_row + i, nonfinite, out);
+        });
     }
 
     void wait() {
-        if (!in_flight) return;
-        if (!workers.empty()) {
-            std::unique_lock lock(mutex);
-            work_done.wait(lock, [&] { return busy == 0 && (rows_done >= band.rows || failure); });
-            accepting = false;
-        }
-        in_flight = false;
-        if (failure) std::rethrow_exception(std::exchange(failure, nullptr));
-        for (int i = 0; i < band.rows; ++i) {
-            const double* r = row_out.data() + static_cast<std::size_t>(i) * static_cast<std::size_t>(ncoef3);
+        pool.wait([&](const double* r, const TexelCensus& c) {
             for (int k = 0; k < ncoef3; ++k) sums[static_cast<std::size_t>(k)].add(r[k]);
-            const TexelCensus& c = row_census[static_cast<std::size_t>(i)];
-            census.texels += c.texels;
-            census.nonfinite += c.nonfinite;
-            census.negative += c.negative;
-            if (!census.first_nonfinite && c.first_nonfinite) census.first_nonfinite = c.first_nonfinite;
-        }
+            detail::add_census(census, c);
+        });
     }
 };
 

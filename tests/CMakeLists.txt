@@ -11,6 +11,7 @@ add_executable(shprobe_tests
   cube_test.cpp
   layout_test.cpp
   lights_test.cpp
+  disc_test.cpp
 
   support.cpp
   support.h

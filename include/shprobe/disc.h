@@ -26,24 +26,31 @@
 // direction is: d_x, d_y carry √(1 − r²), so every Y_lm with odd m has a square-root branch along the
 // rim, which the integration below treats explicitly.
 //
-// Texel integrals (DiscProjector, disc_texel_integrals). Near the rim, cells of a texel may be treated
-// differently from its interior; every texel is handled as one or more square cells (a texel of a map
-// smaller than 8×8 is split into k×k equal cells so that no cell is larger than a 1/8 of the image):
-//   * Cells inside the disc: tensor Gauss–Legendre in (u, v), n_u × n_v nodes chosen per cell from the
-//     map size, the order and (mirror ball) the cell's distance to the rim's branch line, so that the
-//     estimated quadrature error is below ~1e-16 of the cell's integral. The integrands are analytic on
-//     such cells (angular: entire; mirror ball: analytic up to the rim).
-//   * Cells that straddle the rim, and mirror-ball cells so close to it that Gauss–Legendre would need
-//     too many nodes: Green's theorem in the image plane. With F_lm(θ) = ∫_0^θ Q_l^|m|(cos t) sin t dt
+// Texel integrals (DiscProjector, disc_texel_integrals). The image is piecewise constant, so every texel
+// is weighted by ∫_texel Y_lm dω, integrated (not sampled) for every l ≤ order. A texel is one square
+// cell, or k×k equal cells for maps under 8×8 (no cell is wider than 1/8 of the image), and each cell is
+// integrated one of two ways:
+//   * Inside the disc: tensor Gauss–Legendre in (u, v), n_u × n_v nodes per cell from an error model
+//     (smooth part: the map size and the order; mirror ball: also the distance to the rim's branch line
+//     along each axis), aiming at 1e-17 of the cell's integral. 1 − r² at a node comes from exact
+//     integers (D² − U² − V² for the cell centre) so it keeps its digits next to the rim; angular cells
+//     past r = ½ take sin πr, cos πr from 1 − r.
+//   * Straddling the rim — and mirror-ball cells so close to it that Gauss–Legendre would need more than
+//     12 nodes an axis: Green's theorem in the image plane. With F_lm(θ) = ∫_0^θ Q_l^|m|(cos t) sin t dt
 //     (Y_lm = Q_l^|m|(cos θ) t_m(φ)), Y_lm dω = d[(F_lm(θ(r)) − F_lm(π)) t_m(φ) dφ], a form that vanishes
-//     on the rim, so the integral over the clipped cell is a sum of line integrals along the clipped
-//     edges only. F_lm is closed form (the Fourier series of Q_l^|m|(cos t) sin t, evaluated about the
-//     −Z pole in small-angle-safe forms), and each edge is integrated by Gauss–Legendre in the distance
-//     to the point where its line meets the rim — for the mirror ball in the square root of that distance,
-//     which removes the branch point. Clipping uses exact integer arithmetic.
-// A constant map of 1 gives L00 = 2√π and every other coefficient 0 to ~1e-15 relative, at any size.
-// The right half of every row is the mirror image of the left (Y_lm(−x, y, z) = ±Y_lm(x, y, z)), so
-// only the left half is integrated.
+//     on the rim (and is smooth on every such cell: they never reach the centre), so the integral over
+//     the clipped cell is a sum of line integrals along its clipped edges; the rim arcs contribute 0.
+//     F_lm − F_lm(π) is closed form: the Fourier series of Q_l^|m|(cos t) sin t summed about the −Z pole
+//     in small-angle forms (sin²(kψ/2), kψ − sin kψ). Each edge piece is integrated by Gauss–Legendre in
+//     σ, its distance to where its line meets the rim — for the mirror ball in √σ, which removes that
+//     branch point. Clipping is decided in exact integer arithmetic; 1 − r² = σ(2√(1 − c²) − σ) on the
+//     line u (or v) = c keeps its digits at the rim.
+// Accuracy, checked against an independent long-double quadrature: ≤ 4e-15 of a texel's scale
+// (2/N)² ρ_max |Y|_max inside the disc, ≤ 1e-14 on the worst mirror-ball rim cells; solid angles to
+// ~1e-15 of their own value. A constant map of 1 gives L00 = 2√π and every other coefficient 0 to
+// ≲ 1e-15 relative, at any size and order.
+// The right half of every row is the mirror image of the left (Y_lm(−x, y, z) = ±Y_lm(x, y, z)), so only
+// the left half is integrated.
 #pragma once
 
 #include <shprobe/projection.h>
@@ -64,8 +71,8 @@ Vec3 disc_direction(DiscMapping mapping, double u, double v);
 // dω / (du dv) at (u, v): π sin(π r)/r (angular), 4 (mirror ball); 0 outside the disc.
 double disc_solid_angle_density(DiscMapping mapping, double u, double v);
 
-// The solid angle of texel (i, j) of an N×N image: the part inside the disc, to ~1e-15 of the solid
-// angle an unclipped texel would have there. Sums to 4π over the image.
+// The solid angle of texel (i, j) of an N×N image: the part inside the disc, to ~1e-15 of its value (for
+// rim slivers, of a thousandth of a full texel). Sums to 4π over the image.
 double disc_texel_solid_angle(DiscMapping mapping, int size, int i, int j);
 
 // ∫_texel Y_lm dω for every l ≤ order into out[0 .. (order+1)²), canonical frame — the numbers the
