@@ -130,7 +130,9 @@ TEST(CubeSmooth, ConvergesToClosedForm) {
     double previous = 0;
     for (int f : {8, 16, 32, 64}) {
         const double err = max_abs_difference(project_faces(faces_of(f, frames, CubeGrid::cells, [&](const Vec3& d) { return evaluate(truth, d); }), f, 3, frames), truth);
-        if (previous > 0) EXPECT_LT(err, previous / 3) << f;
+        if (previous > 0) {
+            EXPECT_LT(err, previous / 3) << f;
+        }
         previous = err;
     }
     EXPECT_LT(previous, 1e-3);

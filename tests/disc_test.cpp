@@ -266,14 +266,18 @@ TEST(DiscWhiteFurnace, ExactAtEverySize) {
     struct Case {
         int n, order;
     };
+    std::vector<Case> cases;
+    for (int n : {1, 2, 3, 5, 7, 16, 64, 257, 1000})
+        for (int order : {0, 1, 2, 5, 8, 10}) cases.push_back({n, order});
+    for (int n : {1, 2, 9, 100}) cases.push_back({n, max_order});
     for (DiscMapping mp : both_mappings)
-        for (const Case c : {Case{1, 10}, Case{2, 10}, Case{3, 10}, Case{5, 10}, Case{7, 9}, Case{16, 10}, Case{64, 10}, Case{257, 6},
-                             Case{1000, 8}, Case{1000, 0}}) {
+        for (const Case c : cases) {
             const std::vector<float> px(static_cast<std::size_t>(c.n) * c.n * 3, 1.0f);
             const Projection p = project_disc(px, c.n, c.order, mp, 2, 64);
-            for (int ch = 0; ch < 3; ++ch) EXPECT_NEAR(p.pole_frame.values[0][static_cast<std::size_t>(ch)], l00, tolerance * l00) << to_string(mp) << " N=" << c.n;
+            for (int ch = 0; ch < 3; ++ch)
+                EXPECT_NEAR(p.pole_frame.values[0][static_cast<std::size_t>(ch)], l00, tolerance * l00) << to_string(mp) << " N=" << c.n << " order " << c.order;
             for (std::size_t i = 1; i < p.pole_frame.values.size(); ++i)
-                EXPECT_NEAR(p.pole_frame.values[i][0], 0.0, tolerance * l00) << to_string(mp) << " N=" << c.n << " index " << i;
+                EXPECT_NEAR(p.pole_frame.values[i][0], 0.0, tolerance * l00) << to_string(mp) << " N=" << c.n << " order " << c.order << " index " << i;
         }
 }
 
@@ -295,21 +299,25 @@ TEST(DiscSolidAngle, TexelsSumToFourPi) {
 }
 
 TEST(DiscSolidAngle, ClosedFormsAndSymmetry) {
-    // Mirror ball, a texel inside the disc: 4 × (2/N)². Angular, N = 1: the whole sphere. 4 ulp.
+    // Mirror ball, a texel inside the disc: 4 × (2/N)²; N = 1: the whole sphere. 1e-15: ~4 ulp.
     constexpr double tolerance = 1e-15;
     EXPECT_NEAR(disc_texel_solid_angle(DiscMapping::mirrorball, 100, 40, 61), 16.0 / 1e4, tolerance * 16.0 / 1e4);
     EXPECT_NEAR(disc_texel_solid_angle(DiscMapping::angular, 1, 0, 0), 4 * pi, tolerance * 4 * pi);
     EXPECT_NEAR(disc_texel_solid_angle(DiscMapping::mirrorball, 1, 0, 0), 4 * pi, tolerance * 4 * pi);
     // N = 2: each quadrant texel holds a quarter disc: π (the hemisphere's half, either mapping).
     for (DiscMapping mp : both_mappings) EXPECT_NEAR(disc_texel_solid_angle(mp, 2, 1, 0), pi, tolerance * pi);
-    // The eight symmetries of the square leave solid angles unchanged (mirrored texels: bit for bit).
+    // The eight symmetries of the square leave solid angles unchanged: the left-right mirror bit for bit
+    // (the right half is the left half mirrored); the others up to rounding, 1e-15 of a full texel's
+    // scale (they are integrated separately, with edges in other orders).
+    constexpr double symmetry_tolerance = 1e-15;
     for (DiscMapping mp : both_mappings) {
         const int n = 37;
+        const double scale = texel_scale(mp, n, 0) * 2 * std::sqrt(pi);
         for (const auto& [i, j] : {std::pair{3, 9}, std::pair{0, 16}, std::pair{11, 2}, std::pair{30, 33}}) {
             const double w = disc_texel_solid_angle(mp, n, i, j);
             EXPECT_EQ(disc_texel_solid_angle(mp, n, n - 1 - i, j), w);
-            EXPECT_NEAR(disc_texel_solid_angle(mp, n, i, n - 1 - j), w, 4e-16 * 4 * pi * pi / (n * n));
-            EXPECT_NEAR(disc_texel_solid_angle(mp, n, j, i), w, 4e-16 * 4 * pi * pi / (n * n));
+            EXPECT_NEAR(disc_texel_solid_angle(mp, n, i, n - 1 - j), w, symmetry_tolerance * scale);
+            EXPECT_NEAR(disc_texel_solid_angle(mp, n, j, i), w, symmetry_tolerance * scale);
         }
     }
 }
@@ -487,11 +495,14 @@ TEST(DiscProjector, CensusCountsOnlyTexelsInsideTheDisc) {
         at(3, 8, 0) = inf;     // inside
         at(12, 4, 2) = -2.0f;  // inside
         at(0, 7, 0) = -inf;    // a rim texel
-        // Texels meeting the disc: those whose nearest point lies strictly inside (the 16×16 image: 4 corners
-        // of 12 texels each... counted from the geometry directly).
+        // Texels meeting the disc: those whose nearest point lies strictly inside, in units of 1/N.
         std::uint64_t inside = 0;
+        auto nearest = [](int lo) { return lo > 0 ? lo : (lo + 2 < 0 ? lo + 2 : 0); };
         for (int j = 0; j < n; ++j)
-            for (int i = 0; i < n; ++i) inside += disc_texel_solid_angle(mp, n, i, j) > 0 ? 1 : 0;
+            for (int i = 0; i < n; ++i) {
+                const int nu = nearest(2 * i - n), nv = nearest(n - 2 * j - 2);
+                inside += nu * nu + nv * nv < n * n ? 1 : 0;
+            }
 
         const Projection zeroed = project_disc(px, n, 2, mp, 0, 5, {NonFinitePolicy::zero, 0});
         EXPECT_EQ(zeroed.census.texels, inside);
