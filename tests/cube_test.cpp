@@ -54,12 +54,7 @@ SHCoefficients project_faces(const FaceImages& faces, int size, int order, const
     return p.result().pole_frame;
 }
 
-double max_abs_difference(const SHCoefficients& a, const SHCoefficients& b) {
-    double worst = 0;
-    for (std::size_t i = 0; i < a.values.size(); ++i)
-        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(a.values[i][c] - b.values[i][c]));
-    return worst;
-}
+using test::max_abs_difference;
 
 // The furnace: L00 = 2√π, the rest 0, at every face size (1×1 included) and for both grids.
 TEST(CubeFurnace, ExactAtEverySize) {

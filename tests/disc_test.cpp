@@ -59,12 +59,7 @@ Projection project_disc(const std::vector<float>& px, int n, int order, DiscMapp
     return p.result();
 }
 
-double max_abs_difference(const SHCoefficients& a, const SHCoefficients& b) {
-    double worst = 0;
-    for (std::size_t i = 0; i < a.values.size(); ++i)
-        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(a.values[i][c] - b.values[i][c]));
-    return worst;
-}
+using test::max_abs_difference;
 
 // The scale of one texel's contribution: (2/N)² × the largest density × the largest |Y_lm| of the order.
 double texel_scale(DiscMapping mapping, int n, int order) {

@@ -26,12 +26,7 @@ SHCoefficients project(const Image& im, int order, const FrameOptions& frame = {
     return project_latlong(im.texels.data(), im.width, im.height, order, threads, frame, convention);
 }
 
-double max_abs_difference(const SHCoefficients& a, const SHCoefficients& b) {
-    double worst = 0;
-    for (std::size_t i = 0; i < a.values.size(); ++i)
-        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(a.values[i][c] - b.values[i][c]));
-    return worst;
-}
+using test::max_abs_difference;
 
 // A constant radiance of 1 gives L00 = ∫ Y00 = 4π/√(4π) = 2√π, and 0 for every other coefficient,
 // at any size: the texel integrals telescope exactly. 1e-12 relative is the bar; what is seen

@@ -173,12 +173,7 @@ RGB sky(const Vec3& d) {
     return {0.3 + 0.5 * std::max(0.0, d.y) + sun + 0.2 * d.x, 0.4 + 0.3 * d.z * d.z + 0.8 * sun, 0.6 + 0.4 * d.y + 0.5 * sun};
 }
 
-double max_abs_difference(const SHCoefficients& a, const SHCoefficients& b) {
-    double worst = 0;
-    for (std::size_t i = 0; i < a.values.size(); ++i)
-        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(a.values[i][c] - b.values[i][c]));
-    return worst;
-}
+using test::max_abs_difference;
 
 constexpr Layout cube_layouts[] = {Layout::hcross, Layout::vcross, Layout::hstrip, Layout::vstrip, Layout::faces, Layout::exr_cube};
 constexpr Layout all_layouts[] = {Layout::hcross, Layout::vcross, Layout::hstrip, Layout::vstrip, Layout::faces,

@@ -23,12 +23,7 @@ Light parse_one(const std::string& light_json, Vec3* probe = nullptr) {
     return s.lights.at(0);
 }
 
-double max_abs_difference(const SHCoefficients& a, const SHCoefficients& b) {
-    double worst = 0;
-    for (std::size_t i = 0; i < a.values.size(); ++i)
-        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(a.values[i][c] - b.values[i][c]));
-    return worst;
-}
+using test::max_abs_difference;
 
 // An area light drawn into a W×H lat-long map: each texel holds the light's radiance times the part of
 // it (8×8 sub-samples) where the light is seen. Projected by the lat-long path.

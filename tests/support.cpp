@@ -6,7 +6,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <random>
@@ -130,6 +132,13 @@ void write_image(const std::string& path, const Image& image, const WriteOptions
     }
     if (!out->open(path, spec) || !out->write_image(OIIO::TypeFloat, image.texels.data()) || !out->close())
         throw std::runtime_error("writing " + path + ": " + out->geterror());
+}
+
+double max_abs_difference(const SHCoefficients& a, const SHCoefficients& b) {
+    double worst = 0;
+    for (std::size_t i = 0; i < a.values.size(); ++i)
+        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(a.values[i][c] - b.values[i][c]));
+    return worst;
 }
 
 std::string read_text_file(const std::string& path) {

@@ -53,6 +53,9 @@ struct WriteOptions {
 };
 void write_image(const std::string& path, const Image& image, const WriteOptions& options = {});
 
+// The largest |a − b| over every coefficient and channel.
+double max_abs_difference(const SHCoefficients& a, const SHCoefficients& b);
+
 nlohmann::json read_json_file(const std::string& path);
 SHCoefficients coefficients_from_json(const nlohmann::json& array, int order);
 
