@@ -297,6 +297,18 @@ Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>&
 
 }  // namespace
 
+std::vector<std::string> input_files(const BakeOptions& options) {
+    std::vector<std::string> files;
+    if (options.inputs.size() == 1 && has_face_placeholder(options.inputs[0])) {
+        const FaceFiles ff = resolve_face_pattern(options.inputs[0], options.face_names);
+        files.assign(ff.paths.begin(), ff.paths.end());
+    } else {
+        files = options.inputs;
+    }
+    if (options.lights) files.push_back(*options.lights);
+    return files;
+}
+
 BakeResult bake(const BakeOptions& options) {
     validate(options);
     BakeResult result;

@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
+#include <mutex>
 #include <cctype>
 #include <filesystem>
 #include <sstream>
@@ -50,14 +51,25 @@ void check_regular_readable_file(const std::string& path) {
     std::fclose(f);
 }
 
+// OpenImageIO's and OpenEXR's thread pools are process-wide, and resizing them while another bake of
+// a batch decodes trips an assertion in OpenImageIO: set them once per value, under a lock (a batch
+// gives every map the same share, so they are set once).
+void set_decoder_threads(int threads) {
+    static std::mutex mutex;
+    static int current = -1;
+    if (threads <= 0) return;
+    std::lock_guard lock(mutex);
+    if (threads == current) return;
+    OIIO::attribute("threads", threads);
+    OIIO::attribute("exr_threads", threads);
+    current = threads;
+}
+
 class OiioSource final : public ImageSource {
 public:
     OiioSource(const std::string& path, const ReadOptions& options) {
         check_regular_readable_file(path);
-        if (options.threads > 0) {
-            OIIO::attribute("threads", options.threads);
-            OIIO::attribute("exr_threads", options.threads);
-        }
+        set_decoder_threads(options.threads);
         input_ = OIIO::ImageInput::open(path);
         if (!input_) {
             std::string why = last_line(OIIO::geterror());

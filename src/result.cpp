@@ -28,6 +28,28 @@ std::string convention_name(LatLongConvention c) { return c == LatLongConvention
 
 }  // namespace
 
+json options_json(const BakeOptions& o) {
+    json transforms = json::object();
+    for (int f = 0; f < 6; ++f) {
+        const FaceTransform& t = o.face_transforms[static_cast<std::size_t>(f)];
+        if (!t.is_identity())
+            transforms[cube_face_names[static_cast<std::size_t>(f)]] = {{"rotate_cw", t.rotate_cw}, {"flip_x", t.flip_x}, {"flip_y", t.flip_y}};
+    }
+    json doc = {{"order", o.order},
+                {"layout", to_string(o.layout)},
+                {"force_layout", o.force_layout},
+                {"face_transforms", transforms},
+                {"face_names", o.face_names ? json(*o.face_names) : json(nullptr)},
+                {"yaw_degrees", o.frame.yaw_degrees},
+                {"mirror_x", o.frame.mirror_x},
+                {"up", to_string(o.frame.up)},
+                {"nonfinite", to_string(o.nonfinite)},
+                {"estimate_truncation", o.estimate_truncation},
+                {"keep", o.keep},
+                {"importance_weights", {o.importance_c1, o.importance_c2}}};
+    return doc;
+}
+
 json to_json(const BakeResult& r) {
     json doc;
     doc["format"] = result_format;
@@ -100,11 +122,7 @@ json to_json(const BakeResult& r) {
     }
     source["files"] = files;
     doc["source"] = source;
-    doc["options"] = {{"order", r.options.order},
-                      {"layout", to_string(r.options.layout)},
-                      {"force_layout", r.options.force_layout},
-                      {"nonfinite", to_string(r.options.nonfinite)},
-                      {"estimate_truncation", r.options.estimate_truncation}};
+    doc["options"] = options_json(r.options);
     doc["radiance"] = coefficients(r.radiance);
     doc["irradiance"] = coefficients(r.irradiance);
     if (r.lights) {

@@ -98,6 +98,11 @@ inline constexpr int max_threads = 256;
 // Checks the options before anything is read (Error(usage) naming the flag).
 void validate(const BakeOptions& options);
 
+// The files a bake with these options reads, in the order the result lists them: the map (or the six
+// faces, a {face} placeholder resolved), then the lights file. For depfiles and --skip-unchanged.
+// Throws Error(bad_input) when a {face} placeholder finds no complete set.
+std::vector<std::string> input_files(const BakeOptions& options);
+
 // The whole bake. Throws Error: bad_input naming the file (and texel, rows) for unreadable or
 // out-of-contract maps, including non-finite texels under NonFinitePolicy::error.
 BakeResult bake(const BakeOptions& options);

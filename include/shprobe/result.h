@@ -21,6 +21,11 @@ inline constexpr const char* result_format = "shprobe.sh/1";
 
 nlohmann::ordered_json to_json(const BakeResult& r);
 
+// Every option that can change a bake's numbers, as the result's `options` object records it (the
+// thread count and the callbacks cannot, and are left out). Two bakes of the same files with equal
+// options_json give identical results: `--skip-unchanged` relies on it.
+nlohmann::ordered_json options_json(const BakeOptions& o);
+
 // The document as text: two-space indented, with a final newline.
 std::string to_text(const BakeResult& r);
 

@@ -6,6 +6,7 @@
 #include <CLI/CLI.hpp>
 
 #include <string>
+#include <vector>
 
 namespace shprobe::cli {
 
@@ -14,9 +15,10 @@ struct Verbosity {
     int verbose = 0;
 };
 
-struct BakeCommand {
+// The options of one map, as flags spell them. A batch copies them for every map, and a manifest
+// entry's "args" override them map by map (the same flags, parsed by the same code).
+struct MapFlags {
     BakeOptions bake;
-    std::string output = "-";
     std::string nonfinite = "error";
     std::string up = "y";
     std::string layout = "auto";
@@ -25,11 +27,32 @@ struct BakeCommand {
     std::string lights;
     std::string importance_weights;
     bool no_truncation_estimate = false;
+};
+
+struct BakeCommand {
+    MapFlags map;
+    std::vector<std::string> inputs;
+    std::string output = "-";
+    CLI::Option* output_option = nullptr;
+    // Batch: several maps into a directory, from the command line or a manifest.
+    std::string output_dir, manifest;
+    int jobs = 1;
+    bool keep_going = false;
+    bool skip_unchanged = false;
+    std::string depfile;
     Verbosity verbosity;
 };
 
+// The flags every map may carry (also accepted in a manifest's per-map "args").
+void setup_map_flags(CLI::App& app, MapFlags& flags);
+// Turns the flags' text into flags.bake (idempotent). Throws Error(usage) naming the flag.
+void resolve_map_flags(MapFlags& flags);
+
 void setup_bake(CLI::App& app, BakeCommand& cmd);
 int run_bake(BakeCommand& cmd);
+
+// "shprobe: <line>" on stderr, serialised across threads.
+void message(const std::string& line);
 
 // Runs the whole program: parses argv, dispatches, maps every error onto the exit-code contract and
 // prints it as one line on stderr. Returns the exit status.

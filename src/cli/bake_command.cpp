@@ -1,0 +1,605 @@
+// `shprobe bake`: one map to a result, or a batch of maps into a directory.
+//
+// A batch is a list of MapJobs, all checked before the first is baked (flags, manifest entries,
+// output names), then baked by --jobs workers that each get an equal share of the thread budget. Each
+// map's result is written atomically when it is done; a failure stops the batch (the maps in flight
+// finish) unless --keep-going is given. stdout carries nothing in a batch; progress, the per-map lines
+// of -v and the summary go to stderr.
+#include "commands.h"
+
+#include <shprobe/error.h>
+#include <shprobe/output.h>
+#include <shprobe/result.h>
+#include <shprobe/sha256.h>
+#include <shprobe/version.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cctype>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <map>
+#include <mutex>
+#include <sstream>
+#include <iostream>
+#include <thread>
+
+#include <unistd.h>
+
+namespace shprobe::cli {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+std::mutex stderr_mutex;
+
+NonFiniteOptions parse_nonfinite(const std::string& s) {
+    if (s == "error") return {NonFinitePolicy::error, 0};
+    if (s == "zero") return {NonFinitePolicy::zero, 0};
+    if (s.rfind("clamp=", 0) == 0) {
+        const std::string v = s.substr(6);
+        char* end = nullptr;
+        const double value = std::strtod(v.c_str(), &end);
+        if (!v.empty() && end && *end == '\0' && std::isfinite(value) && value >= 0 && value <= std::numeric_limits<float>::max())
+            return {NonFinitePolicy::clamp, static_cast<double>(static_cast<float>(value))};  // the value texels get
+        throw_usage("--nonfinite: clamp=V needs a number 0 <= V <= 3.4028235e38, got " + quote(v));
+    }
+    throw_usage("--nonfinite: expected error, zero or clamp=V, got " + quote(s));
+}
+
+int parse_face(const std::string& flag, const std::string& name) {
+    static const char* spellings[6][4] = {{"+X", "px", "posx", "+x"}, {"-X", "nx", "negx", "-x"}, {"+Y", "py", "posy", "+y"},
+                                          {"-Y", "ny", "negy", "-y"}, {"+Z", "pz", "posz", "+z"}, {"-Z", "nz", "negz", "-z"}};
+    for (int f = 0; f < 6; ++f)
+        for (const char* s : spellings[f])
+            if (name == s) return f;
+    throw_usage(flag + ": unknown face " + quote(name) + " (faces: +X -X +Y -Y +Z -Z, or px nx py ny pz nz)");
+}
+
+std::pair<int, std::string> split_face_value(const std::string& flag, const std::string& spec) {
+    const std::size_t eq = spec.find('=');
+    if (eq == std::string::npos) throw_usage(flag + ": expected FACE=VALUE, got " + quote(spec));
+    return {parse_face(flag, spec.substr(0, eq)), spec.substr(eq + 1)};
+}
+
+// One line of progress on stderr, only when stderr is a terminal: a bake's fraction of rows, or a
+// batch's maps done with their rate and the time left.
+class Progress {
+public:
+    explicit Progress(bool enabled) : enabled_(enabled && ::isatty(STDERR_FILENO)) {}
+    ~Progress() { clear(); }
+    void show(const std::string& text) {
+        if (!enabled_) return;
+        std::lock_guard lock(stderr_mutex);
+        if (text == last_) return;
+        last_ = text;
+        std::fprintf(stderr, "\rshprobe: %s\033[K", text.c_str());
+        std::fflush(stderr);
+        shown_ = true;
+    }
+    // Clears the line (before a message is printed, and at the end).
+    void clear() {
+        if (!enabled_) return;
+        std::lock_guard lock(stderr_mutex);
+        clear_locked();
+    }
+    void clear_locked() {
+        if (shown_) std::fprintf(stderr, "\r\033[K");
+        shown_ = false;
+        last_.clear();
+    }
+    bool enabled() const { return enabled_; }
+
+private:
+    bool enabled_;
+    bool shown_ = false;
+    std::string last_;
+};
+
+std::string duration_text(double seconds) {
+    const long s = std::lround(seconds);
+    char buf[32];
+    if (s >= 3600)
+        std::snprintf(buf, sizeof buf, "%ld:%02ld:%02ld", s / 3600, s / 60 % 60, s % 60);
+    else
+        std::snprintf(buf, sizeof buf, "%ld:%02ld", s / 60, s % 60);
+    return buf;
+}
+
+// A result's file name for an input: its file name without the last extension, ".json" added
+// ("maps/sky.exr" → "sky.json"); a {face} placeholder and the separators beside it are dropped, and
+// when nothing is left the directory's name is used ("pisa/{face}.hdr" → "pisa.json").
+std::string result_name(const std::string& input) {
+    const fs::path p(input);
+    std::string stem = p.filename().string();
+    const std::size_t dot = stem.rfind('.');
+    if (dot != std::string::npos && dot > 0) stem.resize(dot);
+    const std::size_t face = stem.find("{face}");
+    if (face != std::string::npos) {
+        stem.erase(face, 6);
+        auto separator = [](char c) { return c == '_' || c == '-' || c == '.' || c == ' '; };
+        while (!stem.empty() && separator(stem.back())) stem.pop_back();
+        while (!stem.empty() && separator(stem.front())) stem.erase(stem.begin());
+        if (stem.empty()) stem = p.parent_path().filename().string();
+    }
+    if (stem.empty() || stem == "." || stem == "..") stem = "result";
+    return stem + ".json";
+}
+
+std::string lower(std::string s) {
+    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+}
+
+// Make / Ninja depfile escaping: a space and '#' take a backslash, '$' doubles.
+std::string depfile_escape(const std::string& path) {
+    std::string out;
+    for (char c : path) {
+        if (c == '\n' || c == '\r') throw_usage("--depfile: the path " + quote(path) + " holds a line break, which a depfile cannot name");
+        if (c == ' ' || c == '#' || c == '\\') out += '\\';
+        if (c == '$') out += '$';
+        out += c;
+    }
+    return out;
+}
+
+struct MapJob {
+    std::string label;  // the input as given, for messages
+    MapFlags flags;
+    std::string output;  // "-" is stdout (a single bake only)
+};
+
+enum class Outcome { not_run, baked, skipped, failed };
+
+struct MapReport {
+    Outcome outcome = Outcome::not_run;
+    ExitCode code = ExitCode::success;
+    std::string error;
+    std::vector<std::string> files;  // what the bake read (for the depfile)
+};
+
+// Is the result already at `output` what this job would write? It is when it was written by this
+// version of shprobe from files with the same paths and contents (SHA-256) under the same options.
+// Anything unreadable or different means "bake it again"; the reason goes to -v.
+bool is_up_to_date(const MapJob& job, const std::vector<std::string>& files, std::string& reason) {
+    std::error_code ec;
+    if (job.output == "-" || !fs::is_regular_file(job.output, ec)) {
+        reason = "no previous result";
+        return false;
+    }
+    nlohmann::ordered_json doc;
+    try {
+        std::ifstream in(job.output, std::ios::binary);
+        std::stringstream text;
+        text << in.rdbuf();
+        doc = nlohmann::ordered_json::parse(text.str());
+    } catch (const std::exception&) {
+        reason = "the previous result does not parse";
+        return false;
+    }
+    auto field = [&](const char* pointer) -> const nlohmann::ordered_json* {
+        const nlohmann::ordered_json::json_pointer ptr(pointer);
+        return doc.contains(ptr) ? &doc.at(ptr) : nullptr;
+    };
+    const auto* format = field("/format");
+    const auto* generator = field("/generator/version");
+    if (!format || *format != result_format || !generator || *generator != version) {
+        reason = "the previous result was written by another version of shprobe";
+        return false;
+    }
+    const auto* options = field("/options");
+    if (!options || *options != options_json(job.flags.bake)) {
+        reason = "the options differ";
+        return false;
+    }
+    const auto* recorded = field("/source/files");
+    const std::size_t maps = files.size() - (job.flags.bake.lights ? 1 : 0);
+    if (!recorded || !recorded->is_array() || recorded->size() != maps) {
+        reason = "the input files differ";
+        return false;
+    }
+    for (std::size_t i = 0; i < maps; ++i) {
+        const auto& f = (*recorded)[i];
+        if (!f.is_object() || f.value("path", "") != files[i] || f.value("sha256", "") != sha256_file(files[i])) {
+            reason = "the content of " + quote(files[i]) + " changed";
+            return false;
+        }
+    }
+    if (job.flags.bake.lights) {
+        const auto* lights = field("/lights/file");
+        if (!lights || !lights->is_object() || lights->value("path", "") != *job.flags.bake.lights ||
+            lights->value("sha256", "") != sha256_file(*job.flags.bake.lights)) {
+            reason = "the lights file changed";
+            return false;
+        }
+    } else if (const auto* lights = field("/lights/file"); lights) {
+        reason = "the previous result folded in lights";
+        return false;
+    }
+    return true;
+}
+
+struct Reporting {
+    Verbosity verbosity;
+    Progress* progress = nullptr;
+    bool band_progress = false;  // a single bake shows its rows; a batch shows maps
+};
+
+void say(const Reporting& r, const std::string& line) {
+    std::lock_guard lock(stderr_mutex);
+    if (r.progress) r.progress->clear_locked();
+    std::cerr << "shprobe: " << line << "\n";
+}
+
+// Bakes one map and writes its result. Throws Error.
+void bake_map(const MapJob& job, int threads, bool skip_unchanged, const Reporting& rep, MapReport& report) {
+    const auto start = std::chrono::steady_clock::now();
+    BakeOptions options = job.flags.bake;
+    options.threads = threads;
+    if (rep.band_progress && rep.progress) {
+        const std::string label = "bake " + job.label;
+        options.progress = [&rep, label](double f) {
+            char pct[16];
+            std::snprintf(pct, sizeof pct, " %3d%%", static_cast<int>(f * 100));
+            rep.progress->show(label + pct);
+        };
+    }
+    const std::string prefix = rep.band_progress ? "bake: " : "bake: " + quote(job.label) + ": ";
+    if (rep.verbosity.verbose > 0) options.note = [&rep, prefix](const std::string& s) { say(rep, prefix + s); };
+    if (!rep.verbosity.quiet) options.warning = [&rep](const std::string& s) { say(rep, "warning: " + s); };
+
+    report.files = input_files(options);
+    if (skip_unchanged) {
+        std::string reason;
+        if (is_up_to_date(job, report.files, reason)) {
+            report.outcome = Outcome::skipped;
+            if (rep.verbosity.verbose > 0) say(rep, "bake: " + quote(job.label) + ": unchanged, skipped (" + quote(job.output) + ")");
+            return;
+        }
+        if (rep.verbosity.verbose > 0) say(rep, "bake: " + quote(job.label) + ": " + reason + ", baking");
+    }
+
+    const BakeResult result = bake(options);
+    if (rep.progress && rep.band_progress) rep.progress->clear();
+    write_file_atomically(job.output, to_text(result));
+    report.outcome = Outcome::baked;
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+
+    if (!rep.verbosity.quiet) {
+        for (int c = 0; c < 3; ++c)
+            if (result.minimum[static_cast<std::size_t>(c)].value < 0) {
+                say(rep, "warning: " + quote(job.label) + ": the order-" + std::to_string(result.radiance.order) +
+                             " irradiance goes negative (ringing); see diagnostics.min_irradiance");
+                break;
+            }
+        if (result.census.nonfinite > 0)
+            say(rep, "warning: " + quote(job.label) + ": " + std::to_string(result.census.nonfinite) +
+                         " non-finite texel value(s) replaced (--nonfinite " + to_string(result.options.nonfinite) + ")");
+    }
+    if (rep.verbosity.verbose > 0) {
+        const ImageInfo im = result.source.files.empty() ? ImageInfo{} : result.source.files.front().image;
+        char line[1024];
+        std::snprintf(line, sizeof line, "bake: %s: %s, %dx%d %s %s, order %d, %.3f s -> %s", quote(job.label).c_str(),
+                      to_string(result.source.layout).c_str(), im.width, im.height, im.format.c_str(), im.pixel_type.c_str(),
+                      result.radiance.order, seconds, job.output == "-" ? "standard output" : quote(job.output).c_str());
+        say(rep, line);
+    }
+}
+
+void refuse_overwriting_inputs(const MapJob& job) {
+    if (job.output == "-") return;
+    std::error_code ec;
+    std::vector<std::string> read = job.flags.bake.inputs;
+    if (job.flags.bake.lights) read.push_back(*job.flags.bake.lights);
+    for (const std::string& in : read)
+        if (fs::equivalent(in, job.output, ec))
+            throw_usage((job.output == job.label ? "-o: " : "") + quote(job.output) + " is an input of " + quote(job.label) + "; refusing to overwrite it");
+}
+
+void write_depfile(const std::string& path, const std::vector<MapJob>& jobs, const std::vector<MapReport>& reports) {
+    std::string text;
+    for (std::size_t i = 0; i < jobs.size(); ++i) {
+        text += depfile_escape(jobs[i].output) + ":";
+        for (const std::string& f : reports[i].files) text += " \\\n  " + depfile_escape(f);
+        text += "\n";
+    }
+    write_file_atomically(path, text);
+}
+
+}  // namespace
+
+void message(const std::string& line) {
+    std::lock_guard lock(stderr_mutex);
+    std::cerr << "shprobe: " << line << "\n";
+}
+
+void setup_map_flags(CLI::App& app, MapFlags& f) {
+    app.add_option("--lights", f.lights, "A shprobe.lights/1 JSON file of analytical lights to fold into the SH")->type_name("FILE");
+    app.add_option("--keep", f.bake.keep, "Keep the N most important lights out of the SH, listed for full shading")
+        ->type_name("N")
+        ->capture_default_str();
+    app.add_option("--importance-weights", f.importance_weights, "c1,c2 of the importance score c1*chroma + c2*intensity (default 0.7,0.3)")
+        ->type_name("C1,C2");
+    app.add_option("--layout", f.layout,
+                   "auto (the OpenEXR envmap attribute, else the aspect ratio), latlong, hcross, vcross, hstrip, vstrip, faces, "
+                   "exr-cube, angular, mirrorball")
+        ->type_name("LAYOUT")
+        ->capture_default_str();
+    app.add_flag("--force-layout", f.bake.force_layout, "Let --layout contradict the file's OpenEXR envmap attribute");
+    app.add_option("--face-rotate", f.face_rotate,
+                   "FACE=DEGREES: the face as stored is the standard (OpenGL) face turned 90, 180 or 270 degrees clockwise; repeatable")
+        ->type_name("FACE=DEG");
+    app.add_option("--face-flip", f.face_flip,
+                   "FACE=x|y|xy: the face as stored is mirrored left-right (x) and/or top-bottom (y), after any rotation; repeatable")
+        ->type_name("FACE=AXES");
+    app.add_option("--face-names", f.face_names,
+                   "Six comma-separated names that {face} stands for, in +X,-X,+Y,-Y,+Z,-Z order (e.g. right,left,top,bottom,front,back)")
+        ->type_name("NAMES");
+    app.add_option("--order", f.bake.order, "SH order N: coefficients for every band l <= N")->type_name("N")->capture_default_str();
+    app.add_option("--yaw", f.bake.frame.yaw_degrees, "Turn the environment about +Y by DEGREES, carrying +Z toward +X")
+        ->type_name("DEGREES")
+        ->capture_default_str();
+    app.add_flag("--mirror-x", f.bake.frame.mirror_x, "Mirror the environment left to right (X -> -X)");
+    app.add_option("--up", f.up, "Up axis of the output frame: y (canonical) or z ((x, y, z) -> (x, -z, y))")
+        ->type_name("AXIS")
+        ->check(CLI::IsMember({"y", "z"}))
+        ->capture_default_str();
+    app.add_option("--nonfinite", f.nonfinite, "NaN and infinite texels: error (fail), zero, or clamp=V")->type_name("POLICY")->capture_default_str();
+    app.add_flag("--no-truncation-estimate", f.no_truncation_estimate, "Project only up to --order (skip the bands that estimate the truncation error)");
+}
+
+void resolve_map_flags(MapFlags& f) {
+    f.bake.nonfinite = parse_nonfinite(f.nonfinite);
+    f.bake.lights = f.lights.empty() ? std::nullopt : std::optional<std::string>(f.lights);
+    f.bake.importance_c1 = 0.7;
+    f.bake.importance_c2 = 0.3;
+    if (!f.importance_weights.empty()) {
+        const std::size_t comma = f.importance_weights.find(',');
+        char* e1 = nullptr;
+        char* e2 = nullptr;
+        const std::string a = f.importance_weights.substr(0, comma);
+        const std::string b = comma == std::string::npos ? "" : f.importance_weights.substr(comma + 1);
+        f.bake.importance_c1 = std::strtod(a.c_str(), &e1);
+        f.bake.importance_c2 = std::strtod(b.c_str(), &e2);
+        if (comma == std::string::npos || a.empty() || b.empty() || *e1 || *e2)
+            throw_usage("--importance-weights: expected C1,C2 (two numbers), got " + quote(f.importance_weights));
+    }
+    f.bake.layout = parse_layout(f.layout);
+    f.bake.face_transforms = {};
+    for (const std::string& spec : f.face_rotate) {
+        const auto [face, value] = split_face_value("--face-rotate", spec);
+        if (value != "0" && value != "90" && value != "180" && value != "270")
+            throw_usage("--face-rotate: " + quote(spec) + ": the angle must be 0, 90, 180 or 270");
+        f.bake.face_transforms[static_cast<std::size_t>(face)].rotate_cw = std::stoi(value);
+    }
+    for (const std::string& spec : f.face_flip) {
+        const auto [face, value] = split_face_value("--face-flip", spec);
+        if (value != "x" && value != "y" && value != "xy" && value != "yx") throw_usage("--face-flip: " + quote(spec) + ": expected x, y or xy");
+        f.bake.face_transforms[static_cast<std::size_t>(face)].flip_x = value.find('x') != std::string::npos;
+        f.bake.face_transforms[static_cast<std::size_t>(face)].flip_y = value.find('y') != std::string::npos;
+    }
+    f.bake.face_names.reset();
+    if (!f.face_names.empty()) {
+        std::array<std::string, 6> names;
+        std::size_t start = 0;
+        int n = 0;
+        for (; n < 7; ++n) {
+            const std::size_t comma = f.face_names.find(',', start);
+            const std::string part = f.face_names.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+            if (part.empty() || n == 6) throw_usage("--face-names: expected six non-empty comma-separated names, got " + quote(f.face_names));
+            names[static_cast<std::size_t>(n)] = part;
+            if (comma == std::string::npos) break;
+            start = comma + 1;
+        }
+        if (n != 5) throw_usage("--face-names: expected six non-empty comma-separated names, got " + quote(f.face_names));
+        f.bake.face_names = names;
+    }
+    f.bake.frame.up = f.up == "z" ? UpAxis::z : UpAxis::y;
+    f.bake.estimate_truncation = !f.no_truncation_estimate;
+}
+
+void setup_bake(CLI::App& app, BakeCommand& cmd) {
+    app.add_option("map", cmd.inputs,
+                   "The environment map, in any format OpenImageIO reads; or one path with a {face} placeholder; or six face "
+                   "files (+X -X +Y -Y +Z -Z) with --layout faces; none with --lights for a lights-only bake. With --output-dir, "
+                   "each MAP is a map of its own (a batch)")
+        ->type_name("MAP");
+    cmd.output_option = app.add_option("-o,--output", cmd.output, "Where to write the shprobe.sh/1 JSON result ('-' for standard output)")
+                            ->type_name("PATH")
+                            ->capture_default_str();
+    setup_map_flags(app, cmd.map);
+    app.add_option("--threads", cmd.map.bake.threads, "Threads in all (0 = every core), shared by the --jobs of a batch; the result does not depend on it")
+        ->type_name("N")
+        ->capture_default_str();
+    app.add_option("--output-dir", cmd.output_dir,
+                   "Batch: bake every MAP (or every map of --manifest) into DIR/NAME.json, NAME being the map's file name without its "
+                   "extension; created if missing")
+        ->type_name("DIR");
+    app.add_option("--manifest", cmd.manifest, "Batch: a shprobe.batch/1 JSON file listing the maps, with per-map outputs and flags")
+        ->type_name("FILE");
+    app.add_option("--jobs", cmd.jobs, "Batch: bake N maps at once (0 = one per core), sharing --threads between them")
+        ->type_name("N")
+        ->capture_default_str();
+    app.add_flag("--keep-going", cmd.keep_going, "Batch: bake every map even when some fail, then list the failures (exit status of the first)");
+    app.add_flag("--skip-unchanged", cmd.skip_unchanged,
+                 "Leave a result alone when it records the same input contents (SHA-256), options and shprobe version");
+    app.add_option("--depfile", cmd.depfile, "Write a Make/Ninja depfile: each result depends on the map, face and lights files it read")
+        ->type_name("PATH");
+    app.add_flag("-q,--quiet", cmd.verbosity.quiet, "No progress and no warnings on stderr (errors still print)");
+    app.add_flag("-v,--verbose", cmd.verbosity.verbose, "Say what was decided and how long it took, on stderr");
+}
+
+int run_bake(BakeCommand& cmd) {
+    if (cmd.verbosity.quiet && cmd.verbosity.verbose > 0) throw_usage("--quiet and --verbose: choose one");
+    if (cmd.map.bake.threads < 0 || cmd.map.bake.threads > max_threads)
+        throw_usage("--threads: expected 0 (every core) to " + std::to_string(max_threads) + ", got " + std::to_string(cmd.map.bake.threads));
+    const bool batch = !cmd.output_dir.empty() || !cmd.manifest.empty();
+    resolve_map_flags(cmd.map);
+
+    std::vector<MapJob> jobs;
+    if (!batch) {
+        if (cmd.inputs.empty() && cmd.map.lights.empty()) throw_usage("MAP is required (or --lights for a lights-only bake)");
+        if (cmd.jobs != 1) throw_usage("--jobs: only a batch (--output-dir) bakes several maps");
+        if (cmd.keep_going) throw_usage("--keep-going: only a batch (--output-dir) bakes several maps");
+        if (cmd.skip_unchanged && cmd.output == "-") throw_usage("--skip-unchanged: needs -o FILE (a result to compare with)");
+        if (!cmd.depfile.empty() && cmd.output == "-") throw_usage("--depfile: needs -o FILE (the target the depfile names)");
+        MapJob job;
+        job.flags = cmd.map;
+        job.flags.bake.inputs = cmd.inputs;
+        job.label = cmd.inputs.empty() ? cmd.map.lights : cmd.inputs.front();
+        job.output = cmd.output;
+        validate(job.flags.bake);
+        refuse_overwriting_inputs(job);
+        jobs.push_back(std::move(job));
+    } else {
+        if (cmd.output_dir.empty()) throw_usage("--manifest: needs --output-dir DIR (where the results go)");
+        if (cmd.output_option && cmd.output_option->count() > 0) throw_usage("-o: a batch (--output-dir) names its results itself; use a manifest's \"output\" to choose");
+        if (cmd.jobs < 0 || cmd.jobs > max_threads) throw_usage("--jobs: expected 0 (one per core) to " + std::to_string(max_threads) + ", got " + std::to_string(cmd.jobs));
+        if (cmd.inputs.empty() && cmd.manifest.empty()) throw_usage("--output-dir: no MAP given (and no --manifest)");
+        for (const std::string& in : cmd.inputs) {
+            MapJob job;
+            job.flags = cmd.map;
+            job.flags.bake.inputs = {in};
+            job.label = in;
+            job.output = (fs::path(cmd.output_dir) / result_name(in)).string();
+            try {
+                validate(job.flags.bake);
+            } catch (const Error& e) {
+                throw e.with_context(quote(in));
+            }
+            jobs.push_back(std::move(job));
+        }
+        // Two results must never land on one path: names that differ only in case collide too,
+        // so a batch behaves the same on a case-insensitive file system.
+        std::map<std::string, std::size_t> names;
+        for (std::size_t i = 0; i < jobs.size(); ++i) {
+            const auto [it, fresh] = names.emplace(lower(jobs[i].output), i);
+            if (!fresh && jobs[it->second].label == jobs[i].label) throw_usage("--output-dir: " + quote(jobs[i].label) + " is given twice");
+            if (!fresh)
+                throw_usage("--output-dir: " + quote(jobs[it->second].label) + " and " + quote(jobs[i].label) + " would both write " +
+                            quote(jobs[i].output) + "; rename one, or give each an \"output\" in a --manifest");
+        }
+        for (const MapJob& job : jobs) refuse_overwriting_inputs(job);
+        std::error_code ec;
+        fs::create_directories(cmd.output_dir, ec);
+        if (ec || !fs::is_directory(cmd.output_dir))
+            throw_output_failed("--output-dir: cannot create " + quote(cmd.output_dir) + (ec ? ": " + ec.message() : ": not a directory"));
+    }
+
+    // The thread budget: --jobs maps at once, each with an equal share, never more threads than
+    // the budget (one each at least).
+    const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    const int budget = cmd.map.bake.threads == 0 ? cores : cmd.map.bake.threads;
+    int workers = cmd.jobs == 0 ? budget : cmd.jobs;
+    workers = std::max(1, std::min({workers, static_cast<int>(jobs.size()), budget}));
+    const int threads_per_map = batch ? std::max(1, budget / workers) : cmd.map.bake.threads;
+
+    Progress progress(!cmd.verbosity.quiet);
+    Reporting rep{cmd.verbosity, &progress, !batch};
+    std::vector<MapReport> reports(jobs.size());
+
+    if (!batch) {
+        bake_map(jobs[0], threads_per_map, cmd.skip_unchanged, rep, reports[0]);
+        progress.clear();
+        if (!cmd.depfile.empty()) write_depfile(cmd.depfile, jobs, reports);
+        return 0;
+    }
+
+    const auto start = std::chrono::steady_clock::now();
+    std::atomic<std::size_t> next{0};
+    std::atomic<bool> stop{false};
+    std::mutex done_mutex;
+    std::size_t done = 0;
+    auto show_progress = [&] {
+        if (!progress.enabled()) return;
+        const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        const double rate = elapsed > 0 ? static_cast<double>(done) / elapsed : 0;
+        const std::size_t total = jobs.size();
+        const int width = 20;
+        const int filled = static_cast<int>(static_cast<double>(done) / static_cast<double>(total) * width);
+        std::string bar = "[" + std::string(static_cast<std::size_t>(filled), '#') + std::string(static_cast<std::size_t>(width - filled), '.') + "]";
+        char line[256];
+        if (done > 0)
+            std::snprintf(line, sizeof line, "batch %s %zu/%zu maps, %.2f maps/s, ETA %s", bar.c_str(), done, total, rate,
+                          duration_text(static_cast<double>(total - done) / rate).c_str());
+        else
+            std::snprintf(line, sizeof line, "batch %s 0/%zu maps", bar.c_str(), total);
+        progress.show(line);
+    };
+    show_progress();
+    auto worker = [&] {
+        for (;;) {
+            if (stop.load()) return;
+            const std::size_t i = next.fetch_add(1);
+            if (i >= jobs.size()) return;
+            MapReport& report = reports[i];
+            try {
+                bake_map(jobs[i], threads_per_map, cmd.skip_unchanged, rep, report);
+            } catch (const Error& e) {
+                report.outcome = Outcome::failed;
+                report.code = e.code();
+                report.error = e.what();
+            } catch (const std::bad_alloc&) {
+                report.outcome = Outcome::failed;
+                report.code = ExitCode::internal;
+                report.error = "internal: " + quote(jobs[i].label) + ": out of memory";
+            } catch (const std::exception& e) {
+                report.outcome = Outcome::failed;
+                report.code = ExitCode::internal;
+                report.error = "internal: " + quote(jobs[i].label) + ": " + e.what();
+            }
+            if (report.outcome == Outcome::failed) {
+                say(rep, report.error);
+                if (!cmd.keep_going) stop.store(true);
+            }
+            std::lock_guard lock(done_mutex);
+            ++done;
+            show_progress();
+        }
+    };
+    std::vector<std::thread> pool;
+    for (int w = 1; w < workers; ++w) pool.emplace_back(worker);
+    worker();
+    for (std::thread& t : pool) t.join();
+    progress.clear();
+
+    std::size_t baked = 0, skipped = 0, failed = 0, not_run = 0;
+    std::vector<std::string> failures;
+    ExitCode first_failure = ExitCode::success;
+    for (std::size_t i = 0; i < jobs.size(); ++i) {
+        switch (reports[i].outcome) {
+            case Outcome::baked: ++baked; break;
+            case Outcome::skipped: ++skipped; break;
+            case Outcome::not_run: ++not_run; break;
+            case Outcome::failed:
+                ++failed;
+                failures.push_back(quote(jobs[i].label));
+                if (first_failure == ExitCode::success) first_failure = reports[i].code;
+                break;
+        }
+    }
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (failed > 0 && cmd.keep_going) {
+        std::string list;
+        for (const std::string& f : failures) list += (list.empty() ? "" : ", ") + f;
+        message("batch: failed: " + list);
+    }
+    if (!cmd.verbosity.quiet || failed > 0) {
+        char line[256];
+        std::snprintf(line, sizeof line, "batch: %zu baked, %zu skipped, %zu failed%s, %zu maps in %.2f s", baked, skipped, failed,
+                      not_run > 0 ? (", " + std::to_string(not_run) + " not run (stopped at the first failure; --keep-going bakes the rest)").c_str() : "",
+                      jobs.size(), seconds);
+        message(line);
+    }
+    if (failed > 0) return static_cast<int>(first_failure);
+    if (!cmd.depfile.empty()) write_depfile(cmd.depfile, jobs, reports);
+    return 0;
+}
+
+}  // namespace shprobe::cli
