@@ -297,9 +297,10 @@ void refuse_overwriting_inputs(const MapJob& job) {
     std::error_code ec;
     std::vector<std::string> read = job.flags.bake.inputs;
     if (job.flags.bake.lights) read.push_back(*job.flags.bake.lights);
-    for (const std::string& in : read)
-        if (fs::equivalent(in, job.output, ec))
-            throw_usage((job.output == job.label ? "-o: " : "") + quote(job.output) + " is an input of " + quote(job.label) + "; refusing to overwrite it");
+    for (std::size_t i = 0; i < read.size(); ++i)
+        if (fs::equivalent(read[i], job.output, ec))
+            throw_usage("-o: " + quote(job.output) + (i < job.flags.bake.inputs.size() ? " is the input map" : " is the lights file") +
+                        "; refusing to overwrite it");
 }
 
 void write_depfile(const std::string& path, const std::vector<MapJob>& jobs, const std::vector<MapReport>& reports) {

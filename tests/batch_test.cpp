@@ -1,0 +1,203 @@
+// Batches end to end through the binary: output names, collisions, failures with and without
+// --keep-going, --skip-unchanged, depfiles and determinism across --jobs.
+#include <shprobe/error.h>
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <thread>
+
+#include "support.h"
+
+namespace shprobe {
+namespace {
+
+namespace fs = std::filesystem;
+using test::run_shprobe;
+
+constexpr int usage = static_cast<int>(ExitCode::usage);
+constexpr int bad_input = static_cast<int>(ExitCode::bad_input);
+
+test::Image gradient(int w, int h, float k) {
+    return test::latlong_image(w, h, [k](const Vec3& d) { return RGB{k * (1.5 + d.x), k * (1.2 + d.y), k * (1.1 + d.z)}; });
+}
+
+std::vector<std::string> files_in(const fs::path& dir) {
+    std::vector<std::string> names;
+    if (!fs::exists(dir)) return names;
+    for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+}
+
+void write_text(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
+
+TEST(Batch, NamesResultsAfterTheirMapsAndWritesNothingOnStdout) {
+    test::TempDir dir;
+    fs::create_directories(dir.path() / "maps" / "pisa");
+    const std::string a = dir.file("maps/sky.exr"), b = dir.file("maps/dusk.v2.hdr");
+    test::write_image(a, gradient(32, 16, 1));
+    test::write_image(b, gradient(32, 16, 2));
+    for (const char* face : {"px", "nx", "py", "ny", "pz", "nz"}) test::write_image(dir.file(std::string("maps/pisa/") + face + ".exr"), test::constant_image(4, 4, 1));
+    const std::string out = dir.file("out/nested");
+    const test::ProcessResult r = run_shprobe({"bake", a, b, dir.file("maps/pisa/{face}.exr"), "--output-dir", out});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+    EXPECT_EQ(files_in(out), (std::vector<std::string>{"dusk.v2.json", "pisa.json", "sky.json"}));
+    EXPECT_NE(r.err.find("batch: 3 baked, 0 skipped, 0 failed, 3 maps in"), std::string::npos) << r.err;
+    const nlohmann::json sky = test::read_json_file(out + "/sky.json");
+    EXPECT_EQ(sky.at("source").at("files").at(0).at("path"), a);
+    const nlohmann::json pisa = test::read_json_file(out + "/pisa.json");
+    EXPECT_EQ(pisa.at("source").at("layout"), "faces");
+    EXPECT_NEAR(pisa.at("radiance").at(0).at(0).get<double>(), 2 * std::sqrt(std::numbers::pi), 1e-13);
+}
+
+TEST(Batch, CollidingNamesAreRefusedBeforeAnythingIsBaked) {
+    test::TempDir dir;
+    fs::create_directories(dir.path() / "sub");
+    test::write_image(dir.file("sky.exr"), gradient(32, 16, 1));
+    test::write_image(dir.file("sub/SKY.hdr"), gradient(32, 16, 1));
+    const std::string out = dir.file("out");
+    test::ProcessResult r = run_shprobe({"bake", dir.file("sky.exr"), dir.file("sub/SKY.hdr"), "--output-dir", out});
+    EXPECT_EQ(r.exit_code, usage);
+    EXPECT_NE(r.err.find("would both write"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(out));
+    r = run_shprobe({"bake", dir.file("sky.exr"), dir.file("sky.exr"), "--output-dir", out});
+    EXPECT_EQ(r.exit_code, usage);
+    EXPECT_NE(r.err.find("is given twice"), std::string::npos) << r.err;
+    // A flag that only a batch takes, or -o in a batch, is a usage error too.
+    EXPECT_EQ(run_shprobe({"bake", dir.file("sky.exr"), "--jobs", "2"}).exit_code, usage);
+    EXPECT_EQ(run_shprobe({"bake", dir.file("sky.exr"), "--output-dir", out, "-o", dir.file("x.json")}).exit_code, usage);
+    EXPECT_FALSE(fs::exists(out));
+}
+
+TEST(Batch, TheFirstFailureStopsTheBatchCleanly) {
+    test::TempDir dir;
+    const std::string a = dir.file("a.exr"), bad = dir.file("b.exr"), c = dir.file("c.exr"), out = dir.file("out");
+    test::write_image(a, gradient(32, 16, 1));
+    write_text(bad, "not an image");
+    test::write_image(c, gradient(32, 16, 3));
+    const test::ProcessResult r = run_shprobe({"bake", a, bad, c, "--output-dir", out, "--jobs", "1"});
+    EXPECT_EQ(r.exit_code, bad_input) << r.err;
+    EXPECT_NE(r.err.find("\"" + bad + "\""), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("1 baked, 0 skipped, 1 failed, 1 not run"), std::string::npos) << r.err;
+    EXPECT_EQ(files_in(out), (std::vector<std::string>{"a.json"}));  // no partial b.json, c never started
+}
+
+TEST(Batch, KeepGoingBakesEveryMapThenListsTheFailures) {
+    test::TempDir dir;
+    const std::string a = dir.file("a.exr"), bad = dir.file("b.exr"), c = dir.file("c.exr"), out = dir.file("out");
+    test::write_image(a, gradient(32, 16, 1));
+    write_text(bad, "not an image");
+    test::write_image(c, gradient(32, 16, 3));
+    const test::ProcessResult r = run_shprobe({"bake", a, bad, c, dir.file("missing.exr"), "--output-dir", out, "--keep-going", "--jobs", "2"});
+    EXPECT_EQ(r.exit_code, bad_input) << r.err;
+    EXPECT_NE(r.err.find("batch: failed: \"" + bad + "\", \"" + dir.file("missing.exr") + "\""), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("2 baked, 0 skipped, 2 failed, 4 maps"), std::string::npos) << r.err;
+    EXPECT_EQ(files_in(out), (std::vector<std::string>{"a.json", "c.json"}));
+    for (const auto& e : fs::directory_iterator(out)) EXPECT_EQ(e.path().filename().string().find(".tmp"), std::string::npos);
+}
+
+TEST(Batch, ResultsAreByteIdenticalForAnyJobsAndThreads) {
+    test::TempDir dir;
+    std::vector<std::string> maps;
+    for (int i = 0; i < 5; ++i) {
+        maps.push_back(dir.file("m" + std::to_string(i) + ".exr"));
+        test::write_image(maps.back(), gradient(256, 128, 1.0f + static_cast<float>(i)));
+    }
+    std::vector<std::string> one = {"bake"}, two;
+    one.insert(one.end(), maps.begin(), maps.end());
+    two = one;
+    one.insert(one.end(), {"--output-dir", dir.file("one"), "--jobs", "1", "--threads", "1"});
+    two.insert(two.end(), {"--output-dir", dir.file("two"), "--jobs", "3", "--threads", "0", "--order", "2"});
+    ASSERT_EQ(run_shprobe(one).exit_code, 0);
+    ASSERT_EQ(run_shprobe(two).exit_code, 0);
+    for (int i = 0; i < 5; ++i) {
+        const std::string name = "/m" + std::to_string(i) + ".json";
+        EXPECT_EQ(test::read_text_file(dir.file("one") + name), test::read_text_file(dir.file("two") + name)) << name;
+    }
+}
+
+TEST(Batch, SkipUnchangedComparesContentsOptionsAndVersion) {
+    test::TempDir dir;
+    const std::string a = dir.file("a.exr"), b = dir.file("b.exr"), out = dir.file("out");
+    test::write_image(a, gradient(32, 16, 1));
+    test::write_image(b, gradient(32, 16, 2));
+    ASSERT_EQ(run_shprobe({"bake", a, b, "--output-dir", out}).exit_code, 0);
+    const auto stamp = fs::last_write_time(out + "/a.json");
+    const std::string before = test::read_text_file(out + "/a.json");
+
+    // Touching the map without changing it still skips, and leaves the result's file alone.
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    fs::last_write_time(a, fs::file_time_type::clock::now());
+    test::ProcessResult r = run_shprobe({"bake", a, b, "--output-dir", out, "--skip-unchanged", "-v"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("0 baked, 2 skipped, 0 failed"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("unchanged, skipped"), std::string::npos) << r.err;
+    EXPECT_EQ(fs::last_write_time(out + "/a.json"), stamp);
+
+    // Another option bakes again.
+    r = run_shprobe({"bake", a, b, "--output-dir", out, "--skip-unchanged", "--yaw", "90", "-v"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("2 baked, 0 skipped"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("the options differ"), std::string::npos) << r.err;
+    EXPECT_NE(test::read_text_file(out + "/a.json"), before);
+
+    // New content in one map bakes that map only.
+    test::write_image(b, gradient(32, 16, 5));
+    r = run_shprobe({"bake", a, b, "--output-dir", out, "--skip-unchanged", "--yaw", "90", "-v"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("1 baked, 1 skipped"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("changed, baking"), std::string::npos) << r.err;
+
+    // A damaged previous result is baked again, not trusted.
+    write_text(out + "/a.json", "{ broken");
+    r = run_shprobe({"bake", a, "--output-dir", out, "--skip-unchanged", "--yaw", "90"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("1 baked, 0 skipped"), std::string::npos) << r.err;
+    EXPECT_EQ(test::read_json_file(out + "/a.json").at("format"), "shprobe.sh/1");
+
+    // A single bake skips too, and then writes nothing at all.
+    const std::string single = dir.file("single.json");
+    ASSERT_EQ(run_shprobe({"bake", a, "-o", single}).exit_code, 0);
+    const auto single_stamp = fs::last_write_time(single);
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    ASSERT_EQ(run_shprobe({"bake", a, "-o", single, "--skip-unchanged"}).exit_code, 0);
+    EXPECT_EQ(fs::last_write_time(single), single_stamp);
+    EXPECT_EQ(run_shprobe({"bake", a, "--skip-unchanged"}).exit_code, usage);  // nothing to compare with on stdout
+}
+
+TEST(Batch, DepfileNamesEveryFileEachResultRead) {
+    test::TempDir dir;
+    fs::create_directories(dir.path() / "my maps");
+    const std::string a = dir.file("my maps/a.exr"), lights = dir.file("lights.json"), out = dir.file("out");
+    test::write_image(a, gradient(32, 16, 1));
+    for (const char* face : {"px", "nx", "py", "ny", "pz", "nz"}) test::write_image(dir.file(std::string("cube_") + face + ".exr"), test::constant_image(4, 4, 1));
+    write_text(lights, R"({"format": "shprobe.lights/1", "lights": [{"type": "ambient", "color": [1, 1, 1], "intensity": 1}]})");
+    const std::string dep = dir.file("bake.d");
+    const test::ProcessResult r =
+        run_shprobe({"bake", a, dir.file("cube_{face}.exr"), "--lights", lights, "--output-dir", out, "--depfile", dep});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    auto escaped = [](const std::string& s) {
+        std::string e;
+        for (char c : s) e += c == ' ' ? std::string("\\ ") : std::string(1, c);
+        return e;
+    };
+    std::string want = escaped(out + "/a.json") + ": \\\n  " + escaped(a) + " \\\n  " + lights + "\n" + out + "/cube.json:";
+    for (const char* face : {"px", "nx", "py", "ny", "pz", "nz"}) want += " \\\n  " + dir.file(std::string("cube_") + face + ".exr");
+    want += " \\\n  " + lights + "\n";
+    EXPECT_EQ(test::read_text_file(dep), want);
+
+    // A single bake's depfile, and none at all when the bake fails.
+    const std::string single_dep = dir.file("single.d");
+    ASSERT_EQ(run_shprobe({"bake", a, "-o", dir.file("one.json"), "--depfile", single_dep}).exit_code, 0);
+    EXPECT_EQ(test::read_text_file(single_dep), dir.file("one.json") + ": \\\n  " + escaped(a) + "\n");
+    const std::string failed_dep = dir.file("failed.d");
+    EXPECT_EQ(run_shprobe({"bake", dir.file("missing.exr"), "-o", dir.file("two.json"), "--depfile", failed_dep}).exit_code, bad_input);
+    EXPECT_FALSE(fs::exists(failed_dep));
+}
+
+}  // namespace
+}  // namespace shprobe
