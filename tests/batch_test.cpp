@@ -104,7 +104,7 @@ TEST(Batch, ResultsAreByteIdenticalForAnyJobsAndThreads) {
     test::TempDir dir;
     std::vector<std::string> maps;
     for (int i = 0; i < 5; ++i) {
-        maps.push_back(dir.file("m" + std::to_string(i) + ".exr"));
+        maps.push_back(dir.file(std::string("m") + char('0' + i) + ".exr"));
         test::write_image(maps.back(), gradient(256, 128, 1.0f + static_cast<float>(i)));
     }
     std::vector<std::string> one = {"bake"}, two;
@@ -115,7 +115,7 @@ TEST(Batch, ResultsAreByteIdenticalForAnyJobsAndThreads) {
     ASSERT_EQ(run_shprobe(one).exit_code, 0);
     ASSERT_EQ(run_shprobe(two).exit_code, 0);
     for (int i = 0; i < 5; ++i) {
-        const std::string name = "/m" + std::to_string(i) + ".json";
+        const std::string name = std::string("/m") + char('0' + i) + ".json";
         EXPECT_EQ(test::read_text_file(dir.file("one") + name), test::read_text_file(dir.file("two") + name)) << name;
     }
 }
