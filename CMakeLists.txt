@@ -64,6 +64,7 @@ set(SHPROBE_PUBLIC_HDRS
   include/shprobe/bake.h
   include/shprobe/sha256.h
   include/shprobe/output.h
+  include/shprobe/exports.h
   include/shprobe/version.h
 )
 set(SHPROBE_SRCS
@@ -83,6 +84,7 @@ set(SHPROBE_SRCS
   src/bake.cpp
   src/sha256.cpp
   src/output.cpp
+  src/exports.cpp
 )
 
 configure_file(src/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/shprobe/version_config.h @ONLY)

@@ -1,0 +1,89 @@
+// shprobe — engine-ready exports of order-2 SH lighting, written beside the canonical JSON.
+//
+// Input: RADIANCE coefficients L_lm in shprobe's convention (sh.h: real orthonormal SH, no
+// Condon–Shortley phase, index l(l+1)+m, Y1−1 ∝ y, Y10 ∝ z, Y11 ∝ x) in the output frame (+Y up, +Z the
+// centre of a lat-long map, +X to its right: a left-handed view). Only l ≤ 2 is used; the order must be
+// at least 2. Irradiance is E(n) = Σ Â_l L_lm Y_lm(n), Â = (π, 2π/3, π/4), so radiance 1 gives E = π.
+//
+// Every export is deterministic text (same input → same bytes), its numbers the shortest decimals that
+// read back to the same doubles, with a header (a comment, or descriptive JSON keys) that says what the
+// numbers are, the exact reconstruction formula and the frame. Per format (k0..k4 = √(1/4π), √(3/4π),
+// √(15/4π), √(5/16π), √(15/16π), the constants of Y00, Y1m, Y2−2/Y2−1/Y21, Y20, Y22):
+//
+//  glsl, hlsl  A function shprobe_irradiance_over_pi(n) returning E(n)/π (times albedo: Lambertian
+//              outgoing radiance) as one polynomial, n a unit normal in shprobe's frame:
+//                E/π = C0 + CX x + CY y + CZ z + CXY xy + CYZ yz + CXZ xz + CZZ z² + CXXYY (x² − y²)
+//              C0 = k0 e00 − k3 e20, CX = k1 e11, CY = k1 e1−1, CZ = k1 e10, CXY = k2 e2−2, CYZ = k2 e2−1,
+//              CXZ = k2 e21, CZZ = 3 k3 e20, CXXYY = k4 e22, with e_lm = Â_l L_lm / π.
+//  gltf        An EXT_lights_image_based fragment. irradianceCoefficients[i] = σ_i Â_l L_i: irradiance
+//              coefficients (not /π) in the Condon–Shortley-signed basis Babylon.js (the extension's
+//              reference loader) evaluates, σ = −1 for i = 1, 3, 5, 7; E(d) = Σ c_i σ_i Y_i(d), d in the
+//              extension's cube-map frame (the OpenGL cube-map table: shprobe's frame), which is the glTF
+//              world mirrored in x: d = (−n.x, n.y, n.z) for a glTF-world normal n (glTF: +Y up, +Z
+//              forward, −X right). No mirror on the coefficients. The fragment lacks the extension's
+//              specularImages / specularImageSize, which the user adds.
+//  three       three.js SphericalHarmonics3 radiance coefficients (the same basis and constants as
+//              shprobe's), re-expressed in three.js's world as it maps an equirectangular map
+//              (equirectUv: u = atan2(z, x)/2π + ½): n_three = (z, y, x) of shprobe's (x, y, z), applied
+//              exactly (x ↔ z and xy ↔ yz exchange coefficients; Y20, Y22 mix by ±½ and √3/2).
+//              getIrradianceAt(n) = E(n); three.js shades with albedo/π · E. (A CubeTexture of OpenGL-table
+//              faces is seen at (−x, y, z) instead, LightProbeGenerator.fromCubeTexture: −90° about +Y.)
+//  unity       unity_SHAr/g/b, unity_SHBr/g/b, unity_SHC as ShadeSH9 consumes them; ShadeSH9(n) = E(n)/π
+//              (Unity's SphericalHarmonicsL2 folds in 1/π; its shaders multiply by albedo only).
+//              SHA = (k1 e11, k1 e1−1, k1 e10, k0 e00 − k3 e20), SHB = (k2 e2−2, k2 e2−1, 3 k3 e20, k2 e21),
+//              SHC = (k4 e22 r, g, b, 1). Unity's world (left-handed, +Y up, +Z forward) as it samples a
+//              cube map is shprobe's frame: no change.
+//  filament    cmgen --sh-shader's sh.txt: nine "(r, g, b); // Llm, irradiance, pre-scaled base" lines,
+//              sh[i] = k_i e_i (k per band as above), for Filament's shader
+//                E/π = sh0 + sh1 y + sh2 z + sh3 x + sh4 yx + sh5 yz + sh6 (3z² − 1) + sh7 zx + sh8 (x² − y²)
+//              (computeIrradianceSH3Bands projects and reconstructs with these same unsigned polynomials,
+//              so no Condon–Shortley signs appear), in the frame of cmgen's default (mirrored) cube map:
+//              n_filament = (−x, y, z) of shprobe's, so sh3, sh4, sh7 change sign. cmgen --no-mirror's
+//              frame is shprobe's own.
+//  rh-matrix   Ramamoorthi & Hanrahan 2001, eq. 12: per channel a symmetric 4×4 M with E(n) = nᵀ M n,
+//              n = (x, y, z, 1), in shprobe's frame (= prefilter.c's), with the exact constants
+//              c1 = Â2 k4, c2 = Â1 k1 / 2, c3 = 3 Â2 k3, c4 = Â0 k0, c5 = Â2 k3 (0.429043, 0.511664, ...).
+//
+// References: three.js src/math/SphericalHarmonics3.js, the ShaderChunk "common" (equirectUv,
+// BRDF_Lambert), examples/jsm/lights/LightProbeGenerator.js; KhronosGroup/glTF
+// extensions/2.0/Vendor/EXT_lights_image_based/README.md; Babylon.js loaders/src/glTF/2.0/Extensions/EXT_lights_image_based.ts,
+// core/src/Maths/sphericalPolynomial.ts, glTFLoader.ts (root node: rotation 180° about Y, scale z −1); filament
+// libs/ibl/src/CubemapSH.cpp (computeIrradianceSH3Bands), libs/ibl/src/CubemapUtils.cpp (mirrorCubemap),
+// tools/cmgen/src/cmgen.cpp; Unity UnityCG.cginc (SHEvalLinearL0L1, SHEvalLinearL2, ShadeSH9); Ramamoorthi & Hanrahan, "An
+// Efficient Representation for Irradiance Environment Maps", SIGGRAPH 2001.
+#pragma once
+
+#include <shprobe/sh.h>
+
+#include <array>
+#include <optional>
+#include <string>
+#include <string_view>
+
+namespace shprobe {
+
+enum class ExportFormat { glsl, hlsl, gltf, three, unity, filament, rh_matrix };
+
+inline constexpr std::array<ExportFormat, 7> all_export_formats = {
+    ExportFormat::glsl,  ExportFormat::hlsl,     ExportFormat::gltf,     ExportFormat::three,
+    ExportFormat::unity, ExportFormat::filament, ExportFormat::rh_matrix};
+
+// "glsl", "hlsl", "gltf", "three", "unity", "filament", "rh-matrix" (exactly; nothing else).
+std::optional<ExportFormat> parse_export_format(std::string_view name);
+std::string to_string(ExportFormat format);
+
+// What to append to the canonical result's name stripped of ".json" (sky.json → sky.glsl):
+// ".glsl", ".hlsl", ".gltf.json", ".three.json", ".unity.json", ".filament.txt", ".rh.json".
+std::string default_export_suffix(ExportFormat format);
+
+// What the header says about where the numbers came from.
+struct ExportSource {
+    std::string result_name;  // file name of the canonical shprobe.sh/1 JSON
+    std::string colorspace;   // colour space of the numbers; empty = "unspecified"
+};
+
+// The export as text, ending in a newline. `radiance` must have order ≥ 2 (throws a usage Error
+// otherwise) and finite coefficients for l ≤ 2 (throws a bad-input Error otherwise).
+std::string export_text(ExportFormat format, const SHCoefficients& radiance, const ExportSource& source);
+
+}  // namespace shprobe

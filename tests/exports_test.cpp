@@ -1,0 +1,608 @@
+// Engine exports: every format parsed back from its text and reconstructed with that format's own
+// documented formula (written here independently, including the change into the engine's frame), against
+// shprobe's evaluate(irradiance_from_radiance(L), n).
+#include <shprobe/error.h>
+#include <shprobe/exports.h>
+#include <shprobe/sh.h>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <map>
+#include <numbers>
+#include <random>
+#include <set>
+#include <sstream>
+
+namespace shprobe {
+namespace {
+
+constexpr double pi = std::numbers::pi;
+
+// The numbers are printed so that they read back exactly; what is left is rounding in the few products
+// of each reconstruction and in the frame changes, ~1e-15 of the largest coefficient.
+constexpr double relative_tolerance = 1e-12;
+
+const double k0 = std::sqrt(1 / (4 * pi)), k1 = std::sqrt(3 / (4 * pi)), k2 = std::sqrt(15 / (4 * pi)),
+             k3 = std::sqrt(5 / (16 * pi)), k4 = std::sqrt(15 / (16 * pi));
+
+std::vector<Vec3> test_directions() {
+    std::vector<Vec3> d = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    std::mt19937_64 rng(7);
+    std::normal_distribution<double> g;
+    for (int i = 0; i < 400; ++i) d.push_back(normalized({g(rng), g(rng), g(rng)}));
+    return d;
+}
+
+SHCoefficients random_radiance(unsigned seed, int order = 2) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> u(-1, 1);
+    SHCoefficients c(order);
+    for (RGB& v : c.values)
+        for (double& x : v) x = u(rng);
+    c.values[0] = {4.0, 3.5, 3.0};  // a positive mean, as real environments have
+    return c;
+}
+
+// Radiance coefficients of a narrow light from unit direction d (the projection of a delta), tinted.
+SHCoefficients lobe_radiance(const Vec3& d) {
+    SHCoefficients c(2);
+    const std::vector<double> y = eval_basis(2, d);
+    for (int i = 0; i < 9; ++i) c.values[i] = {5 * y[i], 4 * y[i], 3 * y[i]};
+    return c;
+}
+
+SHCoefficients constant_radiance(double value) {
+    SHCoefficients c(2);
+    c.values[0] = {value * 2 * std::sqrt(pi), value * 2 * std::sqrt(pi), value * 2 * std::sqrt(pi)};
+    return c;
+}
+
+double coefficient_scale(const SHCoefficients& c) {
+    double s = 0;
+    for (int i = 0; i < 9; ++i)
+        for (double x : c.values[i]) s = std::max(s, std::abs(x));
+    return s;
+}
+
+// A reconstruction: irradiance E (not divided by π) for a unit normal given in the ENGINE's world, by the
+// engine's own formula.
+using Reconstruction = std::function<RGB(const Vec3& n)>;
+
+// Each format's documented change of frame: the engine-world direction of shprobe's direction s.
+Vec3 to_engine(ExportFormat f, const Vec3& s) {
+    switch (f) {
+        case ExportFormat::gltf:
+            return {-s.x, s.y, s.z};  // glTF: +Z forward, -X right
+        case ExportFormat::three:
+            return {s.z, s.y, s.x};  // three.js equirect: centre +X, its right +Z
+        case ExportFormat::filament:
+            return {-s.x, s.y, s.z};  // cmgen's default mirror
+        default:
+            return s;
+    }
+}
+
+// ---- a small reader for the GLSL / HLSL text: constants and the function's return expression --------
+
+struct Token {
+    enum Kind { ident, number, punct, end } kind;
+    std::string text;
+    double value = 0;
+};
+
+std::vector<Token> tokenize(const std::string& src) {
+    std::vector<Token> out;
+    std::size_t i = 0;
+    while (i < src.size()) {
+        const char c = src[i];
+        if (std::isspace(static_cast<unsigned char>(c))) {
+            ++i;
+        } else if (c == '/' && i + 1 < src.size() && src[i + 1] == '/') {
+            while (i < src.size() && src[i] != '\n') ++i;
+        } else if (std::isalpha(static_cast<unsigned char>(c)) || c == '_') {
+            std::size_t j = i;
+            while (j < src.size() && (std::isalnum(static_cast<unsigned char>(src[j])) || src[j] == '_')) ++j;
+            out.push_back({Token::ident, src.substr(i, j - i)});
+            i = j;
+        } else if (std::isdigit(static_cast<unsigned char>(c)) ||
+                   (c == '-' && i + 1 < src.size() && std::isdigit(static_cast<unsigned char>(src[i + 1])) && !out.empty() &&
+                    (out.back().text == "(" || out.back().text == ","))) {
+            double v = 0;
+            const auto [p, ec] = std::from_chars(src.data() + i, src.data() + src.size(), v);
+            if (ec != std::errc()) throw std::runtime_error("bad number at " + std::to_string(i));
+            out.push_back({Token::number, std::string(src.data() + i, p), v});
+            i = static_cast<std::size_t>(p - src.data());
+        } else {
+            out.push_back({Token::punct, std::string(1, c)});
+            ++i;
+        }
+    }
+    out.push_back({Token::end, ""});
+    return out;
+}
+
+struct ShaderProgram {
+    std::map<std::string, RGB> constants;
+    std::string function_name;
+    std::vector<Token> body;  // the return expression
+};
+
+class ShaderReader {
+public:
+    ShaderReader(const std::string& text, std::string vec) : t_(tokenize(text)), vec_(std::move(vec)) {}
+
+    ShaderProgram read() {
+        ShaderProgram p;
+        while (peek().text == "static" || peek().text == "const") {
+            if (peek().text == "static") expect("static");
+            expect("const");
+            expect(vec_);
+            const std::string name = take(Token::ident).text;
+            expect("=");
+            expect(vec_);
+            expect("(");
+            RGB v{};
+            v[0] = take(Token::number).value;
+            expect(",");
+            v[1] = take(Token::number).value;
+            expect(",");
+            v[2] = take(Token::number).value;
+            expect(")");
+            expect(";");
+            if (!p.constants.emplace(name, v).second) throw std::runtime_error("constant defined twice: " + name);
+        }
+        expect(vec_);
+        p.function_name = take(Token::ident).text;
+        expect("(");
+        expect(vec_);
+        expect("n");
+        expect(")");
+        expect("{");
+        expect("return");
+        while (peek().text != ";" && peek().kind != Token::end) p.body.push_back(t_[pos_++]);
+        expect(";");
+        expect("}");
+        if (peek().kind != Token::end) throw std::runtime_error("text after the function: " + peek().text);
+        p.body.push_back({Token::end, ""});
+        return p;
+    }
+
+private:
+    const Token& peek() const { return t_[pos_]; }
+    const Token& take(Token::Kind k) {
+        if (t_[pos_].kind != k) throw std::runtime_error("unexpected token '" + t_[pos_].text + "'");
+        return t_[pos_++];
+    }
+    void expect(const std::string& s) {
+        if (t_[pos_].text != s) throw std::runtime_error("expected '" + s + "', got '" + t_[pos_].text + "'");
+        ++pos_;
+    }
+    std::vector<Token> t_;
+    std::string vec_;
+    std::size_t pos_ = 0;
+};
+
+// Evaluates the return expression (+, -, *, parentheses, named constants, n.x / n.y / n.z) per channel.
+class ExpressionEvaluator {
+public:
+    ExpressionEvaluator(const ShaderProgram& p, const Vec3& n) : p_(p), n_(n) {}
+    RGB run() {
+        pos_ = 0;
+        RGB v = sum();
+        if (p_.body[pos_].kind != Token::end) throw std::runtime_error("trailing '" + p_.body[pos_].text + "'");
+        return v;
+    }
+
+private:
+    RGB sum() {
+        RGB v = product();
+        while (p_.body[pos_].text == "+" || p_.body[pos_].text == "-") {
+            const bool minus = p_.body[pos_++].text == "-";
+            const RGB w = product();
+            for (int c = 0; c < 3; ++c) v[c] += minus ? -w[c] : w[c];
+        }
+        return v;
+    }
+    RGB product() {
+        RGB v = factor();
+        while (p_.body[pos_].text == "*") {
+            ++pos_;
+            const RGB w = factor();
+            for (int c = 0; c < 3; ++c) v[c] *= w[c];
+        }
+        return v;
+    }
+    RGB factor() {
+        const Token& t = p_.body[pos_++];
+        if (t.text == "(") {
+            RGB v = sum();
+            if (p_.body[pos_++].text != ")") throw std::runtime_error("missing ')'");
+            return v;
+        }
+        if (t.text == "-") {
+            RGB v = factor();
+            for (double& x : v) x = -x;
+            return v;
+        }
+        if (t.kind == Token::number) return {t.value, t.value, t.value};
+        if (t.text == "n") {
+            if (p_.body[pos_++].text != ".") throw std::runtime_error("expected n.<axis>");
+            const std::string axis = p_.body[pos_++].text;
+            const double a = axis == "x"   ? n_.x
+                             : axis == "y" ? n_.y
+                             : axis == "z" ? n_.z
+                                           : throw std::runtime_error("axis " + axis);
+            return {a, a, a};
+        }
+        const auto it = p_.constants.find(t.text);
+        if (t.kind != Token::ident || it == p_.constants.end()) throw std::runtime_error("unknown name '" + t.text + "'");
+        return it->second;
+    }
+    const ShaderProgram& p_;
+    Vec3 n_;
+    std::size_t pos_ = 0;
+};
+
+// ---- each format's reconstruction, from its parsed text -------------------------------------------
+
+// GLSL / HLSL: the function returns E/π for a unit normal in shprobe's frame.
+Reconstruction shader_reconstruction(ExportFormat format, const std::string& text) {
+    const std::string vec = format == ExportFormat::hlsl ? "float3" : "vec3";
+    const ShaderProgram p = ShaderReader(text, vec).read();
+    EXPECT_EQ(p.function_name, "shprobe_irradiance_over_pi");
+    EXPECT_EQ(p.constants.size(), 9u);
+    return [p](const Vec3& s) {
+        RGB e = ExpressionEvaluator(p, s).run();
+        for (double& x : e) x *= pi;
+        return e;
+    };
+}
+
+// glTF EXT_lights_image_based as Babylon.js reads it: E(d) = Σ c_i Y'_i(d) in Babylon's
+// Condon–Shortley-signed basis, d = (−n.x, n.y, n.z) for the glTF-world normal n.
+Reconstruction gltf_reconstruction(const std::string& text) {
+    const nlohmann::json doc = nlohmann::json::parse(text);
+    EXPECT_EQ(doc.at("extensionsUsed").at(0), "EXT_lights_image_based");
+    const nlohmann::json& light = doc.at("extensions").at("EXT_lights_image_based").at("lights").at(0);
+    EXPECT_EQ(light.at("intensity").get<double>(), 1.0);
+    const auto c = light.at("irradianceCoefficients").get<std::vector<std::array<double, 3>>>();
+    EXPECT_EQ(c.size(), 9u);
+    return [c](const Vec3& n) {
+        const Vec3 d = {-n.x, n.y, n.z};  // glTF world → the extension's cube-map frame
+        const double x = d.x, y = d.y, z = d.z;
+        const double basis[9] = {
+            k0, -k1 * y, k1 * z, -k1 * x, k2 * x * y, -k2 * y * z, k3 * (3 * z * z - 1), -k2 * x * z, k4 * (x * x - y * y)};
+        RGB e{};
+        for (int i = 0; i < 9; ++i)
+            for (int ch = 0; ch < 3; ++ch) e[ch] += c[i][ch] * basis[i];
+        return e;
+    };
+}
+
+// three.js SphericalHarmonics3.getIrradianceAt (its constants, exactly), in three.js's world as it maps
+// an equirectangular map: n = (z, y, x) of shprobe's.
+Reconstruction three_reconstruction(const std::string& text) {
+    const nlohmann::json doc = nlohmann::json::parse(text);
+    const auto c = doc.at("coefficients").get<std::vector<std::array<double, 3>>>();
+    EXPECT_EQ(c.size(), 9u);
+    return [c](const Vec3& n) {
+        const double x = n.x, y = n.y, z = n.z;
+        const double w[9] = {pi * k0,
+                             2 * pi / 3 * k1 * y,
+                             2 * pi / 3 * k1 * z,
+                             2 * pi / 3 * k1 * x,
+                             pi / 4 * k2 * x * y,
+                             pi / 4 * k2 * y * z,
+                             pi / 4 * k3 * 3 * z * z - pi / 4 * k3,
+                             pi / 4 * k2 * x * z,
+                             pi / 4 * k4 * (x * x - y * y)};
+        RGB e{};
+        for (int i = 0; i < 9; ++i)
+            for (int ch = 0; ch < 3; ++ch) e[ch] += c[i][ch] * w[i];
+        return e;
+    };
+}
+
+// Unity's ShadeSH9 (UnityCG.cginc: SHEvalLinearL0L1 + SHEvalLinearL2) returns E/π; Unity's world is
+// shprobe's frame.
+Reconstruction unity_reconstruction(const std::string& text) {
+    const nlohmann::json doc = nlohmann::json::parse(text);
+    std::array<std::array<double, 4>, 3> sha{}, shb{};
+    const char* ch[3] = {"r", "g", "b"};
+    for (int c = 0; c < 3; ++c) {
+        sha[c] = doc.at(std::string("unity_SHA") + ch[c]).get<std::array<double, 4>>();
+        shb[c] = doc.at(std::string("unity_SHB") + ch[c]).get<std::array<double, 4>>();
+    }
+    const auto shc = doc.at("unity_SHC").get<std::array<double, 4>>();
+    return [sha, shb, shc](const Vec3& n) {
+        const double a[4] = {n.x, n.y, n.z, 1};
+        const double b[4] = {n.x * n.y, n.y * n.z, n.z * n.z, n.z * n.x};
+        const double vc = n.x * n.x - n.y * n.y;
+        RGB e{};
+        for (int c = 0; c < 3; ++c) {
+            double v = 0;
+            for (int i = 0; i < 4; ++i) v += sha[c][i] * a[i] + shb[c][i] * b[i];
+            e[c] = pi * (v + shc[c] * vc);
+        }
+        return e;
+    };
+}
+
+// Filament's Irradiance_SphericalHarmonics on cmgen --sh-shader coefficients (E/π), in cmgen's default
+// mirrored frame: n = (−x, y, z) of shprobe's. The nine lines are read the way cmgen writes them.
+Reconstruction filament_reconstruction(const std::string& text) {
+    std::istringstream in(text);
+    std::array<RGB, 9> sh{};
+    const char* names[9] = {"L00", "L1-1", "L10", "L11", "L2-2", "L2-1", "L20", "L21", "L22"};
+    for (int i = 0; i < 9; ++i) {
+        std::string line;
+        EXPECT_TRUE(std::getline(in, line)) << "line " << i;
+        char name[16] = {};
+        EXPECT_EQ(std::sscanf(line.c_str(), "(%lf,%lf,%lf); // %15[^,]", &sh[i][0], &sh[i][1], &sh[i][2], name), 4) << line;
+        EXPECT_STREQ(name, names[i]);
+        EXPECT_NE(line.find("irradiance, pre-scaled base"), std::string::npos) << line;
+    }
+    return [sh](const Vec3& n) {
+        const double x = n.x, y = n.y, z = n.z;
+        const double poly[9] = {1, y, z, x, y * x, y * z, 3 * z * z - 1, z * x, x * x - y * y};
+        RGB e{};
+        for (int i = 0; i < 9; ++i)
+            for (int c = 0; c < 3; ++c) e[c] += sh[i][c] * poly[i];
+        for (double& v : e) v *= pi;
+        return e;
+    };
+}
+
+// Ramamoorthi & Hanrahan eq. 12: E = nᵀ M n, n = (x, y, z, 1) in shprobe's frame.
+Reconstruction rh_reconstruction(const std::string& text) {
+    const nlohmann::json doc = nlohmann::json::parse(text);
+    std::array<std::array<std::array<double, 4>, 4>, 3> m{};
+    const char* ch[3] = {"r", "g", "b"};
+    for (int c = 0; c < 3; ++c) m[c] = doc.at("matrices").at(ch[c]).get<std::array<std::array<double, 4>, 4>>();
+    // The paper's six printed digits; its c3 = 0.743125 is 1.1e-6 above (3π/4)·√(5/16π) = 0.7431239,
+    // so the margin is two units of the sixth digit.
+    constexpr double paper_digits = 2e-6;
+    const nlohmann::json& k = doc.at("constants");
+    EXPECT_NEAR(k.at("c1").get<double>(), 0.429043, paper_digits);
+    EXPECT_NEAR(k.at("c2").get<double>(), 0.511664, paper_digits);
+    EXPECT_NEAR(k.at("c3").get<double>(), 0.743125, paper_digits);
+    EXPECT_NEAR(k.at("c4").get<double>(), 0.886227, paper_digits);
+    EXPECT_NEAR(k.at("c5").get<double>(), 0.247708, paper_digits);
+    return [m](const Vec3& s) {
+        const double n[4] = {s.x, s.y, s.z, 1};
+        RGB e{};
+        for (int c = 0; c < 3; ++c)
+            for (int i = 0; i < 4; ++i)
+                for (int j = 0; j < 4; ++j) {
+                    EXPECT_EQ(m[c][i][j], m[c][j][i]);
+                    e[c] += n[i] * m[c][i][j] * n[j];
+                }
+        return e;
+    };
+}
+
+Reconstruction reconstruction(ExportFormat format, const std::string& text) {
+    switch (format) {
+        case ExportFormat::glsl:
+        case ExportFormat::hlsl:
+            return shader_reconstruction(format, text);
+        case ExportFormat::gltf:
+            return gltf_reconstruction(text);
+        case ExportFormat::three:
+            return three_reconstruction(text);
+        case ExportFormat::unity:
+            return unity_reconstruction(text);
+        case ExportFormat::filament:
+            return filament_reconstruction(text);
+        case ExportFormat::rh_matrix:
+            return rh_reconstruction(text);
+    }
+    return {};
+}
+
+const ExportSource test_source = {"sky.json", "lin_rec709"};
+
+void expect_reconstructs(ExportFormat format, const SHCoefficients& radiance, const std::string& label) {
+    SCOPED_TRACE(to_string(format) + ", " + label);
+    const std::string text = export_text(format, radiance, test_source);
+    Reconstruction e;
+    try {
+        e = reconstruction(format, text);
+    } catch (const std::exception& ex) {
+        FAIL() << "could not parse the export: " << ex.what() << "\n" << text;
+    }
+    const SHCoefficients irradiance = irradiance_from_radiance(radiance.truncated(2));
+    const double tolerance = relative_tolerance * coefficient_scale(radiance);
+    double worst = 0;
+    for (const Vec3& n : test_directions()) {
+        const RGB want = evaluate(irradiance, n), got = e(to_engine(format, n));
+        for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(got[c] - want[c]));
+    }
+    EXPECT_LT(worst, tolerance);
+}
+
+TEST(Export, EveryFormatReconstructsRandomRadiance) {
+    for (ExportFormat f : all_export_formats)
+        for (unsigned seed : {1u, 2u, 3u}) expect_reconstructs(f, random_radiance(seed), "seed " + std::to_string(seed));
+}
+
+TEST(Export, EveryFormatReconstructsStructuredCases) {
+    for (ExportFormat f : all_export_formats) {
+        expect_reconstructs(f, lobe_radiance(normalized({0.6, 0.7, -0.4})), "lobe");
+        expect_reconstructs(f, lobe_radiance({0, -1, 0}), "lobe from below");
+        expect_reconstructs(f, constant_radiance(1), "constant");
+    }
+}
+
+// Only l ≤ 2 is exported: an order-4 input gives the bytes of its order-2 truncation.
+TEST(Export, HigherOrdersAreTruncated) {
+    const SHCoefficients c = random_radiance(9, 4);
+    for (ExportFormat f : all_export_formats)
+        EXPECT_EQ(export_text(f, c, test_source), export_text(f, c.truncated(2), test_source)) << to_string(f);
+}
+
+// The white furnace: radiance 1 everywhere gives E = π; the E/π formats return exactly what the header
+// promises (1), the others π.
+TEST(Export, ConstantRadianceOfOneGivesPiOrOne) {
+    constexpr double rounding = 1e-14;
+    const SHCoefficients one = constant_radiance(1);
+    const Vec3 n = normalized({0.2, -0.9, 0.4});
+    const ShaderProgram glsl = ShaderReader(export_text(ExportFormat::glsl, one, test_source), "vec3").read();
+    EXPECT_NEAR(ExpressionEvaluator(glsl, n).run()[1], 1.0, rounding);
+    const nlohmann::json unity = nlohmann::json::parse(export_text(ExportFormat::unity, one, test_source));
+    EXPECT_NEAR(unity.at("unity_SHAg").at(3).get<double>(), 1.0, rounding);  // constant term of ShadeSH9
+    EXPECT_NEAR(three_reconstruction(export_text(ExportFormat::three, one, test_source))(n)[0], pi, rounding);
+    EXPECT_NEAR(rh_reconstruction(export_text(ExportFormat::rh_matrix, one, test_source))(n)[2], pi, rounding);
+    std::istringstream filament(export_text(ExportFormat::filament, one, test_source));
+    double r = 0, g = 0, b = 0;
+    std::string line;
+    std::getline(filament, line);
+    ASSERT_EQ(std::sscanf(line.c_str(), "(%lf,%lf,%lf)", &r, &g, &b), 3);
+    EXPECT_NEAR(g, 1.0, rounding);
+}
+
+// Orientation: a light from one of shprobe's axes appears, in each engine's own world, where that engine
+// puts that part of the environment. The expected engine axes are written out from the engines'
+// conventions, not from to_engine():
+//  * glTF: +Z forward, -X right (glTF 2.0 spec; Babylon.js's loader maps glTF x to -x into its
+//    left-handed world, where the extension's cube map lives): the right of the lat-long centre is -X.
+//  * three.js: equirectUv(dir) = (atan2(z, x)/2pi + 1/2, asin(y)/pi + 1/2) must give the lat-long (u, v)
+//    shprobe gives the same part of the map (DESIGN: u = 0.5 is +Z, u = 0.75 is +X, the top is +Y);
+//    checked below.
+//  * Filament: cmgen mirrors its cube map in x by default.
+//  * Unity, GLSL/HLSL, R&H: shprobe's own frame.
+struct OrientationCase {
+    Vec3 light;                                // in shprobe's frame
+    std::map<ExportFormat, Vec3> engine_axis;  // where each engine sees it (default: the same axis)
+};
+
+std::array<double, 2> shprobe_latlong_uv(const Vec3& d) {  // u from the left, v from the bottom
+    return {std::atan2(d.x, d.z) / (2 * pi) + 0.5, std::asin(std::clamp(d.y, -1.0, 1.0)) / pi + 0.5};
+}
+std::array<double, 2> three_equirect_uv(const Vec3& d) {
+    return {std::atan2(d.z, d.x) / (2 * pi) + 0.5, std::asin(std::clamp(d.y, -1.0, 1.0)) / pi + 0.5};
+}
+
+TEST(Export, OrientationInEachEngineFrame) {
+    const std::vector<OrientationCase> cases = {
+        {{1, 0, 0}, {{ExportFormat::gltf, {-1, 0, 0}}, {ExportFormat::filament, {-1, 0, 0}}, {ExportFormat::three, {0, 0, 1}}}},
+        {{0, 0, 1}, {{ExportFormat::three, {1, 0, 0}}}},
+        {{0, 0, -1}, {{ExportFormat::three, {-1, 0, 0}}}},
+        {{0, 1, 0}, {}},
+    };
+    for (const OrientationCase& k : cases) {
+        const Vec3 three = k.engine_axis.count(ExportFormat::three) ? k.engine_axis.at(ExportFormat::three) : k.light;
+        const std::array<double, 2> uv_shprobe = shprobe_latlong_uv(k.light), uv_three = three_equirect_uv(three);
+        EXPECT_NEAR(std::fmod(uv_three[0] - uv_shprobe[0] + 1.5, 1.0) - 0.5, 0.0, 1e-12);
+        EXPECT_NEAR(uv_three[1], uv_shprobe[1], 1e-12);
+    }
+    const std::vector<Vec3> axes = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    for (ExportFormat f : all_export_formats)
+        for (const OrientationCase& k : cases) {
+            SCOPED_TRACE(to_string(f) + ", light from shprobe (" + std::to_string(k.light.x) + ", " + std::to_string(k.light.y) +
+                         ", " + std::to_string(k.light.z) + ")");
+            const Reconstruction e = reconstruction(f, export_text(f, lobe_radiance(k.light), test_source));
+            Vec3 brightest{};
+            double best = -1e300;
+            for (const Vec3& a : axes) {
+                const double v = e(a)[0];
+                if (v > best) best = v, brightest = a;
+            }
+            const Vec3 want = k.engine_axis.count(f) ? k.engine_axis.at(f) : k.light;
+            EXPECT_EQ(brightest.x, want.x);
+            EXPECT_EQ(brightest.y, want.y);
+            EXPECT_EQ(brightest.z, want.z);
+        }
+}
+
+// The headers' advice for the two engine mappings that differ from the export's by a turn: a frame yaw of
+// +90° (frame.h: carries +Z toward +X) puts the lat-long centre where Unity's Skybox/Panoramic shows it
+// (u = 0.5 − atan2(z, x)/2π: u = ½ at +X) and makes the three.js export match a CubeTexture of
+// OpenGL-table faces (LightProbeGenerator.fromCubeTexture: the +X face at three.js −X, +Z at +Z).
+TEST(Export, YawAdviceForPanoramicAndCubeTextures) {
+    const Mat3 yaw90 = {{{0, 0, 1}, {0, 1, 0}, {-1, 0, 0}}};  // +Z → +X, +X → −Z
+    const SHRotation turn(2, yaw90);
+    const std::vector<Vec3> axes = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+    auto brightest = [&](const Reconstruction& e) {
+        Vec3 best_axis{};
+        double best = -1e300;
+        for (const Vec3& a : axes)
+            if (const double v = e(a)[0]; v > best) best = v, best_axis = a;
+        return best_axis;
+    };
+    const Reconstruction unity =
+        unity_reconstruction(export_text(ExportFormat::unity, turn.apply(lobe_radiance({0, 0, 1})), test_source));
+    const Vec3 u = brightest(unity);
+    EXPECT_NEAR(0.5 - std::atan2(u.z, u.x) / (2 * pi), shprobe_latlong_uv({0, 0, 1})[0], 1e-12);
+    for (const auto& [light, cube_axis] : {std::pair<Vec3, Vec3>{{1, 0, 0}, {-1, 0, 0}}, {{0, 0, 1}, {0, 0, 1}}}) {
+        const Vec3 t =
+            brightest(three_reconstruction(export_text(ExportFormat::three, turn.apply(lobe_radiance(light)), test_source)));
+        EXPECT_EQ(t.x, cube_axis.x);
+        EXPECT_EQ(t.z, cube_axis.z);
+    }
+}
+
+TEST(Export, SameInputSameBytes) {
+    const SHCoefficients c = random_radiance(5);
+    const SHCoefficients copy = c;
+    for (ExportFormat f : all_export_formats) {
+        const std::string a = export_text(f, c, test_source), b = export_text(f, copy, test_source);
+        EXPECT_EQ(a, b) << to_string(f);
+        EXPECT_FALSE(a.empty());
+        EXPECT_EQ(a.back(), '\n');
+        EXPECT_NE(a.find("sky.json"), std::string::npos) << to_string(f) << ": names its source";
+        EXPECT_NE(a.find("lin_rec709"), std::string::npos) << to_string(f) << ": names the colour space";
+    }
+}
+
+TEST(Export, ShaderHeadersStateWhatTheFunctionReturns) {
+    for (ExportFormat f : {ExportFormat::glsl, ExportFormat::hlsl}) {
+        const std::string text = export_text(f, random_radiance(4), test_source);
+        EXPECT_NE(text.find("returns E(n)/pi"), std::string::npos) << to_string(f);
+        EXPECT_NE(text.find("shprobe's output frame"), std::string::npos) << to_string(f);
+    }
+}
+
+TEST(Export, ParseFormatNames) {
+    std::set<std::string> suffixes;
+    for (ExportFormat f : all_export_formats) {
+        const std::optional<ExportFormat> back = parse_export_format(to_string(f));
+        ASSERT_TRUE(back.has_value()) << to_string(f);
+        EXPECT_EQ(*back, f);
+        const std::string suffix = default_export_suffix(f);
+        EXPECT_EQ(suffix.front(), '.');
+        EXPECT_TRUE(suffixes.insert(suffix).second) << suffix << " used twice";
+    }
+    EXPECT_EQ(parse_export_format("rh-matrix"), ExportFormat::rh_matrix);
+    EXPECT_EQ(parse_export_format("glsl"), ExportFormat::glsl);
+    for (const char* bad : {"", "GLSL", "rh_matrix", "gltf2", "unreal", " three"})
+        EXPECT_FALSE(parse_export_format(bad).has_value()) << bad;
+}
+
+TEST(Export, RejectsLowOrderAndNonFiniteInput) {
+    SHCoefficients order1(1);
+    try {
+        (void)export_text(ExportFormat::glsl, order1, test_source);
+        FAIL() << "order 1 accepted";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::usage);
+        EXPECT_STREQ(e.what(), "export glsl: needs coefficients of order 2 or more; these have order 1");
+    }
+    SHCoefficients bad = random_radiance(1);
+    bad.at(2, 1)[2] = std::nan("");
+    try {
+        (void)export_text(ExportFormat::unity, bad, test_source);
+        FAIL() << "NaN accepted";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::bad_input);
+        EXPECT_STREQ(e.what(), "export unity: radiance coefficient L21 (blue) is not finite");
+    }
+}
+
+}  // namespace
+}  // namespace shprobe
