@@ -13,6 +13,7 @@ add_executable(shprobe_tests
   lights_test.cpp
   disc_test.cpp
   batch_test.cpp
+  exports_test.cpp
 
   support.cpp
   support.h
