@@ -8,6 +8,7 @@
 #include "commands.h"
 
 #include <shprobe/error.h>
+#include <shprobe/exports.h>
 #include <shprobe/output.h>
 #include <shprobe/result.h>
 #include <shprobe/sha256.h>
@@ -149,11 +150,45 @@ std::string depfile_escape(const std::string& path) {
     return out;
 }
 
+struct ExportRequest {
+    ExportFormat format;
+    std::string path;
+};
+
 struct MapJob {
     std::string label;  // the input as given, for messages
     MapFlags flags;
     std::string output;  // "-" is stdout (a single bake only)
+    std::vector<ExportRequest> exports;
 };
+
+// --export FORMAT[=PATH] → what to write where; a bare FORMAT writes beside the result: its path
+// without ".json" plus the format's suffix (sky.json → sky.glsl).
+std::vector<ExportRequest> export_requests(const std::vector<std::string>& specs, const std::string& output, bool batch) {
+    std::vector<ExportRequest> out;
+    for (const std::string& spec : specs) {
+        const std::size_t eq = spec.find('=');
+        const std::string name = spec.substr(0, eq);
+        const std::optional<ExportFormat> format = parse_export_format(name);
+        if (!format) throw_usage("--export: unknown format " + quote(name) + " (formats: glsl, hlsl, gltf, three, unity, filament, rh-matrix)");
+        for (const ExportRequest& r : out)
+            if (r.format == *format) throw_usage("--export: " + name + " is given twice");
+        std::string path;
+        if (eq != std::string::npos) {
+            if (batch) throw_usage("--export: " + quote(spec) + ": a batch names its exports after its results; give the format alone");
+            path = spec.substr(eq + 1);
+            if (path.empty()) throw_usage("--export: " + quote(spec) + ": expected FORMAT=PATH with a path");
+        } else {
+            if (output == "-") throw_usage("--export: " + name + " without =PATH needs -o FILE (exports are named after the result)");
+            std::string stem = output;
+            if (stem.size() > 5 && stem.compare(stem.size() - 5, 5, ".json") == 0) stem.resize(stem.size() - 5);
+            path = stem + default_export_suffix(*format);
+        }
+        if (path == output) throw_usage("--export: " + quote(path) + " is the result's own path");
+        out.push_back({*format, path});
+    }
+    return out;
+}
 
 enum class Outcome { not_run, baked, skipped, failed };
 
@@ -173,6 +208,11 @@ bool is_up_to_date(const MapJob& job, const std::vector<std::string>& files, std
         reason = "no previous result";
         return false;
     }
+    for (const ExportRequest& e : job.exports)
+        if (!fs::is_regular_file(e.path, ec)) {
+            reason = "the " + to_string(e.format) + " export " + quote(e.path) + " is missing";
+            return false;
+        }
     nlohmann::ordered_json doc;
     try {
         std::ifstream in(job.output, std::ios::binary);
@@ -267,7 +307,14 @@ void bake_map(const MapJob& job, int threads, bool skip_unchanged, const Reporti
 
     const BakeResult result = bake(options);
     if (rep.progress && rep.band_progress) rep.progress->clear();
-    write_file_atomically(job.output, to_text(result));
+    // Every text first, so that a failing export leaves no result behind it.
+    const std::string text = to_text(result);
+    std::vector<std::string> exported;
+    const std::string colorspace = result.source.files.empty() ? "" : result.source.files.front().image.colorspace;
+    for (const ExportRequest& e : job.exports)
+        exported.push_back(export_text(e.format, result.radiance, {fs::path(job.output).filename().string(), colorspace}));
+    write_file_atomically(job.output, text);
+    for (std::size_t i = 0; i < job.exports.size(); ++i) write_file_atomically(job.exports[i].path, exported[i]);
     report.outcome = Outcome::baked;
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
@@ -293,14 +340,17 @@ void bake_map(const MapJob& job, int threads, bool skip_unchanged, const Reporti
 }
 
 void refuse_overwriting_inputs(const MapJob& job) {
-    if (job.output == "-") return;
     std::error_code ec;
     std::vector<std::string> read = job.flags.bake.inputs;
     if (job.flags.bake.lights) read.push_back(*job.flags.bake.lights);
-    for (std::size_t i = 0; i < read.size(); ++i)
-        if (fs::equivalent(read[i], job.output, ec))
-            throw_usage("-o: " + quote(job.output) + (i < job.flags.bake.inputs.size() ? " is the input map" : " is the lights file") +
-                        "; refusing to overwrite it");
+    std::vector<std::pair<std::string, std::string>> written;
+    if (job.output != "-") written.emplace_back("-o", job.output);
+    for (const ExportRequest& e : job.exports) written.emplace_back("--export", e.path);
+    for (const auto& [flag, path] : written)
+        for (std::size_t i = 0; i < read.size(); ++i)
+            if (fs::equivalent(read[i], path, ec))
+                throw_usage(flag + ": " + quote(path) + (i < job.flags.bake.inputs.size() ? " is the input map" : " is the lights file") +
+                            "; refusing to overwrite it");
 }
 
 void write_depfile(const std::string& path, const std::vector<MapJob>& jobs, const std::vector<MapReport>& reports) {
@@ -432,6 +482,10 @@ void setup_bake(CLI::App& app, BakeCommand& cmd) {
                  "Leave a result alone when it records the same input contents (SHA-256), options and shprobe version");
     app.add_option("--depfile", cmd.depfile, "Write a Make/Ninja depfile: each result depends on the map, face and lights files it read")
         ->type_name("PATH");
+    app.add_option("--export", cmd.exports,
+                   "FORMAT[=PATH]: also write the order-2 lighting for an engine: glsl, hlsl, gltf, three, unity, filament, rh-matrix "
+                   "(default PATH: the result's, .json replaced by the format's suffix); repeatable")
+        ->type_name("FORMAT[=PATH]");
     app.add_flag("-q,--quiet", cmd.verbosity.quiet, "No progress and no warnings on stderr (errors still print)");
     app.add_flag("-v,--verbose", cmd.verbosity.verbose, "Say what was decided and how long it took, on stderr");
 }
@@ -442,6 +496,7 @@ int run_bake(BakeCommand& cmd) {
         throw_usage("--threads: expected 0 (every core) to " + std::to_string(max_threads) + ", got " + std::to_string(cmd.map.bake.threads));
     const bool batch = !cmd.output_dir.empty() || !cmd.manifest.empty();
     resolve_map_flags(cmd.map);
+    if (!cmd.exports.empty() && cmd.map.bake.order < 2) throw_usage("--export: the exports need --order 2 or more");
 
     std::vector<MapJob> jobs;
     if (!batch) {
@@ -455,6 +510,7 @@ int run_bake(BakeCommand& cmd) {
         job.flags.bake.inputs = cmd.inputs;
         job.label = cmd.inputs.empty() ? cmd.map.lights : cmd.inputs.front();
         job.output = cmd.output;
+        job.exports = export_requests(cmd.exports, job.output, false);
         validate(job.flags.bake);
         refuse_overwriting_inputs(job);
         jobs.push_back(std::move(job));
@@ -469,6 +525,7 @@ int run_bake(BakeCommand& cmd) {
             job.flags.bake.inputs = {in};
             job.label = in;
             job.output = (fs::path(cmd.output_dir) / result_name(in)).string();
+            job.exports = export_requests(cmd.exports, job.output, true);
             try {
                 validate(job.flags.bake);
             } catch (const Error& e) {
@@ -476,15 +533,19 @@ int run_bake(BakeCommand& cmd) {
             }
             jobs.push_back(std::move(job));
         }
-        // Two results must never land on one path: names that differ only in case collide too,
+        // Two outputs must never land on one path: names that differ only in case collide too,
         // so a batch behaves the same on a case-insensitive file system.
         std::map<std::string, std::size_t> names;
         for (std::size_t i = 0; i < jobs.size(); ++i) {
-            const auto [it, fresh] = names.emplace(lower(jobs[i].output), i);
-            if (!fresh && jobs[it->second].label == jobs[i].label) throw_usage("--output-dir: " + quote(jobs[i].label) + " is given twice");
-            if (!fresh)
-                throw_usage("--output-dir: " + quote(jobs[it->second].label) + " and " + quote(jobs[i].label) + " would both write " +
-                            quote(jobs[i].output) + "; rename one, or give each an \"output\" in a --manifest");
+            std::vector<std::string> written{jobs[i].output};
+            for (const ExportRequest& e : jobs[i].exports) written.push_back(e.path);
+            for (const std::string& path : written) {
+                const auto [it, fresh] = names.emplace(lower(path), i);
+                if (fresh) continue;
+                if (jobs[it->second].label == jobs[i].label) throw_usage("--output-dir: " + quote(jobs[i].label) + " is given twice");
+                throw_usage("--output-dir: " + quote(jobs[it->second].label) + " and " + quote(jobs[i].label) + " would both write " + quote(path) +
+                            "; rename one, or give each an \"output\" in a --manifest");
+            }
         }
         for (const MapJob& job : jobs) refuse_overwriting_inputs(job);
         std::error_code ec;

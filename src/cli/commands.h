@@ -40,6 +40,7 @@ struct BakeCommand {
     bool keep_going = false;
     bool skip_unchanged = false;
     std::string depfile;
+    std::vector<std::string> exports;  // FORMAT or FORMAT=PATH
     Verbosity verbosity;
 };
 
