@@ -74,6 +74,8 @@ set(SHPROBE_SRCS
   src/cube.cpp
   src/layout.cpp
   src/openexr_cube.cpp
+  src/json_strict.h
+  src/json_strict.cpp
   src/lights.cpp
   src/disc.cpp
   src/projection.cpp

@@ -3,13 +3,16 @@
 #include <shprobe/error.h>
 #include <shprobe/sha256.h>
 
+#include "json_strict.h"
+
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <numbers>
-#include <set>
 #include <sstream>
 
 namespace shprobe {
@@ -20,154 +23,12 @@ using json = nlohmann::json;
 constexpr double pi = std::numbers::pi;
 
 [[noreturn]] void fail(const std::string& path, const std::string& pointer, const std::string& what) {
-    throw_bad_input("lights: " + quote(path) + ": " + (pointer.empty() ? "/" : pointer) + ": " + what);
+    detail::JsonSource{"lights", path}.fail(pointer, what);
 }
 
-std::string number_text(double v) {
-    std::ostringstream s;
-    s << v;
-    return s.str();
-}
-
-std::string describe(const json& j) {
-    std::string s = j.dump();
-    if (s.size() > 40) s = s.substr(0, 37) + "...";
-    return s;
-}
-
-// Reads the fields of one JSON object, remembering which were used; leftovers are unknown fields.
-class Fields {
-public:
-    Fields(const json& obj, std::string pointer, const std::string& path) : obj_(obj), pointer_(std::move(pointer)), path_(path) {
-        if (!obj.is_object()) fail(path_, pointer_, "expected an object, got " + describe(obj));
-    }
-    bool has(const std::string& key) const { return obj_.contains(key); }
-    std::string where(const std::string& key) const { return pointer_ + "/" + key; }
-
-    const json& at(const std::string& key) {
-        used_.insert(key);
-        return obj_.at(key);
-    }
-    double number(const std::string& key, std::optional<double> fallback = std::nullopt, double min = -INFINITY, bool min_exclusive = false) {
-        if (!has(key)) {
-            if (fallback) return *fallback;
-            fail(path_, where(key), "missing (a number)");
-        }
-        const json& v = at(key);
-        if (!v.is_number()) fail(path_, where(key), "expected a number, got " + describe(v));
-        const double d = v.get<double>();
-        if (!std::isfinite(d)) fail(path_, where(key), "expected a finite number");
-        if (d < min || (min_exclusive && d == min))
-            fail(path_, where(key), "expected a number " + std::string(min_exclusive ? "> " : ">= ") + number_text(min) + ", got " + describe(v));
-        return d;
-    }
-    std::array<double, 3> triple(const std::string& key, std::optional<std::array<double, 3>> fallback = std::nullopt) {
-        if (!has(key)) {
-            if (fallback) return *fallback;
-            fail(path_, where(key), "missing (an array of 3 numbers)");
-        }
-        const json& v = at(key);
-        if (!v.is_array() || v.size() != 3) fail(path_, where(key), "expected an array of 3 numbers, got " + describe(v));
-        std::array<double, 3> out{};
-        for (std::size_t i = 0; i < 3; ++i) {
-            if (!v[i].is_number()) fail(path_, where(key) + "/" + std::to_string(i), "expected a number, got " + describe(v[i]));
-            out[i] = v[i].get<double>();
-            if (!std::isfinite(out[i])) fail(path_, where(key) + "/" + std::to_string(i), "expected a finite number");
-        }
-        return out;
-    }
-    Vec3 direction(const std::string& key, std::optional<Vec3> fallback = std::nullopt) {
-        std::optional<std::array<double, 3>> fb;
-        if (fallback) fb = std::array<double, 3>{fallback->x, fallback->y, fallback->z};
-        const auto t = triple(key, fb);
-        const double n = std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
-        if (!(n > 0) || !std::isfinite(n)) fail(path_, where(key), "expected a non-zero direction, got [0, 0, 0]");
-        return {t[0] / n, t[1] / n, t[2] / n};
-    }
-    RGB colour(const std::string& key, RGB fallback) {
-        const auto t = triple(key, std::array<double, 3>{fallback[0], fallback[1], fallback[2]});
-        for (int i = 0; i < 3; ++i)
-            if (t[static_cast<std::size_t>(i)] < 0) fail(path_, where(key) + "/" + std::to_string(i), "expected a colour component >= 0");
-        return {t[0], t[1], t[2]};
-    }
-    bool boolean(const std::string& key) {
-        if (!has(key)) return false;
-        const json& v = at(key);
-        if (!v.is_boolean()) fail(path_, where(key), "expected true or false, got " + describe(v));
-        return v.get<bool>();
-    }
-    std::string string(const std::string& key, std::optional<std::string> fallback = std::nullopt) {
-        if (!has(key)) {
-            if (fallback) return *fallback;
-            fail(path_, where(key), "missing (a string)");
-        }
-        const json& v = at(key);
-        if (!v.is_string()) fail(path_, where(key), "expected a string, got " + describe(v));
-        return v.get<std::string>();
-    }
-    void reject_unknown(const std::string& what) const {
-        for (auto it = obj_.begin(); it != obj_.end(); ++it)
-            if (!used_.count(it.key())) fail(path_, where(it.key()), "unknown field for " + what);
-    }
-
-private:
-    const json& obj_;
-    std::string pointer_;
-    const std::string& path_;
-    std::set<std::string> used_;
-};
-
-// Parses JSON, refusing duplicate keys (naming their pointer) and reporting syntax errors by line and
-// column.
-json parse_strict(const std::string& text, const std::string& path) {
-    struct Frame {
-        bool array;
-        int next_index = 0;
-        std::string pointer, last_key;
-        std::set<std::string> keys;
-    };
-    std::vector<Frame> frames;
-    auto child_pointer = [&]() -> std::string {
-        if (frames.empty()) return "";
-        Frame& p = frames.back();
-        if (p.array) return p.pointer + "/" + std::to_string(p.next_index++);
-        return p.pointer + "/" + p.last_key;
-    };
-    const json::parser_callback_t cb = [&](int, json::parse_event_t event, json& parsed) {
-        switch (event) {
-            case json::parse_event_t::object_start:
-            case json::parse_event_t::array_start: {
-                const std::string ptr = child_pointer();
-                frames.push_back({event == json::parse_event_t::array_start, 0, ptr, "", {}});
-                if (frames.size() > 64) fail(path, ptr, "nested more than 64 levels deep");
-                break;
-            }
-            case json::parse_event_t::key: {
-                Frame& f = frames.back();
-                f.last_key = parsed.get<std::string>();
-                if (!f.keys.insert(f.last_key).second) fail(path, f.pointer + "/" + f.last_key, "duplicate key");
-                break;
-            }
-            case json::parse_event_t::object_end:
-            case json::parse_event_t::array_end:
-                frames.pop_back();
-                break;
-            case json::parse_event_t::value:
-                if (!frames.empty() && frames.back().array) ++frames.back().next_index;
-                break;
-        }
-        return true;
-    };
-    try {
-        return json::parse(text, cb);
-    } catch (const json::exception& e) {
-        // "[json.exception.parse_error.101] parse error at line 3, column 12: …" → from "parse error".
-        std::string what = e.what();
-        const std::size_t at = what.find("] ");
-        if (at != std::string::npos) what = what.substr(at + 2);
-        throw_bad_input("lights: " + quote(path) + ": " + what);
-    }
-}
+using detail::describe;
+using detail::number_text;
+using Fields = detail::Fields<json>;
 
 double distance_falloff(const Light& l, double d) {
     if (l.attenuation) {
@@ -251,8 +112,9 @@ std::vector<double> cap_legendre_integrals(double alpha, int order) {
 }
 
 LightScene parse_lights(const std::string& text, const std::string& path) {
-    const json doc = parse_strict(text, path);
-    Fields top(doc, "", path);
+    const detail::JsonSource source{"lights", path};
+    const json doc = detail::parse_strict<json>(text, source);
+    Fields top(doc, "", source);
     LightScene scene;
     scene.path = path;
     const std::string format = top.string("format");
@@ -265,7 +127,7 @@ LightScene parse_lights(const std::string& text, const std::string& path) {
     top.reject_unknown("a shprobe.lights/1 document (known: format, probe_position, lights)");
     for (std::size_t i = 0; i < lights.size(); ++i) {
         const std::string ptr = "/lights/" + std::to_string(i);
-        Fields f(lights[i], ptr, path);
+        Fields f(lights[i], ptr, source);
         Light l;
         l.index = static_cast<int>(i);
         l.source_json = lights[i].dump();

@@ -259,6 +259,33 @@ TEST(LightsFile, BadInputNamesTheFieldAndWhatWasExpected) {
     expect_lights_error(R"({"format": "shprobe.lights/1", "lights": [], "extra": 1})", "/extra: unknown field");
 }
 
+// The strict parser shared with the result reader (src/json_strict.h): a number overflow names its
+// pointer, keys are written as RFC 6901 tokens, and nesting is bounded.
+TEST(LightsFile, StrictParserNamesThePointerOfEveryFailure) {
+    const std::string head = R"({"format": "shprobe.lights/1", "lights": [)";
+    const auto message = [](const std::string& text) -> std::string {
+        try {
+            parse_lights(text, "scene.json");
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ExitCode::bad_input);
+            return e.what();
+        }
+        ADD_FAILURE() << "no error for " << text;
+        return "";
+    };
+    EXPECT_EQ(message(head + R"({"type": "ambient", "intensity": 1e999}]})"),
+              R"(lights: "scene.json": /lights/0/intensity: number overflow parsing '1e999')");
+    EXPECT_EQ(message(head + R"({"type": "ambient", "a/b~c": 1}]})"), R"(lights: "scene.json": /lights/0/a~1b~0c: unknown field for a ambient light)");
+    EXPECT_EQ(message(head + "{\"type\": \"ambient\", \"x\\ny\": 1}]}"), R"(lights: "scene.json": /lights/0/x\x0ay: unknown field for a ambient light)");
+    EXPECT_EQ(message(R"({"format": "shprobe.lights/1", "lights": [], "lights": []})"), R"(lights: "scene.json": /lights: duplicate key)");
+    std::string deep = R"({"format": "shprobe.lights/1", "lights": [)";
+    for (int i = 0; i < 70; ++i) deep += "[";
+    // The root and "lights" are levels 1 and 2: the 63rd array inside "lights" is level 65.
+    std::string pointer = "/lights";
+    for (int i = 0; i < 63; ++i) pointer += "/0";
+    EXPECT_EQ(message(deep), "lights: \"scene.json\": " + pointer + ": nested more than 64 levels deep");
+}
+
 TEST(LightsFile, CliFailsCleanlyOnABadLightsFile) {
     test::TempDir dir;
     const std::string bad = dir.file("bad.json"), out = dir.file("out.json");

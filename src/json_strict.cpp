@@ -1,0 +1,264 @@
+#include "json_strict.h"
+
+#include <shprobe/error.h>
+
+#include <cmath>
+#include <cstdio>
+#include <sstream>
+#include <vector>
+
+namespace shprobe::detail {
+
+namespace {
+
+std::string hex_byte(unsigned char c) {
+    char buf[8];
+    std::snprintf(buf, sizeof buf, "\\x%02x", c);
+    return buf;
+}
+
+// The length of the well-formed UTF-8 sequence starting at s[i], or 0 (RFC 3629: no overlongs, no
+// surrogates, nothing above U+10FFFF).
+std::size_t utf8_sequence(const std::string& s, std::size_t i) {
+    const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
+    const unsigned char c = b(i);
+    if (c < 0x80) return 1;
+    std::size_t n = 0;
+    unsigned char lo = 0x80, hi = 0xbf;
+    if (c >= 0xc2 && c <= 0xdf)
+        n = 2;
+    else if (c >= 0xe0 && c <= 0xef) {
+        n = 3;
+        if (c == 0xe0) lo = 0xa0;
+        if (c == 0xed) hi = 0x9f;
+    } else if (c >= 0xf0 && c <= 0xf4) {
+        n = 4;
+        if (c == 0xf0) lo = 0x90;
+        if (c == 0xf4) hi = 0x8f;
+    } else {
+        return 0;
+    }
+    if (i + n > s.size()) return 0;
+    if (b(i + 1) < lo || b(i + 1) > hi) return 0;
+    for (std::size_t k = 2; k < n; ++k)
+        if (b(i + k) < 0x80 || b(i + k) > 0xbf) return 0;
+    return n;
+}
+
+// The text with control characters and bytes that are not well-formed UTF-8 written as \xNN: nlohmann's
+// "last read: '…'" quotes the offending input raw, and a message must stay one line of valid UTF-8.
+std::string printable(const std::string& s) {
+    std::string out;
+    for (std::size_t i = 0; i < s.size();) {
+        const unsigned char c = static_cast<unsigned char>(s[i]);
+        const std::size_t n = utf8_sequence(s, i);
+        if (n == 0 || c < 0x20 || c == 0x7f) {
+            out += hex_byte(c);
+            ++i;
+        } else {
+            out.append(s, i, n);
+            i += n;
+        }
+    }
+    return out;
+}
+
+// "[json.exception.parse_error.101] parse error at line 3, column 12: …" → from "parse error".
+std::string without_exception_id(std::string what) {
+    const std::size_t at = what.find("] ");
+    if (at != std::string::npos) what = what.substr(at + 2);
+    return printable(what);
+}
+
+}  // namespace
+
+void JsonSource::fail(const std::string& pointer, const std::string& what) const {
+    throw_bad_input(subject + ": " + quote(path) + ": " + (pointer.empty() ? "/" : pointer) + ": " + what);
+}
+
+std::string pointer_token(const std::string& key) {
+    std::string out;
+    for (char ch : key) {
+        const unsigned char c = static_cast<unsigned char>(ch);
+        if (ch == '~')
+            out += "~0";
+        else if (ch == '/')
+            out += "~1";
+        else if (c < 0x20 || c == 0x7f)
+            out += hex_byte(c);
+        else
+            out += ch;
+    }
+    return out;
+}
+
+template <class Json>
+std::string describe(const Json& j) {
+    std::string s = j.dump();
+    if (s.size() > 40) {
+        std::size_t cut = 37;
+        while (cut > 0 && (static_cast<unsigned char>(s[cut]) & 0xc0) == 0x80) --cut;
+        s = s.substr(0, cut) + "...";
+    }
+    return s;
+}
+
+std::string number_text(double v) {
+    std::ostringstream s;
+    s << v;
+    return s.str();
+}
+
+template <class Json>
+Json parse_strict(const std::string& text, const JsonSource& source) {
+    struct Frame {
+        bool array;
+        int next_index = 0;
+        std::string pointer, last_key;
+        std::set<std::string> keys;
+    };
+    std::vector<Frame> frames;
+    // The pointer of the value about to be parsed (the next element of an array, or the value of the
+    // key just read).
+    auto value_pointer = [&]() -> std::string {
+        if (frames.empty()) return "";
+        const Frame& p = frames.back();
+        if (p.array) return p.pointer + "/" + std::to_string(p.next_index);
+        return p.pointer + "/" + pointer_token(p.last_key);
+    };
+    const typename Json::parser_callback_t cb = [&](int, typename Json::parse_event_t event, Json& parsed) {
+        switch (event) {
+            case Json::parse_event_t::object_start:
+            case Json::parse_event_t::array_start: {
+                const std::string ptr = value_pointer();
+                if (!frames.empty() && frames.back().array) ++frames.back().next_index;
+                frames.push_back({event == Json::parse_event_t::array_start, 0, ptr, "", {}});
+                if (frames.size() > max_json_depth)
+                    source.fail(ptr, "nested more than " + std::to_string(max_json_depth) + " levels deep");
+                break;
+            }
+            case Json::parse_event_t::key: {
+                Frame& f = frames.back();
+                f.last_key = parsed.template get<std::string>();
+                if (!f.keys.insert(f.last_key).second) source.fail(f.pointer + "/" + pointer_token(f.last_key), "duplicate key");
+                break;
+            }
+            case Json::parse_event_t::object_end:
+            case Json::parse_event_t::array_end:
+                frames.pop_back();
+                break;
+            case Json::parse_event_t::value:
+                if (!frames.empty() && frames.back().array) ++frames.back().next_index;
+                break;
+        }
+        return true;
+    };
+    try {
+        return Json::parse(text, cb);
+    } catch (const typename Json::out_of_range& e) {
+        // 406, "number overflow parsing '1e999'": the lexer gives no position, but the value's pointer
+        // is known.
+        if (e.id == 406) source.fail(value_pointer(), without_exception_id(e.what()));
+        throw_bad_input(source.subject + ": " + quote(source.path) + ": " + without_exception_id(e.what()));
+    } catch (const typename Json::exception& e) {
+        throw_bad_input(source.subject + ": " + quote(source.path) + ": " + without_exception_id(e.what()));
+    }
+}
+
+template <class Json>
+Fields<Json>::Fields(const Json& obj, std::string pointer, const JsonSource& source)
+    : obj_(obj), pointer_(std::move(pointer)), source_(source) {
+    if (!obj.is_object()) source_.fail(pointer_, "expected an object, got " + describe(obj));
+}
+
+template <class Json>
+const Json& Fields<Json>::at(const std::string& key) {
+    used_.insert(key);
+    return obj_.at(key);
+}
+
+template <class Json>
+double Fields<Json>::number(const std::string& key, std::optional<double> fallback, double min, bool min_exclusive) {
+    if (!has(key)) {
+        if (fallback) return *fallback;
+        source_.fail(where(key), "missing (a number)");
+    }
+    const Json& v = at(key);
+    if (!v.is_number()) source_.fail(where(key), "expected a number, got " + describe(v));
+    const double d = v.template get<double>();
+    if (!std::isfinite(d)) source_.fail(where(key), "expected a finite number");
+    if (d < min || (min_exclusive && d == min))
+        source_.fail(where(key), "expected a number " + std::string(min_exclusive ? "> " : ">= ") + number_text(min) + ", got " +
+                                     describe(v));
+    return d;
+}
+
+template <class Json>
+std::array<double, 3> Fields<Json>::triple(const std::string& key, std::optional<std::array<double, 3>> fallback) {
+    if (!has(key)) {
+        if (fallback) return *fallback;
+        source_.fail(where(key), "missing (an array of 3 numbers)");
+    }
+    const Json& v = at(key);
+    if (!v.is_array() || v.size() != 3) source_.fail(where(key), "expected an array of 3 numbers, got " + describe(v));
+    std::array<double, 3> out{};
+    for (std::size_t i = 0; i < 3; ++i) {
+        if (!v[i].is_number()) source_.fail(where(key) + "/" + std::to_string(i), "expected a number, got " + describe(v[i]));
+        out[i] = v[i].template get<double>();
+        if (!std::isfinite(out[i])) source_.fail(where(key) + "/" + std::to_string(i), "expected a finite number");
+    }
+    return out;
+}
+
+template <class Json>
+Vec3 Fields<Json>::direction(const std::string& key, std::optional<Vec3> fallback) {
+    std::optional<std::array<double, 3>> fb;
+    if (fallback) fb = std::array<double, 3>{fallback->x, fallback->y, fallback->z};
+    const auto t = triple(key, fb);
+    const double n = std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+    if (!(n > 0) || !std::isfinite(n)) source_.fail(where(key), "expected a non-zero direction, got [0, 0, 0]");
+    return {t[0] / n, t[1] / n, t[2] / n};
+}
+
+template <class Json>
+RGB Fields<Json>::colour(const std::string& key, RGB fallback) {
+    const auto t = triple(key, std::array<double, 3>{fallback[0], fallback[1], fallback[2]});
+    for (int i = 0; i < 3; ++i)
+        if (t[static_cast<std::size_t>(i)] < 0)
+            source_.fail(where(key) + "/" + std::to_string(i), "expected a colour component >= 0");
+    return {t[0], t[1], t[2]};
+}
+
+template <class Json>
+bool Fields<Json>::boolean(const std::string& key) {
+    if (!has(key)) return false;
+    const Json& v = at(key);
+    if (!v.is_boolean()) source_.fail(where(key), "expected true or false, got " + describe(v));
+    return v.template get<bool>();
+}
+
+template <class Json>
+std::string Fields<Json>::string(const std::string& key, std::optional<std::string> fallback) {
+    if (!has(key)) {
+        if (fallback) return *fallback;
+        source_.fail(where(key), "missing (a string)");
+    }
+    const Json& v = at(key);
+    if (!v.is_string()) source_.fail(where(key), "expected a string, got " + describe(v));
+    return v.template get<std::string>();
+}
+
+template <class Json>
+void Fields<Json>::reject_unknown(const std::string& what) const {
+    for (auto it = obj_.begin(); it != obj_.end(); ++it)
+        if (!used_.count(it.key())) source_.fail(where(it.key()), "unknown field for " + what);
+}
+
+template std::string describe(const nlohmann::json&);
+template std::string describe(const nlohmann::ordered_json&);
+template nlohmann::json parse_strict(const std::string&, const JsonSource&);
+template nlohmann::ordered_json parse_strict(const std::string&, const JsonSource&);
+template class Fields<nlohmann::json>;
+template class Fields<nlohmann::ordered_json>;
+
+}  // namespace shprobe::detail
