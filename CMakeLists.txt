@@ -56,6 +56,7 @@ set(SHPROBE_PUBLIC_HDRS
   include/shprobe/cube.h
   include/shprobe/layout.h
   include/shprobe/lights.h
+  include/shprobe/manifest.h
   include/shprobe/disc.h
   include/shprobe/projection.h
   include/shprobe/image_source.h
@@ -78,6 +79,7 @@ set(SHPROBE_SRCS
   src/json_strict.h
   src/json_strict.cpp
   src/lights.cpp
+  src/manifest.cpp
   src/disc.cpp
   src/projection.cpp
   src/image_source.cpp

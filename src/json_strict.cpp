@@ -2,7 +2,11 @@
 
 #include <shprobe/error.h>
 
+#include <cerrno>
 #include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <cstdio>
 #include <sstream>
 #include <vector>
@@ -252,6 +256,30 @@ template <class Json>
 void Fields<Json>::reject_unknown(const std::string& what) const {
     for (auto it = obj_.begin(); it != obj_.end(); ++it)
         if (!used_.count(it.key())) source_.fail(where(it.key()), "unknown field for " + what);
+}
+
+std::string read_json_text(const JsonSource& source, std::uintmax_t max_bytes) {
+    const auto fail = [&](const std::string& what) { throw_bad_input(source.subject + ": " + quote(source.path) + ": " + what); };
+    const std::string limit = std::to_string(max_bytes) + " bytes (" + std::to_string(max_bytes >> 20) + " MiB)";
+    std::error_code ec;
+    const auto status = std::filesystem::status(source.path, ec);
+    if (!ec && std::filesystem::is_directory(status)) fail("is a directory, not a file");
+    if (!ec && std::filesystem::is_regular_file(status)) {
+        const std::uintmax_t size = std::filesystem::file_size(source.path, ec);
+        if (!ec && size > max_bytes) fail(std::to_string(size) + " bytes; the file may hold at most " + limit);
+    }
+    errno = 0;
+    std::ifstream in(source.path, std::ios::binary);
+    if (!in) fail(std::string("cannot open: ") + std::strerror(errno ? errno : ENOENT));
+    // At most one buffer past the limit is read, so a FIFO or a file that grows is refused too.
+    std::string text;
+    char buf[1 << 16];
+    while (in.read(buf, sizeof buf) || in.gcount() > 0) {
+        text.append(buf, static_cast<std::size_t>(in.gcount()));
+        if (text.size() > max_bytes) fail("more than " + limit + "; the file may hold at most that");
+    }
+    if (in.bad()) fail(std::string("cannot read: ") + std::strerror(errno ? errno : EIO));
+    return text;
 }
 
 template std::string describe(const nlohmann::json&);

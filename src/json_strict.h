@@ -15,6 +15,7 @@
 #include <array>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <optional>
 #include <set>
 #include <string>
@@ -83,6 +84,10 @@ private:
     const JsonSource& source_;
     std::set<std::string> used_;
 };
+
+// Reads a JSON file's text for `source`: refuses a directory, a file (or FIFO) of more than `max_bytes`
+// and an unreadable file, each with `<subject>: "<path>": <why>` (Error(bad_input)).
+std::string read_json_text(const JsonSource& source, std::uintmax_t max_bytes);
 
 extern template std::string describe(const nlohmann::json&);
 extern template std::string describe(const nlohmann::ordered_json&);

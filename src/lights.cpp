@@ -204,11 +204,7 @@ LightScene parse_lights(const std::string& text, const std::string& path) {
 }
 
 LightScene read_lights(const std::string& path) {
-    std::ifstream in(path, std::ios::binary);
-    if (!in) throw_bad_input("lights: " + quote(path) + ": cannot open: " + std::strerror(errno));
-    std::stringstream s;
-    s << in.rdbuf();
-    LightScene scene = parse_lights(s.str(), path);
+    LightScene scene = parse_lights(detail::read_json_text({"lights", path}, max_lights_bytes), path);
     scene.sha256 = sha256_file(path);
     return scene;
 }

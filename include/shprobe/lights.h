@@ -37,6 +37,7 @@
 #include <shprobe/sh.h>
 
 #include <array>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
@@ -79,6 +80,8 @@ struct LightScene {
 // types, duplicate keys, wrong types, non-finite numbers, zero-length vectors, negative intensities or
 // radii, inner ≥ outer cone angles and point/spot lights at the probe's own position are errors.
 LightScene parse_lights(const std::string& text, const std::string& path);
+// The largest lights file read_lights reads (a wrong path to a huge file is refused, not slurped).
+inline constexpr std::uintmax_t max_lights_bytes = std::uintmax_t{64} << 20;
 LightScene read_lights(const std::string& path);
 
 // What the light delivers at the probe (for ranking): RGB irradiance on a surface facing it.
