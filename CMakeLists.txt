@@ -61,6 +61,7 @@ set(SHPROBE_PUBLIC_HDRS
   include/shprobe/image_source.h
   include/shprobe/diagnostics.h
   include/shprobe/result.h
+  include/shprobe/result_reader.h
   include/shprobe/bake.h
   include/shprobe/sha256.h
   include/shprobe/output.h
@@ -82,6 +83,7 @@ set(SHPROBE_SRCS
   src/image_source.cpp
   src/diagnostics.cpp
   src/result.cpp
+  src/result_reader.cpp
   src/bake.cpp
   src/sha256.cpp
   src/output.cpp

@@ -12,6 +12,7 @@ add_executable(shprobe_tests
   layout_test.cpp
   lights_test.cpp
   disc_test.cpp
+  result_reader_test.cpp
 
   support.cpp
   support.h

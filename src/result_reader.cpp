@@ -1,0 +1,170 @@
+#include <shprobe/result_reader.h>
+
+#include <shprobe/error.h>
+#include <shprobe/result.h>
+
+#include "json_strict.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+
+namespace shprobe {
+
+namespace {
+
+using json = nlohmann::ordered_json;
+using detail::describe;
+
+const std::string format_prefix = "shprobe.sh/";
+
+void check_format(const json& doc, const detail::JsonSource& source) {
+    const std::string expected = std::string("\"") + result_format + "\"";
+    if (!doc.contains("format")) source.fail("/format", "not a shprobe result: missing (expected " + expected + ")");
+    const json& f = doc.at("format");
+    if (f.is_string()) {
+        const std::string s = f.get<std::string>();
+        if (s == result_format) return;
+        if (s.compare(0, format_prefix.size(), format_prefix) == 0)
+            source.fail("/format", "unsupported format version " + describe(f) + " (this shprobe reads " + expected + ")");
+    }
+    source.fail("/format", "not a shprobe result: expected " + expected + ", got " + describe(f));
+}
+
+const json& object_field(const json& parent, const std::string& pointer, const std::string& key,
+                         const detail::JsonSource& source) {
+    const std::string where = pointer + "/" + detail::pointer_token(key);
+    if (!parent.contains(key)) source.fail(where, "missing (an object)");
+    const json& v = parent.at(key);
+    if (!v.is_object()) source.fail(where, "expected an object, got " + describe(v));
+    return v;
+}
+
+std::string string_field(const json& parent, const std::string& pointer, const std::string& key,
+                         const detail::JsonSource& source) {
+    const std::string where = pointer + "/" + detail::pointer_token(key);
+    if (!parent.contains(key)) source.fail(where, "missing (a string)");
+    const json& v = parent.at(key);
+    if (!v.is_string()) source.fail(where, "expected a string, got " + describe(v));
+    return v.get<std::string>();
+}
+
+int read_order(const json& basis, const detail::JsonSource& source) {
+    const std::string range = "an integer 0.." + std::to_string(max_order);
+    if (!basis.contains("order")) source.fail("/basis/order", "missing (" + range + ")");
+    const json& v = basis.at("order");
+    if (!v.is_number_integer()) source.fail("/basis/order", "expected " + range + ", got " + describe(v));
+    // Compare as signed 64-bit first: an unsigned 2^64−1 or a negative must not wrap into range.
+    const bool negative = v.is_number_unsigned() ? false : v.get<std::int64_t>() < 0;
+    if (negative || v.get<std::uint64_t>() > static_cast<std::uint64_t>(max_order))
+        source.fail("/basis/order", "expected " + range + ", got " + describe(v));
+    const int order = v.get<int>();
+    if (basis.contains("count")) {
+        const json& c = basis.at("count");
+        if (!c.is_number_integer() || c.get<std::int64_t>() != coefficient_count(order))
+            source.fail("/basis/count", "expected " + std::to_string(coefficient_count(order)) + " ((order+1)^2 for order " +
+                                            std::to_string(order) + "), got " + describe(c));
+    }
+    return order;
+}
+
+SHCoefficients read_coefficients(const json& doc, const std::string& key, int order, const detail::JsonSource& source) {
+    const std::string where = "/" + key;
+    const int count = coefficient_count(order);
+    const std::string want = std::to_string(count) + " coefficients [r, g, b] (order " + std::to_string(order) + ")";
+    if (!doc.contains(key)) source.fail(where, "missing (an array of " + want + ")");
+    const json& a = doc.at(key);
+    if (!a.is_array()) source.fail(where, "expected an array of " + want + ", got " + describe(a));
+    if (a.size() != static_cast<std::size_t>(count))
+        source.fail(where, "expected an array of " + want + ", got " + std::to_string(a.size()) + " entries");
+    SHCoefficients out(order);
+    for (std::size_t i = 0; i < a.size(); ++i) {
+        const std::string at = where + "/" + std::to_string(i);
+        const json& e = a[i];
+        if (!e.is_array() || e.size() != 3) source.fail(at, "expected an array of 3 numbers [r, g, b], got " + describe(e));
+        for (std::size_t c = 0; c < 3; ++c) {
+            const json& v = e[c];
+            // JSON has no NaN or infinity; a null is how nlohmann::json writes one, so say so plainly.
+            if (!v.is_number() || !std::isfinite(v.get<double>()))
+                source.fail(at + "/" + std::to_string(c), "expected a finite number, got " + describe(v));
+            out.values[i][c] = v.get<double>();
+        }
+    }
+    return out;
+}
+
+}  // namespace
+
+ResultDocument parse_result(const std::string& text, const std::string& path) {
+    const detail::JsonSource source{"result", path};
+    ResultDocument r;
+    r.path = path;
+    r.document = detail::parse_strict<json>(text, source);
+    const json& doc = r.document;
+    if (!doc.is_object()) source.fail("", "not a shprobe result: expected a JSON object, got " + describe(doc));
+    check_format(doc, source);
+    r.format = result_format;
+
+    r.generator_version = string_field(object_field(doc, "", "generator", source), "/generator", "version", source);
+    r.basis = object_field(doc, "", "basis", source);
+    r.order = read_order(r.basis, source);
+    r.frame = object_field(doc, "", "frame", source);
+    r.colorspace = object_field(doc, "", "colorspace", source);
+
+    if (doc.contains("source")) {
+        const json& src = object_field(doc, "", "source", source);
+        if (src.contains("files")) {
+            const json& files = src.at("files");
+            if (!files.is_array()) source.fail("/source/files", "expected an array of files, got " + describe(files));
+            for (std::size_t i = 0; i < files.size(); ++i) {
+                const std::string ptr = "/source/files/" + std::to_string(i);
+                if (!files[i].is_object()) source.fail(ptr, "expected an object, got " + describe(files[i]));
+                r.source_files.emplace_back(string_field(files[i], ptr, "path", source),
+                                            string_field(files[i], ptr, "sha256", source));
+            }
+        }
+    }
+    if (doc.contains("lights")) {
+        const json& lights = object_field(doc, "", "lights", source);
+        if (lights.contains("file")) {
+            const json& file = object_field(lights, "/lights", "file", source);
+            if (file.contains("sha256")) r.lights_sha256 = string_field(file, "/lights/file", "sha256", source);
+        }
+    }
+    if (doc.contains("options")) r.options = object_field(doc, "", "options", source);
+
+    r.radiance = read_coefficients(doc, "radiance", r.order, source);
+    r.irradiance = read_coefficients(doc, "irradiance", r.order, source);
+    return r;
+}
+
+ResultDocument read_result(const std::string& path) {
+    const auto fail = [&](const std::string& what) { throw_bad_input("result: " + quote(path) + ": " + what); };
+    std::error_code ec;
+    const auto status = std::filesystem::status(path, ec);
+    if (!ec && std::filesystem::is_directory(status)) fail("is a directory, not a result file");
+    const auto too_large = [&](std::uintmax_t bytes) {
+        fail(std::to_string(bytes) + " bytes; a result file may hold at most " + std::to_string(max_result_bytes) + " (64 MiB)");
+    };
+    if (!ec && std::filesystem::is_regular_file(status)) {
+        const std::uintmax_t size = std::filesystem::file_size(path, ec);
+        if (!ec && size > max_result_bytes) too_large(size);
+    }
+    errno = 0;
+    std::ifstream in(path, std::ios::binary);
+    if (!in) fail(std::string("cannot open: ") + std::strerror(errno ? errno : ENOENT));
+    // Read at most one byte past the limit, so a FIFO or a file that grows is refused too.
+    std::string text;
+    char buf[1 << 16];
+    while (in.read(buf, sizeof buf) || in.gcount() > 0) {
+        text.append(buf, static_cast<std::size_t>(in.gcount()));
+        if (text.size() > max_result_bytes)
+            fail("more than " + std::to_string(max_result_bytes) + " bytes; a result file may hold at most 64 MiB");
+    }
+    if (in.bad()) fail(std::string("cannot read: ") + std::strerror(errno ? errno : EIO));
+    return parse_result(text, path);
+}
+
+}  // namespace shprobe
