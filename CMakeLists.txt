@@ -62,6 +62,7 @@ set(SHPROBE_PUBLIC_HDRS
   include/shprobe/diagnostics.h
   include/shprobe/result.h
   include/shprobe/result_reader.h
+  include/shprobe/compare.h
   include/shprobe/bake.h
   include/shprobe/sha256.h
   include/shprobe/output.h
@@ -84,6 +85,7 @@ set(SHPROBE_SRCS
   src/diagnostics.cpp
   src/result.cpp
   src/result_reader.cpp
+  src/compare.cpp
   src/bake.cpp
   src/sha256.cpp
   src/output.cpp

@@ -13,6 +13,7 @@ add_executable(shprobe_tests
   lights_test.cpp
   disc_test.cpp
   result_reader_test.cpp
+  compare_test.cpp
 
   support.cpp
   support.h
