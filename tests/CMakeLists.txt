@@ -14,6 +14,8 @@ add_executable(shprobe_tests
   disc_test.cpp
   batch_test.cpp
   exports_test.cpp
+  result_reader_test.cpp
+  compare_test.cpp
 
   support.cpp
   support.h
