@@ -107,7 +107,7 @@ target_link_libraries(shprobe_lib
   PUBLIC nlohmann_json::nlohmann_json Threads::Threads
   PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Imath::Imath PkgConfig::OCIO)
 
-add_executable(shprobe src/cli/main.cpp src/cli/commands.cpp src/cli/bake_command.cpp src/cli/commands.h)
+add_executable(shprobe src/cli/main.cpp src/cli/commands.cpp src/cli/bake_command.cpp src/cli/compare_command.cpp src/cli/commands.h)
 target_compile_options(shprobe PRIVATE ${SHPROBE_WARNINGS})
 target_link_libraries(shprobe PRIVATE shprobe::shprobe CLI11::CLI11)
 

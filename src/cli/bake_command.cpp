@@ -8,8 +8,10 @@
 #include "commands.h"
 
 #include <shprobe/error.h>
+#include <shprobe/manifest.h>
 #include <shprobe/exports.h>
 #include <shprobe/output.h>
+#include <shprobe/result_reader.h>
 #include <shprobe/result.h>
 #include <shprobe/sha256.h>
 #include <shprobe/version.h>
@@ -26,6 +28,7 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <set>
 #include <sstream>
 #include <iostream>
 #include <thread>
@@ -160,6 +163,10 @@ struct MapJob {
     MapFlags flags;
     std::string output;  // "-" is stdout (a single bake only)
     std::vector<ExportRequest> exports;
+    // --check: compare the result with this golden one (or rewrite it, with --update-golden).
+    std::string golden;
+    bool update_golden = false;
+    CompareOptions comparison;
 };
 
 // --export FORMAT[=PATH] → what to write where; a bare FORMAT writes beside the result: its path
@@ -277,6 +284,41 @@ void say(const Reporting& r, const std::string& line) {
     std::cerr << "shprobe: " << line << "\n";
 }
 
+// --check: the new result against the golden one. A mismatch prints the comparison's table on stderr
+// and throws Error(comparison_failed); --update-golden rewrites the golden file (when it changed) and
+// says how it changed.
+void check_against_golden(const MapJob& job, const std::string& text, const Reporting& rep) {
+    const ResultDocument actual = parse_result(text, "bake of " + job.label);
+    if (job.update_golden) {
+        std::error_code ec;
+        std::string how = "created";
+        if (fs::exists(job.golden, ec)) {
+            try {
+                const Comparison c = compare(read_result(job.golden), actual, job.comparison);
+                how = c.match ? "matched; rewritten" : "updated: " + std::to_string(c.failed_values) + " of " + std::to_string(c.compared_values) +
+                                                           " values and " + std::to_string(c.metadata.size()) + " metadata fields changed";
+            } catch (const Error&) {
+                how = "replaced (the old file was not a readable result)";
+            }
+        }
+        write_file_atomically(job.golden, text);
+        if (!rep.verbosity.quiet) say(rep, "check: " + quote(job.golden) + ": " + how);
+        return;
+    }
+    const Comparison c = compare(read_result(job.golden), actual, job.comparison);
+    if (c.match) {
+        if (rep.verbosity.verbose > 0) say(rep, "check: " + quote(job.label) + " matches " + quote(job.golden));
+        return;
+    }
+    if (!rep.verbosity.quiet) {
+        std::lock_guard lock(stderr_mutex);
+        std::cerr << to_table(c);
+    }
+    throw Error(ExitCode::comparison_failed, "check: " + quote(job.label) + ": the result differs from " + quote(job.golden) + " (" +
+                                                 std::to_string(c.failed_values) + " of " + std::to_string(c.compared_values) +
+                                                 " values outside the tolerance); --update-golden rewrites it");
+}
+
 // Bakes one map and writes its result. Throws Error.
 void bake_map(const MapJob& job, int threads, bool skip_unchanged, const Reporting& rep, MapReport& report) {
     const auto start = std::chrono::steady_clock::now();
@@ -313,8 +355,9 @@ void bake_map(const MapJob& job, int threads, bool skip_unchanged, const Reporti
     const std::string colorspace = result.source.files.empty() ? "" : result.source.files.front().image.colorspace;
     for (const ExportRequest& e : job.exports)
         exported.push_back(export_text(e.format, result.radiance, {fs::path(job.output).filename().string(), colorspace}));
-    write_file_atomically(job.output, text);
+    if (!job.output.empty()) write_file_atomically(job.output, text);
     for (std::size_t i = 0; i < job.exports.size(); ++i) write_file_atomically(job.exports[i].path, exported[i]);
+    if (!job.golden.empty()) check_against_golden(job, text, rep);
     report.outcome = Outcome::baked;
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
@@ -334,7 +377,8 @@ void bake_map(const MapJob& job, int threads, bool skip_unchanged, const Reporti
         char line[1024];
         std::snprintf(line, sizeof line, "bake: %s: %s, %dx%d %s %s, order %d, %.3f s -> %s", quote(job.label).c_str(),
                       to_string(result.source.layout).c_str(), im.width, im.height, im.format.c_str(), im.pixel_type.c_str(),
-                      result.radiance.order, seconds, job.output == "-" ? "standard output" : quote(job.output).c_str());
+                      result.radiance.order, seconds,
+                      job.output == "-" ? "standard output" : job.output.empty() ? "(no -o: not written)" : quote(job.output).c_str());
         say(rep, line);
     }
 }
@@ -346,6 +390,7 @@ void refuse_overwriting_inputs(const MapJob& job) {
     std::vector<std::pair<std::string, std::string>> written;
     if (job.output != "-") written.emplace_back("-o", job.output);
     for (const ExportRequest& e : job.exports) written.emplace_back("--export", e.path);
+    if (job.update_golden) written.emplace_back("--check", job.golden);
     for (const auto& [flag, path] : written)
         for (std::size_t i = 0; i < read.size(); ++i)
             if (fs::equivalent(read[i], path, ec))
@@ -486,6 +531,12 @@ void setup_bake(CLI::App& app, BakeCommand& cmd) {
                    "FORMAT[=PATH]: also write the order-2 lighting for an engine: glsl, hlsl, gltf, three, unity, filament, rh-matrix "
                    "(default PATH: the result's, .json replaced by the format's suffix); repeatable")
         ->type_name("FORMAT[=PATH]");
+    app.add_option("--check", cmd.check,
+                   "Compare the result with the golden result GOLDEN (exit 5 when they differ, with a table on stderr); the result itself "
+                   "is written only with -o")
+        ->type_name("GOLDEN");
+    app.add_flag("--update-golden", cmd.update_golden, "With --check: rewrite GOLDEN with the new result instead of failing");
+    setup_comparison_flags(app, cmd.check_flags, "check-");
     app.add_flag("-q,--quiet", cmd.verbosity.quiet, "No progress and no warnings on stderr (errors still print)");
     app.add_flag("-v,--verbose", cmd.verbosity.verbose, "Say what was decided and how long it took, on stderr");
 }
@@ -499,18 +550,27 @@ int run_bake(BakeCommand& cmd) {
     if (!cmd.exports.empty() && cmd.map.bake.order < 2) throw_usage("--export: the exports need --order 2 or more");
 
     std::vector<MapJob> jobs;
+    if (cmd.update_golden && cmd.check.empty()) throw_usage("--update-golden: needs --check GOLDEN (the file to rewrite)");
+    if (batch && !cmd.check.empty()) throw_usage("--check: one map at a time (a batch has no single golden result)");
     if (!batch) {
         if (cmd.inputs.empty() && cmd.map.lights.empty()) throw_usage("MAP is required (or --lights for a lights-only bake)");
         if (cmd.jobs != 1) throw_usage("--jobs: only a batch (--output-dir) bakes several maps");
         if (cmd.keep_going) throw_usage("--keep-going: only a batch (--output-dir) bakes several maps");
         if (cmd.skip_unchanged && cmd.output == "-") throw_usage("--skip-unchanged: needs -o FILE (a result to compare with)");
-        if (!cmd.depfile.empty() && cmd.output == "-") throw_usage("--depfile: needs -o FILE (the target the depfile names)");
+        if (!cmd.depfile.empty() && (cmd.output == "-" || !cmd.check.empty())) throw_usage("--depfile: needs -o FILE (the target the depfile names)");
         MapJob job;
         job.flags = cmd.map;
         job.flags.bake.inputs = cmd.inputs;
         job.label = cmd.inputs.empty() ? cmd.map.lights : cmd.inputs.front();
         job.output = cmd.output;
-        job.exports = export_requests(cmd.exports, job.output, false);
+        if (!cmd.check.empty()) {
+            if (cmd.skip_unchanged) throw_usage("--skip-unchanged: not with --check (a check always bakes)");
+            job.golden = cmd.check;
+            job.update_golden = cmd.update_golden;
+            job.comparison = resolve_comparison_flags(cmd.check_flags, "check-");
+            if (cmd.output_option && cmd.output_option->count() == 0) job.output.clear();  // no result on stdout
+        }
+        job.exports = export_requests(cmd.exports, job.output.empty() ? "-" : job.output, false);
         validate(job.flags.bake);
         refuse_overwriting_inputs(job);
         jobs.push_back(std::move(job));
@@ -533,6 +593,38 @@ int run_bake(BakeCommand& cmd) {
             }
             jobs.push_back(std::move(job));
         }
+        if (!cmd.manifest.empty()) {
+            const Manifest manifest = read_manifest(cmd.manifest);
+            const fs::path base = fs::path(manifest.path).parent_path();
+            for (const ManifestEntry& e : manifest.maps) {
+                const std::string where = "manifest: " + quote(manifest.path) + ": " + e.pointer;
+                MapJob job;
+                job.flags = cmd.map;
+                // The entry's flags over the command line's, parsed by the same code as the command line.
+                CLI::App flags{"the flags of one map"};
+                flags.set_help_flag();
+                setup_map_flags(flags, job.flags);
+                std::vector<std::string> args(e.args.rbegin(), e.args.rend());  // CLI11 takes them last first
+                try {
+                    flags.parse(args);
+                } catch (const CLI::Error& err) {
+                    throw_bad_input(where + "/args: " + err.what() + " (a map takes the flags of a single bake, not --output-dir, --jobs, -o, ...)");
+                }
+                if (flags.count("--lights") > 0 && fs::path(job.flags.lights).is_relative() && !base.empty())
+                    job.flags.lights = (base / job.flags.lights).string();
+                job.flags.bake.inputs = e.inputs;
+                job.label = e.inputs.front();
+                job.output = (fs::path(cmd.output_dir) / (e.output ? *e.output : result_name(e.inputs.front()))).string();
+                try {
+                    resolve_map_flags(job.flags);
+                    validate(job.flags.bake);
+                } catch (const Error& err) {
+                    throw_bad_input(where + ": " + err.what());
+                }
+                job.exports = export_requests(cmd.exports, job.output, true);
+                jobs.push_back(std::move(job));
+            }
+        }
         // Two outputs must never land on one path: names that differ only in case collide too,
         // so a batch behaves the same on a case-insensitive file system.
         std::map<std::string, std::size_t> names;
@@ -548,10 +640,14 @@ int run_bake(BakeCommand& cmd) {
             }
         }
         for (const MapJob& job : jobs) refuse_overwriting_inputs(job);
-        std::error_code ec;
-        fs::create_directories(cmd.output_dir, ec);
-        if (ec || !fs::is_directory(cmd.output_dir))
-            throw_output_failed("--output-dir: cannot create " + quote(cmd.output_dir) + (ec ? ": " + ec.message() : ": not a directory"));
+        std::set<fs::path> dirs{fs::path(cmd.output_dir)};
+        for (const MapJob& job : jobs) dirs.insert(fs::path(job.output).parent_path());
+        for (const fs::path& d : dirs) {
+            std::error_code ec;
+            fs::create_directories(d, ec);
+            if (ec || !fs::is_directory(d))
+                throw_output_failed("--output-dir: cannot create " + quote(d.string()) + (ec ? ": " + ec.message() : ": not a directory"));
+        }
     }
 
     // The thread budget: --jobs maps at once, each with an equal share, never more threads than

@@ -19,6 +19,10 @@ int run(int argc, char** argv) {
     BakeCommand bake_cmd;
     CLI::App* bake_app = app.add_subcommand("bake", "Project an environment map onto SH and write the coefficients as JSON");
     setup_bake(*bake_app, bake_cmd);
+    CompareCommand compare_cmd;
+    CLI::App* compare_app = app.add_subcommand(
+        "compare", "Compare two results within a tolerance: exit 0 when they match, 5 when they differ (for CI against golden results)");
+    setup_compare(*compare_app, compare_cmd);
 
     auto is_command = [&](const std::string& name) {
         for (const CLI::App* sub : app.get_subcommands([](const CLI::App*) { return true; }))
@@ -26,7 +30,7 @@ int run(int argc, char** argv) {
         return false;
     };
     if (argc > 1 && argv[1][0] != '-' && !is_command(argv[1])) {
-        message("usage: unknown command " + quote(argv[1]) + " (commands: bake; see shprobe --help)");
+        message("usage: unknown command " + quote(argv[1]) + " (commands: bake, compare; see shprobe --help)");
         return static_cast<int>(ExitCode::usage);
     }
     try {
@@ -45,6 +49,7 @@ int run(int argc, char** argv) {
 
     try {
         if (bake_app->parsed()) return run_bake(bake_cmd);
+        if (compare_app->parsed()) return run_compare(compare_cmd);
         return static_cast<int>(ExitCode::usage);
     } catch (const Error& e) {
         message((e.code() == ExitCode::usage ? "usage: " : "") + std::string(e.what()));

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <shprobe/bake.h>
+#include <shprobe/compare.h>
 
 #include <CLI/CLI.hpp>
 
@@ -29,6 +30,14 @@ struct MapFlags {
     bool no_truncation_estimate = false;
 };
 
+// Tolerances and what may differ, for `compare` and for `bake --check` (its flags prefixed "check-").
+struct ComparisonFlags {
+    std::string metric = "coefficients";
+    double abs = 0;
+    double rel = 1e-9;
+    std::vector<std::string> ignore;
+};
+
 struct BakeCommand {
     MapFlags map;
     std::vector<std::string> inputs;
@@ -41,13 +50,31 @@ struct BakeCommand {
     bool skip_unchanged = false;
     std::string depfile;
     std::vector<std::string> exports;  // FORMAT or FORMAT=PATH
+    // --check GOLDEN: compare the result with a golden one; --update-golden rewrites it instead.
+    std::string check;
+    bool update_golden = false;
+    ComparisonFlags check_flags;
     Verbosity verbosity;
+};
+
+struct CompareCommand {
+    std::string expected, actual;
+    ComparisonFlags flags;
+    bool json = false;
+    bool quiet = false;
 };
 
 // The flags every map may carry (also accepted in a manifest's per-map "args").
 void setup_map_flags(CLI::App& app, MapFlags& flags);
 // Turns the flags' text into flags.bake (idempotent). Throws Error(usage) naming the flag.
 void resolve_map_flags(MapFlags& flags);
+
+void setup_comparison_flags(CLI::App& app, ComparisonFlags& flags, const std::string& prefix);
+// Throws Error(usage) naming the flag (with its prefix).
+CompareOptions resolve_comparison_flags(const ComparisonFlags& flags, const std::string& prefix);
+
+void setup_compare(CLI::App& app, CompareCommand& cmd);
+int run_compare(CompareCommand& cmd);
 
 void setup_bake(CLI::App& app, BakeCommand& cmd);
 int run_bake(BakeCommand& cmd);
