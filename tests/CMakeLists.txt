@@ -31,3 +31,20 @@ gtest_discover_tests(shprobe_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 add_executable(make_testdata make_testdata.cpp)
 target_link_libraries(make_testdata PRIVATE shprobe::shprobe OpenImageIO::OpenImageIO)
+
+# Golden results, end to end through the CLI: `bake ARGS --check testdata/golden/NAME.json` for each
+# line of testdata/golden/cases.tsv (regenerated only by scripts/update-goldens.sh).
+file(STRINGS ${PROJECT_SOURCE_DIR}/testdata/golden/cases.tsv golden_cases REGEX "^[^#]")
+foreach(line IN LISTS golden_cases)
+  string(REPLACE "\t" ";" fields "${line}")
+  list(GET fields 0 name)
+  list(GET fields 1 args)
+  separate_arguments(args UNIX_COMMAND "${args}")
+  add_test(NAME golden.${name}
+    COMMAND shprobe bake ${args} --check testdata/golden/${name}.json
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+endforeach()
+# The engine exports of the sample sky, byte for byte.
+add_test(NAME golden.exports
+  COMMAND ${CMAKE_COMMAND} -DSHPROBE=$<TARGET_FILE:shprobe> -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+          -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/golden_exports -P ${CMAKE_CURRENT_SOURCE_DIR}/golden_exports.cmake)
