@@ -16,6 +16,7 @@ add_executable(shprobe_tests
   exports_test.cpp
   result_reader_test.cpp
   compare_test.cpp
+  pipeline_test.cpp
 
   support.cpp
   support.h

@@ -1,0 +1,293 @@
+// The pipeline commands end to end through the binary: `compare`, `bake --check` / --update-golden,
+// manifests and --export. Outputs are parsed, never matched with a regex.
+#include <shprobe/error.h>
+#include <shprobe/exports.h>
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include "support.h"
+
+namespace shprobe {
+namespace {
+
+namespace fs = std::filesystem;
+using test::run_shprobe;
+using ordered = nlohmann::ordered_json;
+
+constexpr int usage = static_cast<int>(ExitCode::usage);
+constexpr int bad_input = static_cast<int>(ExitCode::bad_input);
+constexpr int differ = static_cast<int>(ExitCode::comparison_failed);
+
+test::Image sky(int w, int h) {
+    return test::latlong_image(w, h, [](const Vec3& d) {
+        const double sun = std::pow(std::max(0.0, 0.3 * d.x + 0.8 * d.y + 0.52 * d.z), 32.0) * 20;
+        return RGB{0.2 + 0.5 * std::max(0.0, d.y) + sun, 0.3 + 0.6 * std::max(0.0, d.y) + sun * 0.9, 0.5 + 0.8 * std::max(0.0, d.y) + sun * 0.7};
+    });
+}
+
+void write_text(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
+
+// A baked result, plus ways to edit copies of it.
+class Pipeline : public ::testing::Test {
+protected:
+    void SetUp() override {
+        map = dir.file("sky.exr");
+        test::write_image(map, sky(64, 32));
+        golden = dir.file("golden.json");
+        ASSERT_EQ(run_shprobe({"bake", map, "-o", golden, "--order", "4"}).exit_code, 0);
+        doc = ordered::parse(test::read_text_file(golden));
+    }
+    std::string edited(const std::string& name, const std::function<void(ordered&)>& edit) {
+        ordered copy = doc;
+        edit(copy);
+        const std::string path = dir.file(name);
+        write_text(path, copy.dump(2));
+        return path;
+    }
+    test::TempDir dir;
+    std::string map, golden;
+    ordered doc;
+};
+
+TEST_F(Pipeline, CompareEqualResultsMatch) {
+    const test::ProcessResult r = run_shprobe({"compare", golden, edited("same.json", [](ordered&) {})});
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_EQ(r.out.rfind("MATCH", 0), 0u) << r.out;
+    EXPECT_TRUE(r.err.empty()) << r.err;
+    const test::ProcessResult q = run_shprobe({"compare", golden, golden, "-q"});
+    EXPECT_EQ(q.exit_code, 0);
+    EXPECT_TRUE(q.out.empty());
+}
+
+TEST_F(Pipeline, CompareListsExactlyTheCoefficientsOutsideTheTolerance) {
+    const double l00 = doc["radiance"][0][1].get<double>();
+    const std::string near = edited("near.json", [&](ordered& d) { d["radiance"][5][1] = d["radiance"][5][1].get<double>() + 1e-7 * l00; });
+    // Outside the default 1e-9 · |L00|, inside 1e-6 · |L00|.
+    test::ProcessResult r = run_shprobe({"compare", golden, near, "--json"});
+    ASSERT_EQ(r.exit_code, differ) << r.err;
+    const nlohmann::json j = nlohmann::json::parse(r.out);
+    EXPECT_EQ(j.at("format"), "shprobe.compare/1");
+    EXPECT_FALSE(j.at("match").get<bool>());
+    ASSERT_EQ(j.at("coefficients").size(), 1u);
+    const nlohmann::json& row = j.at("coefficients").at(0);
+    EXPECT_EQ(row.at("index"), 5);
+    EXPECT_EQ(row.at("l"), 2);
+    EXPECT_EQ(row.at("m"), -1);
+    EXPECT_EQ(row.at("channel"), "g");
+    EXPECT_EQ(run_shprobe({"compare", golden, near, "--rel", "1e-6"}).exit_code, 0);
+    EXPECT_EQ(run_shprobe({"compare", golden, near, "--abs", "1e-6"}).exit_code, 0);  // 1e-7 · L00 < 1e-6 here
+    ASSERT_LT(1e-7 * l00, 1e-6);
+    // The table names the same row on stdout.
+    r = run_shprobe({"compare", golden, near});
+    EXPECT_EQ(r.exit_code, differ);
+    EXPECT_NE(r.out.find("MISMATCH: 1 of 75 values outside tolerance"), std::string::npos) << r.out;
+}
+
+TEST_F(Pipeline, TheIrradianceMetricForgivesTinyHighBands) {
+    // 2e-3 · L00 more in L40: the coefficient metric sees 2e-3 relative; the irradiance barely moves,
+    // Â_4 = π/24 and |Y40| ≤ 0.85 giving |ΔE| ≤ 2.2e-4 · L00, against E ≥ 0.3 · L00 for this sky.
+    const double l00 = doc["radiance"][0][0].get<double>();
+    const std::string high = edited("high.json", [&](ordered& d) {
+        d["radiance"][20][0] = d["radiance"][20][0].get<double>() + 2e-3 * l00;
+        d["irradiance"][20][0] = d["irradiance"][20][0].get<double>() + 2e-3 * l00 * irradiance_factor(4);
+    });
+    EXPECT_EQ(run_shprobe({"compare", golden, high, "--rel", "1e-3"}).exit_code, differ);
+    EXPECT_EQ(run_shprobe({"compare", golden, high, "--rel", "3e-3"}).exit_code, 0);
+    const test::ProcessResult r = run_shprobe({"compare", golden, high, "--rel", "1e-3", "--metric", "irradiance", "--json"});
+    EXPECT_EQ(r.exit_code, 0) << r.out;
+    const double worst = nlohmann::json::parse(r.out).at("max_rel_difference").get<double>();
+    EXPECT_GT(worst, 1e-5);
+    EXPECT_LT(worst, 1e-3);
+    EXPECT_EQ(run_shprobe({"compare", golden, high, "--rel", "1e-5", "--metric", "irradiance"}).exit_code, differ);
+}
+
+TEST_F(Pipeline, MetadataDifferencesFailUnlessIgnored) {
+    const std::string other = edited("cs.json", [](ordered& d) { d["colorspace"]["name"] = "ACEScg"; });
+    test::ProcessResult r = run_shprobe({"compare", golden, other, "--json"});
+    EXPECT_EQ(r.exit_code, differ);
+    const nlohmann::json j = nlohmann::json::parse(r.out);
+    ASSERT_EQ(j.at("metadata").size(), 1u);
+    EXPECT_EQ(j.at("metadata").at(0).at("field"), "colorspace.name");
+    EXPECT_EQ(run_shprobe({"compare", golden, other, "--ignore", "colorspace"}).exit_code, 0);
+    EXPECT_EQ(run_shprobe({"compare", golden, other, "--ignore", "frame,colorspace"}).exit_code, 0);
+
+    // A different order fails; ignored, the common bands are compared.
+    const std::string order2 = dir.file("order2.json");
+    ASSERT_EQ(run_shprobe({"bake", map, "-o", order2}).exit_code, 0);
+    EXPECT_EQ(run_shprobe({"compare", golden, order2}).exit_code, differ);
+    EXPECT_EQ(run_shprobe({"compare", golden, order2, "--ignore", "order"}).exit_code, 0);
+}
+
+TEST_F(Pipeline, CompareRefusesWhatIsNotAResult) {
+    struct Case {
+        std::string name, text, fragment;
+    };
+    const std::vector<Case> cases = {
+        {"syntax.json", "{\"format\": ", "parse error at line 1"},
+        {"version.json", R"({"format": "shprobe.sh/2"})", "unsupported format version \"shprobe.sh/2\""},
+        {"lights.json", R"({"format": "shprobe.lights/1", "lights": []})", "not a shprobe result"},
+        {"short.json", "", "parse error"},
+    };
+    for (const Case& c : cases) {
+        const std::string path = dir.file(c.name);
+        write_text(path, c.text);
+        const test::ProcessResult r = run_shprobe({"compare", golden, path});
+        EXPECT_EQ(r.exit_code, bad_input) << c.name;
+        EXPECT_NE(r.err.find("result: " + quote(path) + ": "), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find(c.fragment), std::string::npos) << r.err;
+        EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "one line: " << r.err;
+        EXPECT_TRUE(r.out.empty()) << r.out;
+    }
+    const std::string bad = edited("nan.json", [](ordered& d) { d["radiance"][3][2] = "x"; });
+    const test::ProcessResult r = run_shprobe({"compare", bad, golden});
+    EXPECT_EQ(r.exit_code, bad_input);
+    EXPECT_NE(r.err.find("/radiance/3/2: expected a finite number"), std::string::npos) << r.err;
+    EXPECT_EQ(run_shprobe({"compare", golden, dir.file("missing.json")}).exit_code, bad_input);
+    EXPECT_EQ(run_shprobe({"compare", golden, dir.path().string()}).exit_code, bad_input);
+
+    // Unreadable: as root permissions do not bind, so the compare runs as an unprivileged user.
+    const std::string locked = dir.file("locked.json");
+    fs::copy_file(golden, locked);
+    ASSERT_EQ(chmod(locked.c_str(), 0), 0);
+    const int uid = geteuid() == 0 ? 65534 : -1;
+    if (uid >= 0) {
+        ASSERT_EQ(chmod(dir.path().c_str(), 0777), 0);
+        ASSERT_EQ(chmod(golden.c_str(), 0644), 0);
+    }
+    const test::ProcessResult locked_run = run_shprobe({"compare", golden, locked}, uid);
+    EXPECT_EQ(locked_run.exit_code, bad_input) << locked_run.err;
+    EXPECT_NE(locked_run.err.find("cannot open: Permission denied"), std::string::npos) << locked_run.err;
+}
+
+TEST_F(Pipeline, CompareUsageErrors) {
+    EXPECT_EQ(run_shprobe({"compare", golden}).exit_code, usage);
+    const test::ProcessResult r = run_shprobe({"compare", golden, golden, "--ignore", "colour"});
+    EXPECT_EQ(r.exit_code, usage);
+    EXPECT_NE(r.err.find("--ignore: unknown field \"colour\""), std::string::npos) << r.err;
+    EXPECT_EQ(run_shprobe({"compare", golden, golden, "--rel", "-1"}).exit_code, usage);
+    EXPECT_EQ(run_shprobe({"compare", golden, golden, "--metric", "pixels"}).exit_code, usage);
+}
+
+TEST_F(Pipeline, BakeCheckPassesFailsAndUpdatesOnPurpose) {
+    // Matching: exit 0 and nothing on stdout (no -o: the result is not written).
+    test::ProcessResult r = run_shprobe({"bake", map, "--order", "4", "--check", golden});
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_TRUE(r.out.empty());
+
+    // A different bake: exit 5, the table on stderr, the golden file untouched.
+    const std::string before = test::read_text_file(golden);
+    const std::string actual = dir.file("actual.json");
+    r = run_shprobe({"bake", map, "--order", "4", "--yaw", "45", "--check", golden, "-o", actual});
+    EXPECT_EQ(r.exit_code, differ) << r.err;
+    EXPECT_NE(r.err.find("frame.yaw_degrees"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("MISMATCH"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("shprobe: check: " + quote(map) + ": the result differs from " + quote(golden)), std::string::npos) << r.err;
+    EXPECT_EQ(test::read_text_file(golden), before);
+    EXPECT_EQ(test::read_json_file(actual).at("frame").at("yaw_degrees"), 45.0);  // -o is still written
+    // Within a tolerance that ignores the frame, the irradiance still differs by far more than 1 %.
+    EXPECT_EQ(run_shprobe({"bake", map, "--order", "4", "--yaw", "45", "--check", golden, "--check-ignore", "frame", "--check-metric",
+                           "irradiance", "--check-rel", "0.01"})
+                  .exit_code,
+              differ);
+
+    // --update-golden rewrites it with exactly the new result.
+    r = run_shprobe({"bake", map, "--order", "4", "--yaw", "45", "--check", golden, "--update-golden"});
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_NE(r.err.find("check: " + quote(golden) + ": updated"), std::string::npos) << r.err;
+    EXPECT_EQ(test::read_text_file(golden), test::read_text_file(actual));
+    EXPECT_EQ(run_shprobe({"bake", map, "--order", "4", "--yaw", "45", "--check", golden}).exit_code, 0);
+
+    // A missing golden is bad input; --update-golden creates it; --update-golden alone is a usage error.
+    const std::string fresh = dir.file("fresh.json");
+    EXPECT_EQ(run_shprobe({"bake", map, "--check", fresh}).exit_code, bad_input);
+    EXPECT_FALSE(fs::exists(fresh));
+    EXPECT_EQ(run_shprobe({"bake", map, "--check", fresh, "--update-golden"}).exit_code, 0);
+    EXPECT_EQ(test::read_json_file(fresh).at("format"), "shprobe.sh/1");
+    EXPECT_EQ(run_shprobe({"bake", map, "--update-golden"}).exit_code, usage);
+    EXPECT_EQ(run_shprobe({"bake", map, "--check", map, "--update-golden"}).exit_code, usage);  // never overwrite the map
+}
+
+TEST_F(Pipeline, ManifestMapsCarryTheirOwnOutputsAndFlags) {
+    fs::create_directories(dir.path() / "set");
+    test::write_image(dir.file("set/noon.exr"), sky(32, 16));
+    const std::string manifest = dir.file("set/maps.json");
+    write_text(manifest, R"({"format": "shprobe.batch/1", "maps": [
+        {"input": "noon.exr"},
+        {"input": "noon.exr", "output": "turned/noon90.json", "args": ["--yaw", "90", "--order", "3"]}]})");
+    const std::string out = dir.file("out");
+    const test::ProcessResult r = run_shprobe({"bake", "--manifest", manifest, "--output-dir", out, "--mirror-x"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    const nlohmann::json plain = test::read_json_file(out + "/noon.json");
+    const nlohmann::json turned = test::read_json_file(out + "/turned/noon90.json");
+    EXPECT_EQ(plain.at("source").at("files").at(0).at("path"), dir.file("set/noon.exr"));  // relative to the manifest
+    EXPECT_EQ(plain.at("frame").at("yaw_degrees"), 0.0);
+    EXPECT_EQ(plain.at("frame").at("mirror_x"), true);  // the command line's flags apply to every map
+    EXPECT_EQ(turned.at("frame").at("yaw_degrees"), 90.0);
+    EXPECT_EQ(turned.at("frame").at("mirror_x"), true);
+    EXPECT_EQ(turned.at("basis").at("order"), 3);
+}
+
+TEST_F(Pipeline, BadManifestsAreRefusedBeforeAnythingIsBaked) {
+    struct Case {
+        std::string name, text, fragment;
+    };
+    const std::string entry = R"({"input": ")" + map + R"("})";
+    const std::vector<Case> cases = {
+        {"escape.json", R"({"format": "shprobe.batch/1", "maps": [{"input": "sky.exr", "output": "../x.json"}]})", "/maps/0/output: expected a relative file path"},
+        {"absolute.json", R"({"format": "shprobe.batch/1", "maps": [{"input": "sky.exr", "output": "/tmp/x.json"}]})", "/maps/0/output"},
+        {"args.json", R"({"format": "shprobe.batch/1", "maps": [{"input": "sky.exr", "args": ["--jobs", "2"]}]})", "/maps/0/args"},
+        {"policy.json", R"({"format": "shprobe.batch/1", "maps": [{"input": "sky.exr", "args": ["--nonfinite", "maybe"]}]})", "/maps/0: --nonfinite"},
+        {"unknown.json", R"({"format": "shprobe.batch/1", "maps": [{"input": "sky.exr", "flags": []}]})", "/maps/0/flags: unknown field"},
+        {"duplicate.json", R"({"format": "shprobe.batch/1", "maps": [{"input": "sky.exr", "input": "sky.exr"}]})", "/maps/0/input: duplicate key"},
+        {"format.json", R"({"format": "shprobe.batch/2", "maps": []})", "/format: expected \"shprobe.batch/1\""},
+        {"empty.json", R"({"format": "shprobe.batch/1", "maps": []})", "/maps: no maps"},
+        {"five.json", R"({"format": "shprobe.batch/1", "maps": [{"input": ["a", "b", "c", "d", "e"]}]})", "/maps/0/input: expected a path, or an array of six"},
+        {"syntax.json", R"({"format": "shprobe.batch/1", "maps": [)", "parse error at line 1"},
+    };
+    const std::string out = dir.file("out");
+    for (const Case& c : cases) {
+        const std::string path = dir.file(c.name);
+        write_text(path, c.text);
+        const test::ProcessResult r = run_shprobe({"bake", "--manifest", path, "--output-dir", out});
+        EXPECT_EQ(r.exit_code, bad_input) << c.name << ": " << r.err;
+        EXPECT_NE(r.err.find("manifest: " + quote(path) + ": "), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find(c.fragment), std::string::npos) << c.name << ": " << r.err;
+        EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "one line: " << r.err;
+        EXPECT_FALSE(fs::exists(out)) << c.name;
+    }
+    EXPECT_EQ(run_shprobe({"bake", "--manifest", dir.file("escape.json")}).exit_code, usage);  // needs --output-dir
+}
+
+TEST_F(Pipeline, ExportsAreWrittenBesideTheResultExactlyAsTheLibraryMakesThem) {
+    const std::string out = dir.file("sky.json");
+    std::vector<std::string> args = {"bake", map, "-o", out};
+    for (ExportFormat f : all_export_formats) args.insert(args.end(), {"--export", to_string(f)});
+    args.insert(args.end(), {"--export", "rh-matrix=" + dir.file("matrices.json")});
+    EXPECT_EQ(run_shprobe(args).exit_code, usage);  // rh-matrix twice
+    args.resize(args.size() - 2);
+    ASSERT_EQ(run_shprobe(args).exit_code, 0);
+    const nlohmann::json j = test::read_json_file(out);
+    const SHCoefficients radiance = test::coefficients_from_json(j.at("radiance"), 2);
+    for (ExportFormat f : all_export_formats) {
+        const std::string path = dir.file("sky" + default_export_suffix(f));
+        ASSERT_TRUE(fs::exists(path)) << path;
+        EXPECT_EQ(test::read_text_file(path), export_text(f, radiance, {"sky.json", j.at("colorspace").at("name").get<std::string>()})) << path;
+    }
+    // An explicit path; and the errors.
+    ASSERT_EQ(run_shprobe({"bake", map, "-o", out, "--export", "unity=" + dir.file("u.json")}).exit_code, 0);
+    EXPECT_TRUE(fs::exists(dir.file("u.json")));
+    EXPECT_EQ(run_shprobe({"bake", map, "--export", "glsl"}).exit_code, usage);  // no -o to name it after
+    EXPECT_EQ(run_shprobe({"bake", map, "-o", out, "--export", "unreal"}).exit_code, usage);
+    EXPECT_EQ(run_shprobe({"bake", map, "-o", out, "--order", "1", "--export", "glsl"}).exit_code, usage);
+    EXPECT_EQ(run_shprobe({"bake", map, "--output-dir", dir.file("b"), "--export", "glsl=x.glsl"}).exit_code, usage);
+    EXPECT_EQ(run_shprobe({"bake", map, "-o", out, "--export", "glsl=" + map}).exit_code, usage);  // never overwrite the map
+}
+
+}  // namespace
+}  // namespace shprobe
