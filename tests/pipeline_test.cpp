@@ -24,12 +24,7 @@ constexpr int usage = static_cast<int>(ExitCode::usage);
 constexpr int bad_input = static_cast<int>(ExitCode::bad_input);
 constexpr int differ = static_cast<int>(ExitCode::comparison_failed);
 
-test::Image sky(int w, int h) {
-    return test::latlong_image(w, h, [](const Vec3& d) {
-        const double sun = std::pow(std::max(0.0, 0.3 * d.x + 0.8 * d.y + 0.52 * d.z), 32.0) * 20;
-        return RGB{0.2 + 0.5 * std::max(0.0, d.y) + sun, 0.3 + 0.6 * std::max(0.0, d.y) + sun * 0.9, 0.5 + 0.8 * std::max(0.0, d.y) + sun * 0.7};
-    });
-}
+using test::sky;
 
 void write_text(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
 

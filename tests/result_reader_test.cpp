@@ -322,14 +322,8 @@ TEST(ResultReader, ReadsFilesAndRefusesWhatIsNotOne) {
     EXPECT_CONTAINS(error_of([&] { read_result(bad); }), "result: " + quote(bad) + ": parse error at line 1, column 2");
 }
 
-TEST(ResultReader, RefusesAnUnreadableFile) {
-    if (::geteuid() == 0) GTEST_SKIP() << "root reads files whatever their mode";
-    test::TempDir dir;
-    const std::string path = dir.file("locked.json");
-    std::ofstream(path) << sample_text();
-    std::filesystem::permissions(path, std::filesystem::perms::none);
-    EXPECT_EQ(error_of([&] { read_result(path); }), "result: " + quote(path) + ": cannot open: Permission denied");
-}
+// An unreadable result (permissions) is tested through the CLI, as an unprivileged user:
+// Pipeline.CompareRefusesWhatIsNotAResult.
 
 }  // namespace
 }  // namespace shprobe

@@ -158,4 +158,11 @@ SHCoefficients coefficients_from_json(const nlohmann::json& array, int order) {
     return c;
 }
 
+Image sky(int w, int h) {
+    return latlong_image(w, h, [](const Vec3& d) {
+        const double sun = std::pow(std::max(0.0, 0.3 * d.x + 0.8 * d.y + 0.52 * d.z), 32.0) * 20;
+        return RGB{0.2 + 0.5 * std::max(0.0, d.y) + sun, 0.3 + 0.6 * std::max(0.0, d.y) + sun * 0.9, 0.5 + 0.8 * std::max(0.0, d.y) + sun * 0.7};
+    });
+}
+
 }  // namespace shprobe::test

@@ -44,6 +44,8 @@ struct Image {
 // A map with every texel's value a function of the direction through its centre.
 Image latlong_image(int width, int height, const std::function<RGB(const Vec3&)>& radiance);
 Image constant_image(int width, int height, float value, int channels = 3);
+// A bluish sky brighter above, with a soft warm sun toward (0.3, 0.8, 0.52).
+Image sky(int width, int height);
 
 struct WriteOptions {
     std::string pixel_type = "float";  // "float" or "half"
