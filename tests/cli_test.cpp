@@ -55,7 +55,9 @@ void expect_failure(const std::vector<std::string>& args, int code, const std::s
     EXPECT_EQ(r.err.rfind("shprobe: ", 0), 0u) << r.err;
     EXPECT_TRUE(r.out.empty()) << r.out;
     EXPECT_EQ(fs::exists(output), existed);
-    if (existed) EXPECT_EQ(test::read_text_file(output), before);
+    if (existed) {
+        EXPECT_EQ(test::read_text_file(output), before);
+    }
     // No temporary file left beside the output either.
     const fs::path dir = fs::path(output).parent_path();
     for (const auto& e : fs::directory_iterator(dir)) EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path();
@@ -316,7 +318,9 @@ TEST(Cli, UnreadableFileIsBadInput) {
     ASSERT_EQ(chmod(map.c_str(), 0), 0);
     // As root, permissions do not bind: run the bake as an unprivileged user instead.
     const int uid = geteuid() == 0 ? 65534 : -1;
-    if (uid >= 0) ASSERT_EQ(chmod(dir.path().c_str(), 0777), 0);
+    if (uid >= 0) {
+        ASSERT_EQ(chmod(dir.path().c_str(), 0777), 0);
+    }
     const test::ProcessResult r = run_shprobe({"bake", map, "-o", "-"}, uid);
     EXPECT_EQ(r.exit_code, bad_input) << r.err;
     EXPECT_NE(r.err.find("secret.exr\": Permission denied"), std::string::npos) << r.err;

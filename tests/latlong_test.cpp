@@ -172,7 +172,9 @@ TEST(SmoothFunction, ConvergesToClosedFormCoefficients) {
     for (int h : {16, 32, 64, 128, 256}) {
         const Image im = test::latlong_image(2 * h, h, [&](const Vec3& d) { return evaluate(truth, d); });
         const double err = max_abs_difference(project(im, 3), truth);
-        if (previous > 0) EXPECT_LT(err, previous / 3) << "at height " << h;  // ~4× per doubling
+        if (previous > 0) {
+            EXPECT_LT(err, previous / 3) << "at height " << h;  // ~4× per doubling
+        }
         previous = err;
     }
     EXPECT_LT(previous, 1e-4);
@@ -199,7 +201,9 @@ TEST(Orientation, AxesLandInBandOneWithTheirSigns) {
         const double l1 = c.at(1, k.m)[0];
         EXPECT_GT(l1 * k.sign, 0.0);
         for (int m = -1; m <= 1; ++m)
-            if (m != k.m) EXPECT_LT(std::abs(c.at(1, m)[0]), 1e-3 * std::abs(l1));
+            if (m != k.m) {
+                EXPECT_LT(std::abs(c.at(1, m)[0]), 1e-3 * std::abs(l1));
+            }
     }
 }
 

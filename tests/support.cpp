@@ -7,6 +7,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
+#include <csignal>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -23,6 +25,14 @@
 namespace shprobe::test {
 
 ProcessResult run_shprobe(const std::vector<std::string>& args, int as_uid) {
+    RunOptions o;
+    o.as_uid = as_uid;
+    return run_shprobe(args, o);
+}
+
+ProcessResult run_shprobe(const std::vector<std::string>& args, const RunOptions& options) {
+    const int as_uid = options.as_uid;
+    const auto start = std::chrono::steady_clock::now();
     int out_pipe[2], err_pipe[2];
     if (pipe(out_pipe) != 0 || pipe(err_pipe) != 0) throw std::runtime_error("pipe failed");
     const pid_t pid = fork();
@@ -36,6 +46,11 @@ ProcessResult run_shprobe(const std::vector<std::string>& args, int as_uid) {
         close(err_pipe[1]);
         const int devnull = open("/dev/null", O_RDONLY);
         if (devnull >= 0) dup2(devnull, STDIN_FILENO);
+        if (options.file_size_limit >= 0) {
+            const rlimit limit{static_cast<rlim_t>(options.file_size_limit), static_cast<rlim_t>(options.file_size_limit)};
+            setrlimit(RLIMIT_FSIZE, &limit);
+            signal(SIGXFSZ, SIG_IGN);  // a write past the limit fails with EFBIG instead of killing
+        }
         if (as_uid >= 0) {
             if (setgid(static_cast<gid_t>(as_uid)) != 0 || setuid(static_cast<uid_t>(as_uid)) != 0) _exit(126);
         }
@@ -54,11 +69,31 @@ ProcessResult run_shprobe(const std::vector<std::string>& args, int as_uid) {
     pollfd fds[2] = {{out_pipe[0], POLLIN, 0}, {err_pipe[0], POLLIN, 0}};
     int open_fds = 2;
     char buf[65536];
+    bool signalled = options.signal <= 0;
+    auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
     while (open_fds > 0) {
-        if (poll(fds, 2, -1) < 0) {
+        // Wake up in time for the signal and the timeout, if any.
+        double next = -1;
+        if (!signalled) next = options.signal_after_seconds - elapsed();
+        if (options.timeout_seconds > 0 && !r.timed_out) {
+            const double t = options.timeout_seconds - elapsed();
+            next = next < 0 ? t : std::min(next, t);
+        }
+        const int wait_ms = next < 0 && (signalled && (options.timeout_seconds <= 0 || r.timed_out)) ? -1 : std::max(0, static_cast<int>(next * 1000) + 1);
+        const int ready = poll(fds, 2, wait_ms);
+        if (!signalled && elapsed() >= options.signal_after_seconds) {
+            kill(pid, options.signal);
+            signalled = true;
+        }
+        if (options.timeout_seconds > 0 && !r.timed_out && elapsed() >= options.timeout_seconds) {
+            kill(pid, SIGKILL);
+            r.timed_out = true;
+        }
+        if (ready < 0) {
             if (errno == EINTR) continue;
             break;
         }
+        if (ready == 0) continue;
         for (int i = 0; i < 2; ++i) {
             if (fds[i].fd < 0 || !(fds[i].revents & (POLLIN | POLLHUP | POLLERR))) continue;
             const ssize_t n = read(fds[i].fd, buf, sizeof buf);
@@ -76,6 +111,7 @@ ProcessResult run_shprobe(const std::vector<std::string>& args, int as_uid) {
     wait4(pid, &status, 0, &usage);
     r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
     r.max_rss_kib = usage.ru_maxrss;
+    r.seconds = elapsed();
     return r;
 }
 

@@ -13,12 +13,23 @@
 namespace shprobe::test {
 
 struct ProcessResult {
-    int exit_code = -1;
+    int exit_code = -1;  // 128 + signal when the child was killed by one
     std::string out, err;
     long max_rss_kib = 0;  // peak resident set of the child
+    bool timed_out = false;  // killed with SIGKILL after RunOptions::timeout_seconds
+    double seconds = 0;      // wall time
+};
+
+struct RunOptions {
+    int as_uid = -1;               // run as this user (root only), e.g. 65534 for permission tests
+    double timeout_seconds = 0;    // > 0: SIGKILL the child after this long (and say so)
+    long long file_size_limit = -1;  // ≥ 0: RLIMIT_FSIZE of the child (a full disk: writes fail, EFBIG)
+    int signal = 0;                // > 0: send this signal after signal_after_seconds
+    double signal_after_seconds = 0;
 };
 
 // Runs SHPROBE_BINARY with the arguments (no shell), capturing stdout and stderr.
+ProcessResult run_shprobe(const std::vector<std::string>& args, const RunOptions& options);
 ProcessResult run_shprobe(const std::vector<std::string>& args, int as_uid = -1);
 
 // A fresh directory under the system temp dir, removed on destruction.
