@@ -116,6 +116,10 @@ struct Context {
     ReadOptions read;
 };
 
+void check_cancelled(const Context& ctx, const std::string& path) {
+    if (ctx.options.cancelled && ctx.options.cancelled()) throw Error(ExitCode::interrupted, "bake: " + quote(path) + ": interrupted");
+}
+
 void fail_nonfinite(const std::string& path, std::uint64_t count, const std::string& where) {
     throw_bad_input("read: " + quote(path) + ": " + std::to_string(count) + " non-finite texel value(s) (NaN or infinity), the first at texel " +
                     where + "; use --nonfinite zero or --nonfinite clamp=V to bake anyway");
@@ -128,6 +132,7 @@ Projection stream_bands(const Context& ctx, ImageSource& source, Projector& proj
     const ImageInfo& info = source.info();
     const int bands = source.band_count();
     for (int k = 0; k < bands; ++k) {
+        check_cancelled(ctx, info.path);
         projector.submit(source.read_band(k, buffers[k % 2]));
         if (ctx.options.progress) ctx.options.progress(static_cast<double>(k + 1) / bands);
     }
@@ -174,6 +179,7 @@ Projection bake_cube_image(const Context& ctx, ImageSource& source, SourceDescri
     Pipeline pipeline(ctx.threads > 1);
     const int bands = source.band_count();
     for (int k = 0; k < bands; ++k) {
+        check_cancelled(ctx, info.path);
         const RowBand band = source.read_band(k, buffers[k % 2]);
         pipeline.submit([&, band] {
             // Row by row across the faces side by side, so that they share each row's geometry.
@@ -272,6 +278,7 @@ Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>&
     for (int f = 0; f < 6; ++f) {
         ImageSource& src = *sources[static_cast<std::size_t>(f)];
         for (int k = 0; k < src.band_count(); ++k, ++done) {
+            check_cancelled(ctx, src.info().path);
             const RowBand band = src.read_band(k, buffers[done % 2]);
             pipeline.submit([&projector, f, band] { projector.add_face_rows(f, band); });
             if (ctx.options.progress) ctx.options.progress(static_cast<double>(done + 1) / total);
@@ -314,6 +321,7 @@ BakeResult bake(const BakeOptions& options) {
     BakeResult result;
     result.options = options;
     result.options.progress = nullptr;
+    result.options.cancelled = nullptr;
     result.options.note = nullptr;
     result.options.warning = nullptr;
     const int threads = resolve_threads(options.threads);

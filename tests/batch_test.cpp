@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -197,6 +198,54 @@ TEST(Batch, DepfileNamesEveryFileEachResultRead) {
     const std::string failed_dep = dir.file("failed.d");
     EXPECT_EQ(run_shprobe({"bake", dir.file("missing.exr"), "-o", dir.file("two.json"), "--depfile", failed_dep}).exit_code, bad_input);
     EXPECT_FALSE(fs::exists(failed_dep));
+}
+
+// SIGINT and SIGTERM: the batch stops cleanly, says what finished, exits 128 + the signal, and leaves
+// complete results only. Order 28 makes every map take seconds, so the signal lands mid-batch.
+TEST(Batch, SignalsStopTheBatchCleanly) {
+    test::TempDir dir;
+    std::vector<std::string> args = {"bake"};
+    for (int i = 0; i < 4; ++i) {
+        args.push_back(dir.file(std::string("m") + char('0' + i) + ".exr"));
+        test::write_image(args.back(), gradient(512, 256, 1.0f + static_cast<float>(i)));
+    }
+    for (const auto& [sig, name] : {std::pair{SIGINT, "SIGINT"}, std::pair{SIGTERM, "SIGTERM"}}) {
+        const std::string out = dir.file(std::string("out_") + name);
+        std::vector<std::string> a = args;
+        a.insert(a.end(), {"--output-dir", out, "--order", "28", "--jobs", "1", "-v"});
+        test::RunOptions o;
+        o.signal = sig;
+        o.signal_after_stderr = "layout:";  // the first map has begun
+        o.signal_after_seconds = 0.2;
+        o.timeout_seconds = 60;
+        const test::ProcessResult r = run_shprobe(a, o);
+        EXPECT_FALSE(r.timed_out);
+        EXPECT_EQ(r.exit_code, 128 + sig) << r.err;
+        EXPECT_NE(r.err.find(std::string("batch: interrupted by ") + name), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find("not run"), std::string::npos) << r.err;
+        EXPECT_LT(files_in(out).size(), 4u) << "the signal came after the batch";
+        for (const std::string& f : files_in(out)) {
+            EXPECT_EQ(f.find(".tmp"), std::string::npos) << f;
+            EXPECT_EQ(test::read_json_file(out + "/" + f).at("basis").at("order"), 28) << f;
+        }
+    }
+}
+
+TEST(Batch, ASignalStopsASingleBakeWithoutTouchingItsOutput) {
+    test::TempDir dir;
+    const std::string map = dir.file("m.exr"), out = dir.file("m.json");
+    test::write_image(map, gradient(2048, 1024, 1));  // 24 MiB of float texels: several bands
+    write_text(out, "previous");
+    test::RunOptions o;
+    o.signal = SIGINT;
+    o.signal_after_stderr = "layout:";  // the bake has begun
+    o.signal_after_seconds = 0.2;
+    o.timeout_seconds = 60;
+    const test::ProcessResult r = run_shprobe({"bake", map, "-o", out, "--order", "28", "-v"}, o);
+    EXPECT_EQ(r.exit_code, 130) << r.err;
+    EXPECT_NE(r.err.find("interrupted by SIGINT; nothing was written"), std::string::npos) << r.err;
+    EXPECT_TRUE(test::read_text_file(out) == "previous") << "the output was replaced";
+    EXPECT_EQ(files_in(dir.path()), (std::vector<std::string>{"m.exr", "m.json"}));
 }
 
 }  // namespace

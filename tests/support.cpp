@@ -70,18 +70,22 @@ ProcessResult run_shprobe(const std::vector<std::string>& args, const RunOptions
     int open_fds = 2;
     char buf[65536];
     bool signalled = options.signal <= 0;
+    double armed_at = options.signal_after_stderr.empty() ? 0.0 : -1.0;  // when the signal's delay began
     auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
     while (open_fds > 0) {
         // Wake up in time for the signal and the timeout, if any.
         double next = -1;
-        if (!signalled) next = options.signal_after_seconds - elapsed();
+        if (!signalled && armed_at < 0 && r.err.find(options.signal_after_stderr) != std::string::npos) armed_at = elapsed();
+        if (!signalled && armed_at >= 0) next = armed_at + options.signal_after_seconds - elapsed();
         if (options.timeout_seconds > 0 && !r.timed_out) {
             const double t = options.timeout_seconds - elapsed();
             next = next < 0 ? t : std::min(next, t);
         }
-        const int wait_ms = next < 0 && (signalled && (options.timeout_seconds <= 0 || r.timed_out)) ? -1 : std::max(0, static_cast<int>(next * 1000) + 1);
+        const bool waiting_for_time = (!signalled && armed_at >= 0) || (options.timeout_seconds > 0 && !r.timed_out);
+        const int wait_ms = waiting_for_time ? std::max(0, static_cast<int>(next * 1000) + 1) : -1;
         const int ready = poll(fds, 2, wait_ms);
-        if (!signalled && elapsed() >= options.signal_after_seconds) {
+        if (!signalled && armed_at < 0 && r.err.find(options.signal_after_stderr) != std::string::npos) armed_at = elapsed();
+        if (!signalled && armed_at >= 0 && elapsed() >= armed_at + options.signal_after_seconds) {
             kill(pid, options.signal);
             signalled = true;
         }

@@ -26,6 +26,9 @@ struct RunOptions {
     long long file_size_limit = -1;  // ≥ 0: RLIMIT_FSIZE of the child (a full disk: writes fail, EFBIG)
     int signal = 0;                // > 0: send this signal after signal_after_seconds
     double signal_after_seconds = 0;
+    // Non-empty: the delay counts from when stderr first holds this text (a sign that the child got
+    // that far, whatever the machine's load), not from the start.
+    std::string signal_after_stderr;
 };
 
 // Runs SHPROBE_BINARY with the arguments (no shell), capturing stdout and stderr.

@@ -42,6 +42,9 @@ struct BakeOptions {
     ReadOptions read;
     // Called after every band with the fraction of rows done (from the reading thread).
     std::function<void(double)> progress;
+    // Asked before every band (from the reading thread): true stops the bake with
+    // Error(ExitCode::interrupted), nothing half-done left behind (SIGINT/SIGTERM in the CLI).
+    std::function<bool()> cancelled;
     // Called with notes worth telling a user who asked for -v (one line each, no newline).
     std::function<void(const std::string&)> note;
     // Called with warnings (non-zero data in a cross's blank regions, …), one line each.

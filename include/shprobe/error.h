@@ -18,7 +18,8 @@ enum class ExitCode : int {
     usage = 2,             // bad flags or arguments: nothing was read
     bad_input = 3,         // an input file is missing, unreadable, malformed or out of contract
     output_failed = 4,     // an output could not be written (the previous output is left intact)
-    comparison_failed = 5, // reserved for `compare` / `--check`: the results differ
+    comparison_failed = 5, // `compare` / `--check`: the results differ
+    interrupted = 130,     // stopped by SIGINT (the CLI exits 128 + the signal's number: 130, or 143 for SIGTERM)
 };
 
 class Error : public std::runtime_error {

@@ -21,6 +21,7 @@
 #include <cctype>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -42,6 +43,42 @@ namespace fs = std::filesystem;
 namespace {
 
 std::mutex stderr_mutex;
+
+// SIGINT and SIGTERM stop a bake cleanly: the first one is noted here, every bake in progress stops
+// before its next band (nothing is written for it), no new map starts, and what finished is
+// reported; the process then exits 128 + the signal's number. A second signal stops at once.
+std::atomic<int> stop_signal{0};
+static_assert(std::atomic<int>::is_always_lock_free, "the signal handler needs a lock-free atomic");
+
+extern "C" void on_stop_signal(int sig) {
+    if (stop_signal.exchange(sig) != 0) {
+        std::signal(sig, SIG_DFL);
+        std::raise(sig);
+    }
+}
+
+class StopSignals {
+public:
+    StopSignals() {
+        struct sigaction sa {};
+        sa.sa_handler = on_stop_signal;
+        sigemptyset(&sa.sa_mask);
+        sa.sa_flags = SA_RESTART;
+        sigaction(SIGINT, &sa, &old_int_);
+        sigaction(SIGTERM, &sa, &old_term_);
+    }
+    ~StopSignals() {
+        sigaction(SIGINT, &old_int_, nullptr);
+        sigaction(SIGTERM, &old_term_, nullptr);
+    }
+    StopSignals(const StopSignals&) = delete;
+    StopSignals& operator=(const StopSignals&) = delete;
+
+private:
+    struct sigaction old_int_ {}, old_term_ {};
+};
+
+std::string signal_name(int sig) { return sig == SIGINT ? "SIGINT" : sig == SIGTERM ? "SIGTERM" : "signal " + std::to_string(sig); }
 
 NonFiniteOptions parse_nonfinite(const std::string& s) {
     if (s == "error") return {NonFinitePolicy::error, 0};
@@ -324,6 +361,7 @@ void bake_map(const MapJob& job, int threads, bool skip_unchanged, const Reporti
     const auto start = std::chrono::steady_clock::now();
     BakeOptions options = job.flags.bake;
     options.threads = threads;
+    options.cancelled = [] { return stop_signal.load() != 0; };
     if (rep.band_progress && rep.progress) {
         const std::string label = "bake " + job.label;
         options.progress = [&rep, label](double f) {
@@ -662,8 +700,16 @@ int run_bake(BakeCommand& cmd) {
     Reporting rep{cmd.verbosity, &progress, !batch};
     std::vector<MapReport> reports(jobs.size());
 
+    const StopSignals stop_signals;
     if (!batch) {
-        bake_map(jobs[0], threads_per_map, cmd.skip_unchanged, rep, reports[0]);
+        try {
+            bake_map(jobs[0], threads_per_map, cmd.skip_unchanged, rep, reports[0]);
+        } catch (const Error& e) {
+            if (e.code() != ExitCode::interrupted) throw;
+            progress.clear();
+            message(std::string(e.what()) + " by " + signal_name(stop_signal.load()) + "; nothing was written");
+            return 128 + stop_signal.load();
+        }
         progress.clear();
         if (!cmd.depfile.empty()) write_depfile(cmd.depfile, jobs, reports);
         return 0;
@@ -693,14 +739,14 @@ int run_bake(BakeCommand& cmd) {
     show_progress();
     auto worker = [&] {
         for (;;) {
-            if (stop.load()) return;
+            if (stop.load() || stop_signal.load() != 0) return;
             const std::size_t i = next.fetch_add(1);
             if (i >= jobs.size()) return;
             MapReport& report = reports[i];
             try {
                 bake_map(jobs[i], threads_per_map, cmd.skip_unchanged, rep, report);
             } catch (const Error& e) {
-                report.outcome = Outcome::failed;
+                report.outcome = e.code() == ExitCode::interrupted ? Outcome::not_run : Outcome::failed;
                 report.code = e.code();
                 report.error = e.what();
             } catch (const std::bad_alloc&) {
@@ -747,6 +793,13 @@ int run_bake(BakeCommand& cmd) {
         std::string list;
         for (const std::string& f : failures) list += (list.empty() ? "" : ", ") + f;
         message("batch: failed: " + list);
+    }
+    if (const int sig = stop_signal.load(); sig != 0) {
+        char line[256];
+        std::snprintf(line, sizeof line, "batch: interrupted by %s: %zu baked, %zu skipped, %zu failed, %zu not run, %zu maps in %.2f s", signal_name(sig).c_str(),
+                      baked, skipped, failed, not_run, jobs.size(), seconds);
+        message(line);
+        return 128 + sig;
     }
     if (!cmd.verbosity.quiet || failed > 0) {
         char line[256];
