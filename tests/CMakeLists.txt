@@ -17,6 +17,7 @@ add_executable(shprobe_tests
   result_reader_test.cpp
   compare_test.cpp
   pipeline_test.cpp
+  faults_test.cpp
 
   support.cpp
   support.h

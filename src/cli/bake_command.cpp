@@ -355,8 +355,11 @@ void bake_map(const MapJob& job, int threads, bool skip_unchanged, const Reporti
     const std::string colorspace = result.source.files.empty() ? "" : result.source.files.front().image.colorspace;
     for (const ExportRequest& e : job.exports)
         exported.push_back(export_text(e.format, result.radiance, {fs::path(job.output).filename().string(), colorspace}));
-    if (!job.output.empty()) write_file_atomically(job.output, text);
-    for (std::size_t i = 0; i < job.exports.size(); ++i) write_file_atomically(job.exports[i].path, exported[i]);
+    // The result and its exports as one write: any that cannot be written leaves all as they were.
+    std::vector<std::pair<std::string, std::string>> files;
+    if (!job.output.empty()) files.emplace_back(job.output, text);
+    for (std::size_t i = 0; i < job.exports.size(); ++i) files.emplace_back(job.exports[i].path, exported[i]);
+    write_files_atomically(files);
     if (!job.golden.empty()) check_against_golden(job, text, rep);
     report.outcome = Outcome::baked;
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
