@@ -17,6 +17,7 @@ add_executable(shprobe_tests
   result_reader_test.cpp
   compare_test.cpp
   pipeline_test.cpp
+  stress_test.cpp
   faults_test.cpp
 
   support.cpp
@@ -29,7 +30,11 @@ target_compile_definitions(shprobe_tests PRIVATE
   SHPROBE_BINARY="$<TARGET_FILE:shprobe>"
   SHPROBE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(shprobe_tests shprobe)
-gtest_discover_tests(shprobe_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+# Two discoveries of one executable: the large stress tests (StressLarge.*, a 16384x8192 map through
+# the CLI) carry the label `large`, so `ctest -L large` runs them alone and `ctest -LE large` skips
+# them; a plain `ctest` (scripts/test.sh, CI) runs everything.
+gtest_discover_tests(shprobe_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "-StressLarge.*" PROPERTIES TIMEOUT 600)
+gtest_discover_tests(shprobe_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "StressLarge.*" PROPERTIES TIMEOUT 900 LABELS large)
 
 add_executable(make_testdata make_testdata.cpp)
 target_link_libraries(make_testdata PRIVATE shprobe::shprobe OpenImageIO::OpenImageIO)
