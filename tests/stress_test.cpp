@@ -260,7 +260,9 @@ TEST(StressLarge, ConstantMap16384x8192ThroughTheCli) {
         ASSERT_TRUE(out->close()) << out->geterror();
     }
     const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    const test::ProcessResult r = run_shprobe({"bake", map, "-o", "-", "-q", "--threads", "2"}, test::RunOptions{.timeout_seconds = 600});
+    test::RunOptions run;
+    run.timeout_seconds = 600;
+    const test::ProcessResult r = run_shprobe({"bake", map, "-o", "-", "-q", "--threads", "2"}, run);
     ASSERT_EQ(r.exit_code, 0) << r.err;
     RecordProperty("file_bytes", std::to_string(fs::file_size(map)));
     RecordProperty("write_seconds", std::to_string(write_seconds));
