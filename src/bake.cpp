@@ -6,9 +6,14 @@
 #include <shprobe/sha256.h>
 
 #include <algorithm>
+#include <atomic>
+#include <cerrno>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
 #include <future>
 #include <limits>
+#include <memory>
 #include <numbers>
 #include <thread>
 
@@ -295,6 +300,39 @@ Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>&
     return p;
 }
 
+// The content hash, computed beside the decoding: stopped as soon as `stop` is set (the bake failed),
+// so that a failure early in a huge or sparse file is reported at once, not after hashing it to the end.
+std::string sha256_file_unless(const std::string& path, const std::atomic<bool>& stop) {
+    std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
+    if (!f) throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
+    Sha256 h;
+    std::vector<unsigned char> buf(1 << 20);
+    while (!stop.load()) {
+        const std::size_t n = std::fread(buf.data(), 1, buf.size(), f.get());
+        if (n > 0) h.update(buf.data(), n);
+        if (n < buf.size()) {
+            if (std::ferror(f.get())) throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
+            return Sha256::hex(h.finish());
+        }
+    }
+    return "";
+}
+
+// Runs `work` while the hashes are computed beside it; when it throws, stops them and rethrows.
+template <typename Work, typename Hashes>
+auto beside_hashes(Work&& work, std::future<Hashes>& hashes, std::atomic<bool>& stop) {
+    try {
+        return work();
+    } catch (...) {
+        stop.store(true);
+        try {
+            hashes.wait();
+        } catch (...) {
+        }
+        throw;
+    }
+}
+
 }  // namespace
 
 std::vector<std::string> input_files(const BakeOptions& options) {
@@ -349,19 +387,21 @@ BakeResult bake(const BakeOptions& options) {
             note("layout: faces from " + quote(options.inputs[0]) + ", spelled " + ff.spelling);
         }
         hashed.assign(paths.begin(), paths.end());
-        auto hashes = std::async(std::launch::async, [hashed] {
+        std::atomic<bool> stop{false};
+        auto hashes = std::async(std::launch::async, [hashed, &stop] {
             std::vector<std::string> h;
-            for (const std::string& p : hashed) h.push_back(sha256_file(p));
+            for (const std::string& p : hashed) h.push_back(sha256_file_unless(p, stop));
             return h;
         });
-        projection = bake_face_files(ctx, paths, desc);
+        projection = beside_hashes([&] { return bake_face_files(ctx, paths, desc); }, hashes, stop);
         const std::vector<std::string> h = hashes.get();
         for (std::size_t i = 0; i < desc.files.size(); ++i) desc.files[i].sha256 = h[i];
     } else {
         const std::string& path = options.inputs[0];
         std::unique_ptr<ImageSource> source = ImageSource::open(path, ctx.read);
         const ImageInfo& info = source->info();
-        std::future<std::string> hash = std::async(std::launch::async, [path] { return sha256_file(path); });
+        std::atomic<bool> stop{false};
+        std::future<std::string> hash = std::async(std::launch::async, [path, &stop] { return sha256_file_unless(path, stop); });
         try {
             if (options.layout == Layout::automatic) {
                 std::tie(desc.layout, desc.layout_reason) = detect_layout(info.width, info.height, info.envmap, path);
@@ -384,6 +424,7 @@ BakeResult bake(const BakeOptions& options) {
             else
                 projection = bake_disc(ctx, *source, desc);
         } catch (...) {
+            stop.store(true);
             try {
                 hash.wait();
             } catch (...) {
@@ -411,6 +452,9 @@ BakeResult bake(const BakeOptions& options) {
             report.mean_irradiance.push_back({irradiance_factor(0) * c.values[0][0] * y00, irradiance_factor(0) * c.values[0][1] * y00,
                                               irradiance_factor(0) * c.values[0][2] * y00});
         }
+        for (const RGB& v : full.values)
+            if (!std::isfinite(v[0] + v[1] + v[2]))
+                throw_bad_input("lights: " + quote(*options.lights) + ": the lights together overflow a double in the coefficients");
         report.scene = std::move(*scene);
         result.lights = std::move(report);
     }

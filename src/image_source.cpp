@@ -5,6 +5,9 @@
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
+#include <array>
+#include <cstdint>
+#include <fstream>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -51,6 +54,50 @@ void check_regular_readable_file(const std::string& path) {
     std::fclose(f);
 }
 
+// libpng prints its errors on stderr itself before OpenImageIO sees them (a second line beside
+// shprobe's own), so a PNG's chunks are checked first: each must fit in the file and match its CRC,
+// up to IEND. Then a truncated or damaged PNG is refused here, in one line, before libpng reads it.
+void check_png_chunks(const std::string& path) {
+    static const auto table = [] {
+        std::array<std::uint32_t, 256> t{};
+        for (std::uint32_t n = 0; n < 256; ++n) {
+            std::uint32_t c = n;
+            for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xedb88320u ^ (c >> 1) : c >> 1;
+            t[n] = c;
+        }
+        return t;
+    }();
+    std::ifstream in(path, std::ios::binary);
+    const auto fail = [&](const std::string& why) { throw_bad_input("read: " + quote(path) + ": truncated or corrupt PNG: " + why); };
+    char signature[8];
+    if (!in.read(signature, 8)) fail("no signature");
+    std::uint64_t offset = 8;
+    std::vector<char> data;
+    for (;;) {
+        unsigned char head[8];
+        if (!in.read(reinterpret_cast<char*>(head), 8)) fail("the file ends at byte " + std::to_string(offset) + ", before the IEND chunk");
+        const std::uint32_t length = (std::uint32_t{head[0]} << 24) | (std::uint32_t{head[1]} << 16) | (std::uint32_t{head[2]} << 8) | head[3];
+        const std::string type(reinterpret_cast<const char*>(head + 4), 4);
+        const std::string name = quote(type).substr(1, quote(type).size() - 2);
+        if (length > 0x7fffffffu) fail("chunk " + name + " at byte " + std::to_string(offset) + " claims " + std::to_string(length) + " bytes");
+        std::uint32_t crc = 0xffffffffu;
+        for (int k = 4; k < 8; ++k) crc = table[(crc ^ head[k]) & 0xffu] ^ (crc >> 8);
+        for (std::uint32_t left = length; left > 0;) {
+            data.resize(std::min<std::uint32_t>(left, 1u << 16));
+            if (!in.read(data.data(), static_cast<std::streamsize>(data.size())))
+                fail("chunk " + name + " at byte " + std::to_string(offset) + " claims " + std::to_string(length) + " bytes; the file ends first");
+            for (char c : data) crc = table[(crc ^ static_cast<unsigned char>(c)) & 0xffu] ^ (crc >> 8);
+            left -= static_cast<std::uint32_t>(data.size());
+        }
+        unsigned char stored[4];
+        if (!in.read(reinterpret_cast<char*>(stored), 4)) fail("chunk " + name + " at byte " + std::to_string(offset) + " has no CRC; the file ends first");
+        const std::uint32_t expected = (std::uint32_t{stored[0]} << 24) | (std::uint32_t{stored[1]} << 16) | (std::uint32_t{stored[2]} << 8) | stored[3];
+        if ((crc ^ 0xffffffffu) != expected) fail("chunk " + name + " at byte " + std::to_string(offset) + " fails its CRC");
+        if (type == "IEND") return;
+        offset += 12 + std::uint64_t{length};
+    }
+}
+
 // OpenImageIO's and OpenEXR's thread pools are process-wide, and resizing them while another bake of
 // a batch decodes trips an assertion in OpenImageIO: set them once per value, under a lock (a batch
 // gives every map the same share, so they are set once).
@@ -79,6 +126,7 @@ public:
         const OIIO::ImageSpec& spec = input_->spec();
         info_.path = path;
         info_.format = input_->format_name();
+        if (info_.format == "png") check_png_chunks(path);
         if (spec.deep) throw_bad_input("read: " + quote(path) + ": deep image data is not an environment map");
         if (spec.depth > 1) throw_bad_input("read: " + quote(path) + ": volume images are not environment maps");
         if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
@@ -106,6 +154,11 @@ public:
         info_.data_height = spec.height;
         if (info_.width <= 0 || info_.height <= 0)
             throw_bad_input("read: " + quote(path) + ": the display window is empty");
+        // The map is the display window, and the projector's tables grow with it, however small the
+        // data window inside it: the same bound applies to it.
+        if (info_.width > max_dimension || info_.height > max_dimension)
+            throw_bad_input("read: " + quote(path) + ": the display window, " + std::to_string(info_.width) + "x" + std::to_string(info_.height) +
+                            ", is larger than shprobe's bound of " + std::to_string(max_dimension) + " texels a side");
         for (int c = 0; c < spec.nchannels; ++c) info_.file_channels.push_back(spec.channel_name(c));
         info_.tiled = spec.tile_width > 0;
         info_.tile_width = spec.tile_width;
@@ -116,6 +169,7 @@ public:
         while (input_->seek_subimage(0, levels)) ++levels;
         input_->seek_subimage(0, 0);
         info_.mip_levels = levels;
+        refuse_implausibly_large_file(path, file_bytes);
 
         choose_channels(spec);
         info_.pixel_type = spec.channelformat(picked_[0]).c_str();
@@ -130,6 +184,19 @@ public:
                 << align << " row(s) would need " << (min_band >> 20) << " MiB, more than the bound of "
                 << (options.max_band_bytes >> 20) << " MiB";
             throw_bad_input(msg.str());
+        }
+        // OpenImageIO decodes whole tiles, each into a buffer of its own, whatever the band: a header
+        // claiming one huge tile over a small image is as much a bomb as one claiming a huge image.
+        if (info_.tiled) {
+            const std::size_t tile_bytes = static_cast<std::size_t>(spec.tile_width) * static_cast<std::size_t>(spec.tile_height) *
+                                           static_cast<std::size_t>(spec.nchannels) * sizeof(float);
+            if (tile_bytes > options.max_band_bytes) {
+                std::ostringstream msg;
+                msg << "read: " << quote(path) << ": header claims tiles of " << spec.tile_width << "x" << spec.tile_height
+                    << " texels; one tile would need " << (tile_bytes >> 20) << " MiB, more than the bound of " << (options.max_band_bytes >> 20)
+                    << " MiB";
+                throw_bad_input(msg.str());
+            }
         }
         const std::size_t want = std::max<std::size_t>(1, options.band_bytes / std::max<std::size_t>(row_bytes, 1));
         band_rows_ = static_cast<int>(std::max<std::size_t>(1, want / static_cast<std::size_t>(align))) * align;
@@ -157,7 +224,9 @@ public:
         } else {
             ok = input_->read_scanlines(0, 0, spec.y + y0, spec.y + y1, 0, read_begin_, read_end_, OIIO::TypeFloat, target);
         }
-        if (!ok) {
+        // Some readers (TIFF) report a short strip as an error but still return true, with zeros
+        // where the texels should be: an error is an error either way.
+        if (!ok || input_->has_error()) {
             std::string why = last_line(input_->geterror());
             if (why.empty()) why = "decoding failed";
             throw_bad_input("read: " + quote(info_.path) + ": rows " + std::to_string(info_.data_y + y0) + "-" +
@@ -214,6 +283,28 @@ private:
         }
         read_begin_ = *std::min_element(picked_.begin(), picked_.end());
         read_end_ = *std::max_element(picked_.begin(), picked_.end()) + 1;
+    }
+
+    // The other plausibility bound: a file far larger than all its images could fill (every part and
+    // level, 16 bytes a channel value, 1 GiB over) is a sparse or padded file, whose hash alone would
+    // take minutes; refused before it is hashed. Deep data has no such bound.
+    void refuse_implausibly_large_file(const std::string& path, std::uintmax_t file_bytes) {
+        double values = 0;
+        bool deep = false;
+        for (int s = 0; input_->seek_subimage(s, 0); ++s)
+            for (int level = 0; input_->seek_subimage(s, level); ++level) {
+                const OIIO::ImageSpec& sp = input_->spec();
+                deep = deep || sp.deep;
+                values += static_cast<double>(sp.width) * static_cast<double>(sp.height) * static_cast<double>(std::max(sp.depth, 1)) *
+                          static_cast<double>(sp.nchannels);
+            }
+        input_->seek_subimage(0, 0);
+        (void)input_->geterror();  // seeking past the last part leaves an error behind (TIFF), not ours to report
+        const double allowed = 16.0 * values + 1073741824.0;
+        if (!deep && static_cast<double>(file_bytes) > allowed)
+            throw_bad_input("read: " + quote(path) + ": the file holds " + std::to_string(file_bytes) + " bytes, far more than its " +
+                            std::to_string(input_->spec().width) + "x" + std::to_string(input_->spec().height) +
+                            " texels could fill (a sparse file, or data appended to an image?)");
     }
 
     static bool is_not_colour(std::string name) {

@@ -56,7 +56,10 @@ std::string printable(const std::string& s) {
     for (std::size_t i = 0; i < s.size();) {
         const unsigned char c = static_cast<unsigned char>(s[i]);
         const std::size_t n = utf8_sequence(s, i);
-        if (n == 0 || c < 0x20 || c == 0x7f) {
+        if (n == 3 && s.compare(i, 3, "\xef\xbb\xbf") == 0) {
+            out += "\\ufeff";  // a byte-order mark, invisible if written as it is
+            i += 3;
+        } else if (n == 0 || c < 0x20 || c == 0x7f) {
             out += hex_byte(c);
             ++i;
         } else {
@@ -219,7 +222,10 @@ Vec3 Fields<Json>::direction(const std::string& key, std::optional<Vec3> fallbac
     std::optional<std::array<double, 3>> fb;
     if (fallback) fb = std::array<double, 3>{fallback->x, fallback->y, fallback->z};
     const auto t = triple(key, fb);
-    const double n = std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+    // The sum of squares overflows for [1e200, 1e200, 0] and underflows for [1e-200, 0, 0]: then
+    // hypot, so that neither is mistaken for [0, 0, 0] (and ordinary directions keep their bits).
+    double n = std::sqrt(t[0] * t[0] + t[1] * t[1] + t[2] * t[2]);
+    if (!(n > 0) || !std::isfinite(n)) n = std::hypot(t[0], t[1], t[2]);
     if (!(n > 0) || !std::isfinite(n)) source_.fail(where(key), "expected a non-zero direction, got [0, 0, 0]");
     return {t[0] / n, t[1] / n, t[2] / n};
 }

@@ -197,7 +197,13 @@ LightScene parse_lights(const std::string& text, const std::string& path) {
             fail(path, ptr + "/type", "unknown light type " + describe(json(type)) +
                                           " (known: directional, point, spot, sphere, cone, hemisphere, ambient)");
         }
-        f.reject_unknown("a " + type + " light");
+        f.reject_unknown((type.find_first_of("aeiou") == 0 ? "an " : "a ") + type + " light");
+        // Each number may be a finite double and their product not (color 1e300 times intensity
+        // 1e300): such a light would fold infinities into the result, and JSON has none to write.
+        const RGB received = received_rgb(l, scene.probe_position);
+        bool finite = std::isfinite(received[0] + received[1] + received[2]);
+        for (const RGB& v : project_light(l, scene.probe_position, 2).values) finite = finite && std::isfinite(v[0] + v[1] + v[2]);
+        if (!finite) fail(path, ptr, "the light is too strong: what it delivers at the probe overflows a double");
         scene.lights.push_back(std::move(l));
     }
     return scene;

@@ -17,6 +17,7 @@ add_executable(shprobe_tests
   result_reader_test.cpp
   compare_test.cpp
   pipeline_test.cpp
+  hostile_test.cpp
 
   support.cpp
   support.h
@@ -32,6 +33,9 @@ gtest_discover_tests(shprobe_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 
 add_executable(make_testdata make_testdata.cpp)
 target_link_libraries(make_testdata PRIVATE shprobe::shprobe OpenImageIO::OpenImageIO)
+add_executable(make_hostile make_hostile.cpp)
+target_compile_options(make_hostile PRIVATE ${SHPROBE_WARNINGS})
+target_link_libraries(make_hostile PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Imath::Imath)
 
 # Golden results, end to end through the CLI: `bake ARGS --check testdata/golden/NAME.json` for each
 # line of testdata/golden/cases.tsv (regenerated only by scripts/update-goldens.sh).

@@ -241,7 +241,7 @@ TEST(LightsFile, BadInputNamesTheFieldAndWhatWasExpected) {
     expect_lights_error(R"({"format": "shprobe.lights/2", "lights": []})", "/format: expected \"shprobe.lights/1\", got \"shprobe.lights/2\"");
     expect_lights_error(R"({"lights": []})", "/format: missing");
     expect_lights_error(head + R"({"type": "laser"}]})", "/lights/0/type: unknown light type \"laser\"");
-    expect_lights_error(head + R"({"type": "ambient", "colour": [1, 1, 1]}]})", "/lights/0/colour: unknown field for a ambient light");
+    expect_lights_error(head + R"({"type": "ambient", "colour": [1, 1, 1]}]})", "/lights/0/colour: unknown field for an ambient light");
     expect_lights_error(head + R"({"type": "directional"}]})", "/lights/0/direction: missing");
     expect_lights_error(head + R"({"type": "ambient"}, {"type": "ambient", "intensity": "bright"}]})", "/lights/1/intensity: expected a number, got \"bright\"");
     expect_lights_error(head + R"({"type": "ambient", "intensity": NaN}]})", "parse error");
@@ -275,8 +275,8 @@ TEST(LightsFile, StrictParserNamesThePointerOfEveryFailure) {
     };
     EXPECT_EQ(message(head + R"({"type": "ambient", "intensity": 1e999}]})"),
               R"(lights: "scene.json": /lights/0/intensity: number overflow parsing '1e999')");
-    EXPECT_EQ(message(head + R"({"type": "ambient", "a/b~c": 1}]})"), R"(lights: "scene.json": /lights/0/a~1b~0c: unknown field for a ambient light)");
-    EXPECT_EQ(message(head + "{\"type\": \"ambient\", \"x\\ny\": 1}]}"), R"(lights: "scene.json": /lights/0/x\x0ay: unknown field for a ambient light)");
+    EXPECT_EQ(message(head + R"({"type": "ambient", "a/b~c": 1}]})"), R"(lights: "scene.json": /lights/0/a~1b~0c: unknown field for an ambient light)");
+    EXPECT_EQ(message(head + "{\"type\": \"ambient\", \"x\\ny\": 1}]}"), R"(lights: "scene.json": /lights/0/x\x0ay: unknown field for an ambient light)");
     EXPECT_EQ(message(R"({"format": "shprobe.lights/1", "lights": [], "lights": []})"), R"(lights: "scene.json": /lights: duplicate key)");
     std::string deep = R"({"format": "shprobe.lights/1", "lights": [)";
     for (int i = 0; i < 70; ++i) deep += "[";

@@ -28,6 +28,7 @@
 #include <limits>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <iostream>
@@ -287,7 +288,7 @@ void say(const Reporting& r, const std::string& line) {
 // --check: the new result against the golden one. A mismatch prints the comparison's table on stderr
 // and throws Error(comparison_failed); --update-golden rewrites the golden file (when it changed) and
 // says how it changed.
-void check_against_golden(const MapJob& job, const std::string& text, const Reporting& rep) {
+void check_against_golden(const MapJob& job, const std::optional<ResultDocument>& golden, const std::string& text, const Reporting& rep) {
     const ResultDocument actual = parse_result(text, "bake of " + job.label);
     if (job.update_golden) {
         std::error_code ec;
@@ -305,7 +306,7 @@ void check_against_golden(const MapJob& job, const std::string& text, const Repo
         if (!rep.verbosity.quiet) say(rep, "check: " + quote(job.golden) + ": " + how);
         return;
     }
-    const Comparison c = compare(read_result(job.golden), actual, job.comparison);
+    const Comparison c = compare(*golden, actual, job.comparison);
     if (c.match) {
         if (rep.verbosity.verbose > 0) say(rep, "check: " + quote(job.label) + " matches " + quote(job.golden));
         return;
@@ -347,6 +348,9 @@ void bake_map(const MapJob& job, int threads, bool skip_unchanged, const Reporti
         if (rep.verbosity.verbose > 0) say(rep, "bake: " + quote(job.label) + ": " + reason + ", baking");
     }
 
+    // A golden result that cannot be read fails the check before the bake, and before -o is written.
+    std::optional<ResultDocument> golden;
+    if (!job.golden.empty() && !job.update_golden) golden = read_result(job.golden);
     const BakeResult result = bake(options);
     if (rep.progress && rep.band_progress) rep.progress->clear();
     // Every text first, so that a failing export leaves no result behind it.
@@ -357,7 +361,7 @@ void bake_map(const MapJob& job, int threads, bool skip_unchanged, const Reporti
         exported.push_back(export_text(e.format, result.radiance, {fs::path(job.output).filename().string(), colorspace}));
     if (!job.output.empty()) write_file_atomically(job.output, text);
     for (std::size_t i = 0; i < job.exports.size(); ++i) write_file_atomically(job.exports[i].path, exported[i]);
-    if (!job.golden.empty()) check_against_golden(job, text, rep);
+    if (!job.golden.empty()) check_against_golden(job, golden, text, rep);
     report.outcome = Outcome::baked;
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
 
@@ -605,10 +609,19 @@ int run_bake(BakeCommand& cmd) {
                 flags.set_help_flag();
                 setup_map_flags(flags, job.flags);
                 std::vector<std::string> args(e.args.rbegin(), e.args.rend());  // CLI11 takes them last first
+                const std::string only_single = " (a map takes the flags of a single bake, not --output-dir, --jobs, -o, ...)";
+                // Extras are collected rather than thrown: CLI11's own message lists them last first
+                // ("2 --threads"), which reads as another command line than the one in the manifest.
+                flags.allow_extras();
                 try {
                     flags.parse(args);
                 } catch (const CLI::Error& err) {
-                    throw_bad_input(where + "/args: " + err.what() + " (a map takes the flags of a single bake, not --output-dir, --jobs, -o, ...)");
+                    throw_bad_input(where + "/args: " + err.what() + only_single);
+                }
+                if (!flags.remaining().empty()) {
+                    std::string extras;
+                    for (const std::string& a : flags.remaining()) extras += (extras.empty() ? "" : " ") + a;
+                    throw_bad_input(where + "/args: not a flag of a single bake: " + extras + only_single);
                 }
                 if (flags.count("--lights") > 0 && fs::path(job.flags.lights).is_relative() && !base.empty())
                     job.flags.lights = (base / job.flags.lights).string();
