@@ -19,6 +19,7 @@ add_executable(shprobe_tests
   pipeline_test.cpp
   stress_test.cpp
   faults_test.cpp
+  hostile_test.cpp
 
   support.cpp
   support.h
@@ -38,6 +39,9 @@ gtest_discover_tests(shprobe_tests DISCOVERY_TIMEOUT 60 TEST_FILTER "StressLarge
 
 add_executable(make_testdata make_testdata.cpp)
 target_link_libraries(make_testdata PRIVATE shprobe::shprobe OpenImageIO::OpenImageIO)
+add_executable(make_hostile make_hostile.cpp)
+target_compile_options(make_hostile PRIVATE ${SHPROBE_WARNINGS})
+target_link_libraries(make_hostile PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Imath::Imath)
 
 # Golden results, end to end through the CLI: `bake ARGS --check testdata/golden/NAME.json` for each
 # line of testdata/golden/cases.tsv (regenerated only by scripts/update-goldens.sh).
