@@ -159,5 +159,55 @@ TEST(ImageSource, DataWindowInsideDisplayWindow) {
     for (std::size_t i = 0; i < want.values.size(); ++i) EXPECT_NEAR(r.radiance.values[i][0], want.values[i][0], 1e-15);
 }
 
+// The display window costs no bytes, so the texels-per-byte bound does not catch a huge one: an 8x4
+// data window in a 2^28 x 2^27 display window (found by fuzz_image) made the lat-long projector
+// allocate tables for 2^28 columns, and std::bad_alloc escaped as an internal error.
+TEST(ImageSource, RefusesADisplayWindowBeyondTheSideBound) {
+    test::TempDir dir;
+    const std::string path = dir.file("huge_display.exr");
+    {
+        auto out = OIIO::ImageOutput::create(path);
+        OIIO::ImageSpec spec(8, 4, 3, OIIO::TypeFloat);
+        spec.full_width = 1 << 28;
+        spec.full_height = 1 << 27;
+        std::vector<float> px(8 * 4 * 3, 1.0f);
+        ASSERT_TRUE(out->open(path, spec));
+        ASSERT_TRUE(out->write_image(OIIO::TypeFloat, px.data()));
+        ASSERT_TRUE(out->close());
+    }
+    BakeOptions o;
+    o.inputs = {path};
+    o.threads = 1;
+    try {
+        bake(o);
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::bad_input);
+        EXPECT_EQ(std::string(e.what()), "read: " + quote(path) +
+                                             ": the display window 268435456x134217728 is larger than shprobe's bound of 262144 texels a side");
+    }
+}
+
+// OpenEXR 3.1 allocates what a header attribute's size field claims before reading it: this 60-byte
+// file (found by fuzz_image) made it clear 1.6 GB and take seconds before failing. shprobe walks the
+// header first and names the attribute.
+TEST(ImageSource, RefusesAnOpenExrAttributeLargerThanTheFile) {
+    test::TempDir dir;
+    const std::string path = dir.file("claims.exr");
+    std::string bytes("v/1\x01\x02\x00\x00\x00" "capDate\0string\0" "\x13\x00\x64\x61", 27);
+    bytes.resize(60, 'x');
+    std::ofstream(path, std::ios::binary) << bytes;
+    try {
+        ImageSource::open(path);
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::bad_input);
+        EXPECT_EQ(std::string(e.what()),
+                  "read: " + quote(path) + ": OpenEXR header attribute \"capDate\" (string) claims 1633943571 bytes; the file holds 60");
+    }
+    // A well-formed file passes the walk, multi-part flag or not (the samples are single-part).
+    EXPECT_NO_THROW(ImageSource::open(std::string(SHPROBE_SOURCE_DIR) + "/testdata/sample_sky.exr"));
+}
+
 }  // namespace
 }  // namespace shprobe
