@@ -148,33 +148,55 @@ void compare_coefficients(const ResultDocument& e, const ResultDocument& a, Comp
     }
 }
 
+// The power of two 2^k that brings a channel's largest irradiance coefficient (of both documents) down
+// to where E(n) = Σ E_i Y_i(n) cannot overflow: a result may hold any finite number, and near the top
+// of the double range E(n) overflowed to ±inf, inf − inf = NaN, and a document failed against itself.
+// Scaling both reconstructions by 2^−k is exact (it changes no rounding, short of underflowing
+// coefficients 2^1000 times smaller than the largest), and the test is homogeneous:
+//     |Δ| ≤ abs + rel · max(|E|, f)   ⇔   |Δ 2^−k| ≤ abs 2^−k + rel · max(|E 2^−k|, f 2^−k),
+// so the verdict is that of exact arithmetic; reported values are scaled back (and may show ±inf).
+// k = 0 (nothing changes) unless a coefficient exceeds 2^900: never for a bake of 32-bit texels.
+int overflow_guard_exponent(const ResultDocument& e, const ResultDocument& a, std::size_t n, std::size_t c) {
+    double largest = 0;
+    for (std::size_t i = 0; i < n; ++i)
+        largest = std::max({largest, std::abs(e.irradiance.values[i][c]), std::abs(a.irradiance.values[i][c])});
+    // |Y_lm| < 2.5 for l ≤ 32 and at most 33² terms: a sum of terms ≤ 2^−12 stays below 2^0.
+    return largest > 0x1p900 ? std::ilogb(largest) + 13 : 0;
+}
+
 void compare_irradiance(const ResultDocument& e, const ResultDocument& a, Comparison& out) {
     const CompareOptions& o = out.options;
     const int order = out.compared_order;
     const std::size_t n = static_cast<std::size_t>(coefficient_count(order));
     const std::vector<Vec3> dirs = comparison_directions();
-    std::array<double, 3> floor{};
-    for (std::size_t c = 0; c < 3; ++c) floor[c] = irradiance_floor * std::abs(e.irradiance.values[0][c] * y00);
+    std::array<int, 3> k{};
+    std::array<double, 3> floor{}, abs{};
+    for (std::size_t c = 0; c < 3; ++c) {
+        k[c] = overflow_guard_exponent(e, a, n, c);
+        floor[c] = irradiance_floor * std::abs(std::ldexp(e.irradiance.values[0][c], -k[c]) * y00);
+        abs[c] = std::ldexp(o.abs, -k[c]);
+    }
     std::vector<double> y(n);
     std::vector<DirectionDifference> failing;
-    for (std::size_t k = 0; k < dirs.size(); ++k) {
-        eval_basis(order, dirs[k], y.data());
+    for (std::size_t d = 0; d < dirs.size(); ++d) {
+        eval_basis(order, dirs[d], y.data());
         for (std::size_t c = 0; c < 3; ++c) {
             double ev = 0, av = 0;
             for (std::size_t i = 0; i < n; ++i) {
-                ev += e.irradiance.values[i][c] * y[i];
-                av += a.irradiance.values[i][c] * y[i];
+                ev += std::ldexp(e.irradiance.values[i][c], -k[c]) * y[i];
+                av += std::ldexp(a.irradiance.values[i][c], -k[c]) * y[i];
             }
-            const double d = av - ev;
+            const double diff = av - ev;
             const double scale = std::max(std::abs(ev), floor[c]);
-            const double tolerance = o.abs + o.rel * scale;
-            const double relative = relative_to(std::abs(d), scale);
+            const double tolerance = abs[c] + o.rel * scale;
+            const double relative = relative_to(std::abs(diff), scale);
             ++out.compared_values;
-            keep_max(out.max_abs_difference, std::abs(d));
+            keep_max(out.max_abs_difference, std::ldexp(std::abs(diff), k[c]));
             keep_max(out.max_rel_difference, relative);
-            if (std::abs(d) <= tolerance) continue;
+            if (std::abs(diff) <= tolerance) continue;
             ++out.failed_values;
-            failing.push_back({static_cast<int>(k), dirs[k], static_cast<int>(c), ev, av, d, tolerance, relative});
+            failing.push_back({static_cast<int>(d), dirs[d], static_cast<int>(c), std::ldexp(ev, k[c]), std::ldexp(av, k[c]),
+                               std::ldexp(diff, k[c]), std::ldexp(tolerance, k[c]), relative});
         }
     }
     const auto key = [](const DirectionDifference& x) {

@@ -265,6 +265,36 @@ TEST(CompareIrradiance, TinyHighBandChangePassesIrradianceFailsCoefficients) {
     EXPECT_EQ(irr.compared_values, 3u * comparison_direction_count);
 }
 
+// Coefficients near the top of the double range are finite, so a result may hold them; the
+// reconstruction E(n) = Σ E_i Y_i(n) used to overflow to ±inf, inf − inf = NaN, and such a document
+// failed against itself (found by fuzz_result). Now both sides are reconstructed scaled by a power of
+// two: a document matches itself, and a real difference is measured, not NaN.
+TEST(CompareIrradiance, CoefficientsNearTheDoubleLimitDoNotOverflowTheReconstruction) {
+    constexpr double big = 1.7e308, change = 1e307;
+    BakeResult b = test::sample_bake(2);
+    for (RGB& v : b.irradiance.values) v = {big, -big, 1e308};
+    const ResultDocument e = document(b, "e.json");
+    CompareOptions o;
+    o.metric = CompareMetric::irradiance;
+    const Comparison self = compare(e, e, o);
+    EXPECT_TRUE(self.match) << self;
+    EXPECT_EQ(self.max_abs_difference, 0.0);
+
+    b.irradiance.values[0][0] = big - change;
+    const Comparison c = compare(e, document(b, "a.json"), o);
+    EXPECT_FALSE(c.match);
+    // Only E00 of the red channel changed: ΔE(n) = −change · Y00 at every direction, nothing else.
+    EXPECT_EQ(c.failed_values, static_cast<std::size_t>(comparison_direction_count));
+    const double y00 = 0.5 / std::sqrt(pi);
+    ASSERT_FALSE(c.directions.empty());
+    for (const DirectionDifference& d : c.directions) {
+        EXPECT_EQ(d.channel, 0);
+        EXPECT_NEAR(d.difference, -change * y00, 1e-9 * change);
+        EXPECT_FALSE(std::isnan(d.relative));
+    }
+    EXPECT_NEAR(c.max_abs_difference, change * y00, 1e-9 * change);
+}
+
 // Real SH to l = 2 written out (sh.h's polynomials with exact constants), independent of eval_basis.
 std::array<double, 9> basis2(const Vec3& n) {
     const double c0 = 0.5 * std::sqrt(1 / pi), c1 = std::sqrt(3 / (4 * pi)), c2 = 0.5 * std::sqrt(15 / pi),
