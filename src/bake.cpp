@@ -85,6 +85,17 @@ std::string texel_name(const TexelPosition& p, const std::vector<std::string>& c
     return "(" + std::to_string(p.x) + ", " + std::to_string(p.y) + ", " + ch + ")";
 }
 
+bool all_finite(const SHCoefficients& c) {
+    for (const RGB& v : c.values)
+        for (double x : v)
+            if (!std::isfinite(x)) return false;
+    return true;
+}
+
+const std::string overflow_message =
+    "the SH coefficients (radiance, or irradiance = A_l * radiance) overflow a double; an intensity or colour is too large, or a "
+    "light too close to the probe";
+
 // One job in flight on a background thread (or none: run on the caller).
 class Pipeline {
 public:
@@ -406,6 +417,10 @@ BakeResult bake(const BakeOptions& options) {
                 continue;
             }
             const SHCoefficients c = project_light(l, scene->probe_position, full.order);
+            // Finite fields can still overflow (an intensity near 1e308, a point light 1e-200 away):
+            // a result with a non-finite coefficient would be written as null and never read back.
+            if (!all_finite(c))
+                throw_bad_input("lights: " + quote(scene->path) + ": /lights/" + std::to_string(l.index) + ": " + overflow_message);
             for (std::size_t i = 0; i < c.values.size(); ++i)
                 for (std::size_t ch = 0; ch < 3; ++ch) full.values[i][ch] += c.values[i][ch];
             report.mean_irradiance.push_back({irradiance_factor(0) * c.values[0][0] * y00, irradiance_factor(0) * c.values[0][1] * y00,
@@ -416,6 +431,8 @@ BakeResult bake(const BakeOptions& options) {
     }
     result.radiance = full.truncated(options.order);
     result.irradiance = irradiance_from_radiance(result.radiance);
+    if (result.lights && !(all_finite(result.radiance) && all_finite(result.irradiance)))
+        throw_bad_input("lights: " + quote(result.lights->scene.path) + ": the lights together: " + overflow_message);
     result.minimum = minimum_irradiance(result.irradiance);
     if (options.estimate_truncation) result.truncation = truncation_estimate(full, options.order);
     return result;

@@ -303,5 +303,35 @@ TEST(LightsFile, CliFailsCleanlyOnABadLightsFile) {
     EXPECT_EQ(j.at("source").at("layout"), "none");
 }
 
+// Finite fields whose SH coefficients overflow a double: the bake used to succeed and write null
+// coefficients, a result that compare and --check then refused to read (found by fuzz_lights, whose
+// lights-only bake must read back).
+TEST(LightsFile, CoefficientsThatOverflowAreBadInput) {
+    test::TempDir dir;
+    const std::string one = dir.file("one.json"), sum = dir.file("sum.json"), out = dir.file("out.json");
+    std::ofstream(one) << R"({"format": "shprobe.lights/1", "lights": [{"type": "ambient"},
+        {"type": "ambient", "intensity": 1e300, "color": [1e300, 1, 1]}]})";
+    // Each light's radiance is finite (L00 = 2 sqrt(pi) 1e307 = 3.5e307), the irradiance of their sum is not.
+    std::ofstream(sum) << R"({"format": "shprobe.lights/1", "lights": [{"type": "ambient", "color": [1e307, 0, 0]},
+        {"type": "ambient", "color": [1e307, 0, 0]}]})";
+    const std::string why = "the SH coefficients (radiance, or irradiance = A_l * radiance) overflow a double; an intensity or colour "
+                            "is too large, or a light too close to the probe";
+    BakeOptions o;
+    o.threads = 1;
+    for (const auto& [file, where] : {std::pair{one, std::string("/lights/1")}, std::pair{sum, std::string("the lights together")}}) {
+        o.lights = file;
+        try {
+            bake(o);
+            ADD_FAILURE() << "no error for " << file;
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ExitCode::bad_input);
+            EXPECT_EQ(std::string(e.what()), "lights: " + quote(file) + ": " + where + ": " + why);
+        }
+    }
+    const test::ProcessResult r = test::run_shprobe({"bake", "--lights", one, "-o", out});
+    EXPECT_EQ(r.exit_code, static_cast<int>(ExitCode::bad_input)) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(out));
+}
+
 }  // namespace
 }  // namespace shprobe
