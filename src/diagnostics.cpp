@@ -30,6 +30,9 @@ std::pair<Vec3, Vec3> tangent_basis(const Vec3& n) {
     return {t, b};
 }
 
+// The most moves of the pattern search from one candidate.
+constexpr int max_search_moves = 1000;
+
 }  // namespace
 
 std::array<ChannelMinimum, 3> minimum_irradiance(const SHCoefficients& irradiance) {
@@ -53,7 +56,10 @@ std::array<ChannelMinimum, 3> minimum_irradiance(const SHCoefficients& irradianc
             Vec3 n = dirs[static_cast<std::size_t>(scan[static_cast<std::size_t>(k)].second)];
             double v = scan[static_cast<std::size_t>(k)].first;
             // Lattice spacing is about √(4π/4096) ≈ 0.055 rad: start the pattern search at that step.
-            for (double step = 0.06; step > 1e-9;) {
+            // The moves are bounded: along a long, nearly flat valley a small step crawls (a 6x8 cross
+            // took ~10⁷ evaluations, seconds, found by fuzz_image); a minimum is found in far fewer.
+            int moves = 0;
+            for (double step = 0.06; step > 1e-9 && moves < max_search_moves;) {
                 const auto [t, b] = tangent_basis(n);
                 bool moved = false;
                 for (int dir = 0; dir < 8; ++dir) {
@@ -68,6 +74,7 @@ std::array<ChannelMinimum, 3> minimum_irradiance(const SHCoefficients& irradianc
                     }
                 }
                 if (!moved) step *= 0.5;
+                moves += moved ? 1 : 0;
             }
             if (v < best.value) best = {v, n};
         }

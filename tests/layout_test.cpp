@@ -1,6 +1,7 @@
 // Every cube layout, generated here from the OpenGL / KTX cube-map table written out independently of
 // the library, baked through the library, compared with each other and with the lat-long bake.
 #include <shprobe/bake.h>
+#include <shprobe/compare.h>
 #include <shprobe/error.h>
 #include <shprobe/layout.h>
 
@@ -9,6 +10,8 @@
 #include <OpenImageIO/imageio.h>
 
 #include <gtest/gtest.h>
+
+#include <chrono>
 
 #include <cmath>
 #include <filesystem>
@@ -416,6 +419,32 @@ TEST(Layouts, BlankRegionsAreIgnoredAndReported) {
     ASSERT_EQ(warnings.size(), 1u);
     EXPECT_NE(warnings[0].find("top-right blank"), std::string::npos) << warnings[0];
     EXPECT_NE(warnings[0].find("64 non-zero texel(s)"), std::string::npos) << warnings[0];
+}
+
+// A 6x8 Radiance cross (found by fuzz_image: 15 s under ASan, 3 s without) whose irradiance has a
+// long, nearly flat valley: the minimum search crawled along it at a step of ~1e-9 rad. Its moves are
+// now bounded; the minimum found is still at or below the best of the 4096-direction scan.
+TEST(Diagnostics, MinimumSearchIsBoundedAlongAFlatValley) {
+    BakeOptions o;
+    o.inputs = {std::string(SHPROBE_SOURCE_DIR) + "/testdata/fuzz-regressions/image/vcross_6x8_long_flat_valley.hdr"};
+    o.threads = 1;
+    const auto start = std::chrono::steady_clock::now();
+    const BakeResult r = bake(o);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    // Generous for a sanitizer build on a loaded machine; the bounded search needs milliseconds.
+    EXPECT_LT(seconds, 2.0);
+    std::vector<double> y(static_cast<std::size_t>(coefficient_count(r.irradiance.order)));
+    for (std::size_t c = 0; c < 3; ++c) {
+        double lattice = INFINITY;
+        for (const Vec3& n : comparison_directions()) {
+            eval_basis(r.irradiance.order, n, y.data());
+            double e = 0;
+            for (std::size_t i = 0; i < y.size(); ++i) e += r.irradiance.values[i][c] * y[i];
+            lattice = std::min(lattice, e);
+        }
+        EXPECT_LE(r.minimum[c].value, lattice) << c;
+        EXPECT_LT(r.minimum[c].value, 0) << c;  // this map rings: its order-2 irradiance dips below zero
+    }
 }
 
 }  // namespace
