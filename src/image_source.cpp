@@ -21,6 +21,10 @@ namespace {
 
 constexpr int max_dimension = 1 << 18;
 
+// A header that claims far more texels than its bytes could hold (no codec packs a texel into less
+// than 1/65536 of a byte) is refused before anything is allocated for it.
+double texels_per_byte_bound(std::uintmax_t file_bytes) { return 65536.0 * static_cast<double>(file_bytes) + 1048576.0; }
+
 std::string join(const std::vector<std::string>& v) {
     std::string s;
     for (const std::string& x : v) s += (s.empty() ? "" : ", ") + x;
@@ -58,6 +62,21 @@ void check_regular_readable_file(const std::string& path) {
 // and take seconds (found by fuzz_image). The header is walked here first — name, type, 32-bit size,
 // value, up to the empty name that ends it (every header of a multi-part file) — and a size beyond the
 // bytes the file holds is refused. Anything else odd is left to OpenEXR to report.
+// The bounds ImageSource::open applies to the spec OpenImageIO reports, applied to an OpenEXR window
+// before OpenEXR opens the file: OpenEXR 3.1 allocates its decompression buffers for the data window
+// while opening (an RLE file of 611 bytes claiming a 117440513-texel-wide window asked for 2.4 GB,
+// found by fuzz_image). Empty or inverted windows are left to OpenEXR to report.
+void check_window(const std::string& path, const std::string& name, std::int64_t width, std::int64_t height, std::uintmax_t file_bytes) {
+    if (width <= 0 || height <= 0) return;
+    const std::string size = std::to_string(width) + "x" + std::to_string(height);
+    // The same messages as for the spec OpenImageIO reports.
+    if (width > max_dimension || height > max_dimension)
+        throw_bad_input("read: " + quote(path) + ": " + (name == "displayWindow" ? "the display window " : "") + size +
+                        " is larger than shprobe's bound of " + std::to_string(max_dimension) + " texels a side");
+    if (name == "dataWindow" && static_cast<double>(width) * static_cast<double>(height) > texels_per_byte_bound(file_bytes))
+        throw_bad_input("read: " + quote(path) + ": header claims " + size + " texels; the file holds " + std::to_string(file_bytes) + " bytes");
+}
+
 void check_openexr_attribute_sizes(const std::string& path, std::uintmax_t file_bytes) {
     std::ifstream in(path, std::ios::binary);
     unsigned char start[8];
@@ -91,6 +110,16 @@ void check_openexr_attribute_sizes(const std::string& path, std::uintmax_t file_
         if (size < 0 || static_cast<std::uintmax_t>(size) > file_bytes - std::min(at, file_bytes))
             throw_bad_input("read: " + quote(path) + ": OpenEXR header attribute " + quote(name) + " (" + type + ") claims " +
                             std::to_string(size) + " bytes; the file holds " + std::to_string(file_bytes));
+        if ((name == "dataWindow" || name == "displayWindow") && type == "box2i" && size == 16) {
+            unsigned char box[16];
+            if (!in.read(reinterpret_cast<char*>(box), 16)) return;
+            std::int64_t v[4];
+            for (int i = 0; i < 4; ++i)
+                v[i] = static_cast<std::int32_t>(static_cast<std::uint32_t>(box[4 * i]) | static_cast<std::uint32_t>(box[4 * i + 1]) << 8 |
+                                                 static_cast<std::uint32_t>(box[4 * i + 2]) << 16 | static_cast<std::uint32_t>(box[4 * i + 3]) << 24);
+            check_window(path, name, v[2] - v[0] + 1, v[3] - v[1] + 1, file_bytes);
+            continue;
+        }
         in.seekg(size, std::ios::cur);
     }
 }
@@ -130,11 +159,10 @@ public:
             throw_bad_input("read: " + quote(path) + ": the image has no texels (" + std::to_string(spec.width) + "x" +
                             std::to_string(spec.height) + ", " + std::to_string(spec.nchannels) + " channels)");
 
-        // A header that claims far more texels than its bytes could hold (no codec packs a texel into
-        // less than 1/65536 of a byte) is refused before anything is allocated for it.
+        // The bounds of check_window, on what OpenImageIO reports (every format).
         const std::uintmax_t file_bytes = std::filesystem::file_size(path);
         const double texels = static_cast<double>(spec.width) * static_cast<double>(spec.height);
-        if (texels > 65536.0 * static_cast<double>(file_bytes) + 1048576.0)
+        if (texels > texels_per_byte_bound(file_bytes))
             throw_bad_input("read: " + quote(path) + ": header claims " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
                             " texels; the file holds " + std::to_string(file_bytes) + " bytes");
         if (spec.width > max_dimension || spec.height > max_dimension)

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <numbers>
 
@@ -207,6 +208,41 @@ TEST(ImageSource, RefusesAnOpenExrAttributeLargerThanTheFile) {
     }
     // A well-formed file passes the walk, multi-part flag or not (the samples are single-part).
     EXPECT_NO_THROW(ImageSource::open(std::string(SHPROBE_SOURCE_DIR) + "/testdata/sample_sky.exr"));
+}
+
+// OpenEXR 3.1 allocates its decompression buffers for the data window while it opens a file, before
+// shprobe sees the spec: a 611-byte RLE file claiming a 117440513x1297 window asked for 2.4 GB (found by
+// fuzz_image). The window bounds are now applied while walking the header, with the same messages.
+TEST(ImageSource, RefusesAnOpenExrDataWindowBeforeOpenExrAllocatesForIt) {
+    test::TempDir dir;
+    const std::string path = dir.file("wide.exr");
+    test::write_image(path, test::constant_image(8, 4, 1.0f), {"half", "rle", 0, {}});
+    // Rewrite the dataWindow's xmax in place: the file keeps its 8x4 texels.
+    std::string bytes = test::read_text_file(path);
+    const std::size_t at = bytes.find(std::string("dataWindow\0box2i\0", 17));
+    ASSERT_NE(at, std::string::npos);
+    const std::int32_t xmax = 117440512;
+    std::memcpy(&bytes[at + 17 + 4 + 8], &xmax, 4);
+    std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+    try {
+        ImageSource::open(path);
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::bad_input);
+        EXPECT_EQ(std::string(e.what()), "read: " + quote(path) + ": 117440513x4 is larger than shprobe's bound of 262144 texels a side");
+    }
+    // Within the side bound but far beyond what the bytes could hold.
+    const std::int32_t xmax2 = 200000, ymax = 200000;
+    std::memcpy(&bytes[at + 17 + 4 + 8], &xmax2, 4);
+    std::memcpy(&bytes[at + 17 + 4 + 12], &ymax, 4);
+    std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+    try {
+        ImageSource::open(path);
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(std::string(e.what()), "read: " + quote(path) + ": header claims 200001x200001 texels; the file holds " +
+                                             std::to_string(bytes.size()) + " bytes");
+    }
 }
 
 }  // namespace
