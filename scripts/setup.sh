@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs shprobe's build dependencies from Debian 12 packages when any is missing.
-# Safe to run repeatedly: it does nothing when everything is present.
+# Safe to run repeatedly: it does nothing when everything is present. SETUP_FUZZ=1 adds the fuzzing
+# toolchain (scripts/fuzz.sh).
 set -euo pipefail
 
 packages=(
@@ -10,6 +11,10 @@ packages=(
   libcli11-dev nlohmann-json3-dev
   libgtest-dev libbenchmark-dev
 )
+# scripts/fuzz.sh: clang with libFuzzer and the sanitizer runtimes.
+if [ "${SETUP_FUZZ:-0}" = 1 ]; then
+  packages+=(clang libclang-rt-14-dev)
+fi
 
 missing=()
 for p in "${packages[@]}"; do

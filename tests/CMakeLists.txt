@@ -17,6 +17,9 @@ add_executable(shprobe_tests
   result_reader_test.cpp
   compare_test.cpp
   pipeline_test.cpp
+  fuzz_regressions_test.cpp
+  ../fuzz/targets.cpp
+  ../fuzz/targets.h
 
   support.cpp
   support.h
