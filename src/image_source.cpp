@@ -13,7 +13,9 @@
 #include <cstring>
 #include <mutex>
 #include <cctype>
+#include <cstdint>
 #include <filesystem>
+#include <fstream>
 #include <sstream>
 
 namespace shprobe {
@@ -21,6 +23,10 @@ namespace shprobe {
 namespace {
 
 constexpr int max_dimension = 1 << 18;
+
+// A header that claims far more texels than its bytes could hold (no codec packs a texel into less
+// than 1/65536 of a byte) is refused before anything is allocated for it.
+double texels_per_byte_bound(std::uintmax_t file_bytes) { return 65536.0 * static_cast<double>(file_bytes) + 1048576.0; }
 
 std::string join(const std::vector<std::string>& v) {
     std::string s;
@@ -98,6 +104,73 @@ void check_png_chunks(const std::string& path) {
     }
 }
 
+// OpenEXR 3.1 (Debian 12) sizes a header attribute's value by the attribute's own size field before
+// reading it: a 60-byte file whose string attribute claims 1.6 GB made it allocate and clear 1.6 GB
+// and take seconds (found by fuzz_image). The header is walked here first — name, type, 32-bit size,
+// value, up to the empty name that ends it (every header of a multi-part file) — and a size beyond the
+// bytes the file holds is refused. Anything else odd is left to OpenEXR to report.
+// The bounds ImageSource::open applies to the spec OpenImageIO reports, applied to an OpenEXR window
+// before OpenEXR opens the file: OpenEXR 3.1 allocates its decompression buffers for the data window
+// while opening (an RLE file of 611 bytes claiming a 117440513-texel-wide window asked for 2.4 GB,
+// found by fuzz_image). Empty or inverted windows are left to OpenEXR to report.
+void check_window(const std::string& path, const std::string& name, std::int64_t width, std::int64_t height, std::uintmax_t file_bytes) {
+    if (width <= 0 || height <= 0) return;
+    const std::string size = std::to_string(width) + "x" + std::to_string(height);
+    // The same messages as for the spec OpenImageIO reports.
+    if (width > max_dimension || height > max_dimension)
+        throw_bad_input("read: " + quote(path) + ": " + (name == "displayWindow" ? "the display window " : "") + size +
+                        " is larger than shprobe's bound of " + std::to_string(max_dimension) + " texels a side");
+    if (name == "dataWindow" && static_cast<double>(width) * static_cast<double>(height) > texels_per_byte_bound(file_bytes))
+        throw_bad_input("read: " + quote(path) + ": header claims " + size + " texels; the file holds " + std::to_string(file_bytes) + " bytes");
+}
+
+void check_openexr_attribute_sizes(const std::string& path, std::uintmax_t file_bytes) {
+    std::ifstream in(path, std::ios::binary);
+    unsigned char start[8];
+    if (!in.read(reinterpret_cast<char*>(start), 8) || start[0] != 0x76 || start[1] != 0x2f || start[2] != 0x31 || start[3] != 0x01)
+        return;
+    const bool multipart = (start[5] & 0x10) != 0;
+    // A name or type name is at most 255 bytes and its NUL; returns false at a malformed one.
+    auto read_name = [&](std::string& out) {
+        out.clear();
+        for (char c; in.get(c);) {
+            if (c == '\0') return true;
+            if (out.size() == 255) return false;
+            out += c;
+        }
+        return false;
+    };
+    std::string name, type;
+    for (bool first_attribute = true;;) {
+        if (!read_name(name)) return;
+        if (name.empty()) {
+            if (!multipart || first_attribute) return;  // the end of the (last) header
+            first_attribute = true;
+            continue;
+        }
+        first_attribute = false;
+        unsigned char size_bytes[4];
+        if (!read_name(type) || !in.read(reinterpret_cast<char*>(size_bytes), 4)) return;
+        const std::int32_t size = static_cast<std::int32_t>(static_cast<std::uint32_t>(size_bytes[0]) | static_cast<std::uint32_t>(size_bytes[1]) << 8 |
+                                                            static_cast<std::uint32_t>(size_bytes[2]) << 16 | static_cast<std::uint32_t>(size_bytes[3]) << 24);
+        const std::uintmax_t at = static_cast<std::uintmax_t>(in.tellg());
+        if (size < 0 || static_cast<std::uintmax_t>(size) > file_bytes - std::min(at, file_bytes))
+            throw_bad_input("read: " + quote(path) + ": OpenEXR header attribute " + quote(name) + " (" + type + ") claims " +
+                            std::to_string(size) + " bytes; the file holds " + std::to_string(file_bytes));
+        if ((name == "dataWindow" || name == "displayWindow") && type == "box2i" && size == 16) {
+            unsigned char box[16];
+            if (!in.read(reinterpret_cast<char*>(box), 16)) return;
+            std::int64_t v[4];
+            for (int i = 0; i < 4; ++i)
+                v[i] = static_cast<std::int32_t>(static_cast<std::uint32_t>(box[4 * i]) | static_cast<std::uint32_t>(box[4 * i + 1]) << 8 |
+                                                 static_cast<std::uint32_t>(box[4 * i + 2]) << 16 | static_cast<std::uint32_t>(box[4 * i + 3]) << 24);
+            check_window(path, name, v[2] - v[0] + 1, v[3] - v[1] + 1, file_bytes);
+            continue;
+        }
+        in.seekg(size, std::ios::cur);
+    }
+}
+
 // OpenImageIO's and OpenEXR's thread pools are process-wide, and resizing them while another bake of
 // a batch decodes trips an assertion in OpenImageIO: set them once per value, under a lock (a batch
 // gives every map the same share, so they are set once).
@@ -116,6 +189,7 @@ class OiioSource final : public ImageSource {
 public:
     OiioSource(const std::string& path, const ReadOptions& options) {
         check_regular_readable_file(path);
+        check_openexr_attribute_sizes(path, std::filesystem::file_size(path));
         set_decoder_threads(options.threads);
         input_ = OIIO::ImageInput::open(path);
         if (!input_) {
@@ -133,11 +207,10 @@ public:
             throw_bad_input("read: " + quote(path) + ": the image has no texels (" + std::to_string(spec.width) + "x" +
                             std::to_string(spec.height) + ", " + std::to_string(spec.nchannels) + " channels)");
 
-        // A header that claims far more texels than its bytes could hold (no codec packs a texel into
-        // less than 1/65536 of a byte) is refused before anything is allocated for it.
+        // The bounds of check_window, on what OpenImageIO reports (every format).
         const std::uintmax_t file_bytes = std::filesystem::file_size(path);
         const double texels = static_cast<double>(spec.width) * static_cast<double>(spec.height);
-        if (texels > 65536.0 * static_cast<double>(file_bytes) + 1048576.0)
+        if (texels > texels_per_byte_bound(file_bytes))
             throw_bad_input("read: " + quote(path) + ": header claims " + std::to_string(spec.width) + "x" + std::to_string(spec.height) +
                             " texels; the file holds " + std::to_string(file_bytes) + " bytes");
         if (spec.width > max_dimension || spec.height > max_dimension)
@@ -154,11 +227,11 @@ public:
         info_.data_height = spec.height;
         if (info_.width <= 0 || info_.height <= 0)
             throw_bad_input("read: " + quote(path) + ": the display window is empty");
-        // The map is the display window, and the projector's tables grow with it, however small the
-        // data window inside it: the same bound applies to it.
+        // The display window costs no bytes in the file, but the projectors' texel tables grow with it.
         if (info_.width > max_dimension || info_.height > max_dimension)
-            throw_bad_input("read: " + quote(path) + ": the display window, " + std::to_string(info_.width) + "x" + std::to_string(info_.height) +
-                            ", is larger than shprobe's bound of " + std::to_string(max_dimension) + " texels a side");
+            throw_bad_input("read: " + quote(path) + ": the display window " + std::to_string(info_.width) + "x" +
+                            std::to_string(info_.height) + " is larger than shprobe's bound of " + std::to_string(max_dimension) +
+                            " texels a side");
         for (int c = 0; c < spec.nchannels; ++c) info_.file_channels.push_back(spec.channel_name(c));
         info_.tiled = spec.tile_width > 0;
         info_.tile_width = spec.tile_width;

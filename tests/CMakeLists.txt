@@ -20,6 +20,9 @@ add_executable(shprobe_tests
   stress_test.cpp
   faults_test.cpp
   hostile_test.cpp
+  fuzz_regressions_test.cpp
+  ../fuzz/targets.cpp
+  ../fuzz/targets.h
 
   support.cpp
   support.h

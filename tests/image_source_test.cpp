@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <fstream>
 #include <numbers>
 
@@ -157,6 +158,91 @@ TEST(ImageSource, DataWindowInsideDisplayWindow) {
     const BakeResult r = bake(o);
     const SHCoefficients want = project_latlong(full.texels.data(), 64, 32, 2);
     for (std::size_t i = 0; i < want.values.size(); ++i) EXPECT_NEAR(r.radiance.values[i][0], want.values[i][0], 1e-15);
+}
+
+// The display window costs no bytes, so the texels-per-byte bound does not catch a huge one: an 8x4
+// data window in a 2^28 x 2^27 display window (found by fuzz_image) made the lat-long projector
+// allocate tables for 2^28 columns, and std::bad_alloc escaped as an internal error.
+TEST(ImageSource, RefusesADisplayWindowBeyondTheSideBound) {
+    test::TempDir dir;
+    const std::string path = dir.file("huge_display.exr");
+    {
+        auto out = OIIO::ImageOutput::create(path);
+        OIIO::ImageSpec spec(8, 4, 3, OIIO::TypeFloat);
+        spec.full_width = 1 << 28;
+        spec.full_height = 1 << 27;
+        std::vector<float> px(8 * 4 * 3, 1.0f);
+        ASSERT_TRUE(out->open(path, spec));
+        ASSERT_TRUE(out->write_image(OIIO::TypeFloat, px.data()));
+        ASSERT_TRUE(out->close());
+    }
+    BakeOptions o;
+    o.inputs = {path};
+    o.threads = 1;
+    try {
+        bake(o);
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::bad_input);
+        EXPECT_EQ(std::string(e.what()), "read: " + quote(path) +
+                                             ": the display window 268435456x134217728 is larger than shprobe's bound of 262144 texels a side");
+    }
+}
+
+// OpenEXR 3.1 allocates what a header attribute's size field claims before reading it: this 60-byte
+// file (found by fuzz_image) made it clear 1.6 GB and take seconds before failing. shprobe walks the
+// header first and names the attribute.
+TEST(ImageSource, RefusesAnOpenExrAttributeLargerThanTheFile) {
+    test::TempDir dir;
+    const std::string path = dir.file("claims.exr");
+    std::string bytes("v/1\x01\x02\x00\x00\x00" "capDate\0string\0" "\x13\x00\x64\x61", 27);
+    bytes.resize(60, 'x');
+    std::ofstream(path, std::ios::binary) << bytes;
+    try {
+        ImageSource::open(path);
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::bad_input);
+        EXPECT_EQ(std::string(e.what()),
+                  "read: " + quote(path) + ": OpenEXR header attribute \"capDate\" (string) claims 1633943571 bytes; the file holds 60");
+    }
+    // A well-formed file passes the walk, multi-part flag or not (the samples are single-part).
+    EXPECT_NO_THROW(ImageSource::open(std::string(SHPROBE_SOURCE_DIR) + "/testdata/sample_sky.exr"));
+}
+
+// OpenEXR 3.1 allocates its decompression buffers for the data window while it opens a file, before
+// shprobe sees the spec: a 611-byte RLE file claiming a 117440513x1297 window asked for 2.4 GB (found by
+// fuzz_image). The window bounds are now applied while walking the header, with the same messages.
+TEST(ImageSource, RefusesAnOpenExrDataWindowBeforeOpenExrAllocatesForIt) {
+    test::TempDir dir;
+    const std::string path = dir.file("wide.exr");
+    test::write_image(path, test::constant_image(8, 4, 1.0f), {"half", "rle", 0, {}});
+    // Rewrite the dataWindow's xmax in place: the file keeps its 8x4 texels.
+    std::string bytes = test::read_text_file(path);
+    const std::size_t at = bytes.find(std::string("dataWindow\0box2i\0", 17));
+    ASSERT_NE(at, std::string::npos);
+    const std::int32_t xmax = 117440512;
+    std::memcpy(&bytes[at + 17 + 4 + 8], &xmax, 4);
+    std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+    try {
+        ImageSource::open(path);
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::bad_input);
+        EXPECT_EQ(std::string(e.what()), "read: " + quote(path) + ": 117440513x4 is larger than shprobe's bound of 262144 texels a side");
+    }
+    // Within the side bound but far beyond what the bytes could hold.
+    const std::int32_t xmax2 = 200000, ymax = 200000;
+    std::memcpy(&bytes[at + 17 + 4 + 8], &xmax2, 4);
+    std::memcpy(&bytes[at + 17 + 4 + 12], &ymax, 4);
+    std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
+    try {
+        ImageSource::open(path);
+        FAIL() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(std::string(e.what()), "read: " + quote(path) + ": header claims 200001x200001 texels; the file holds " +
+                                             std::to_string(bytes.size()) + " bytes");
+    }
 }
 
 }  // namespace
