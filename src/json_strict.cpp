@@ -4,12 +4,16 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <cstdio>
 #include <sstream>
 #include <vector>
+
+#include <fcntl.h>
+#include <poll.h>
+#include <unistd.h>
 
 namespace shprobe::detail {
 
@@ -264,6 +268,43 @@ void Fields<Json>::reject_unknown(const std::string& what) const {
         if (!used_.count(it.key())) source_.fail(where(it.key()), "unknown field for " + what);
 }
 
+namespace {
+
+// A named pipe is read (`--lights <(make_lights)` is a pipe too), but a plain open() of one blocks until
+// a writer comes, for ever if none does. So it is opened without blocking and given fifo_wait_ms for a
+// writer to bring data or hang up; then read to its end, at most one buffer past the bound.
+constexpr int fifo_wait_ms = 10000;
+
+std::string read_fifo_text(const JsonSource& source, std::uintmax_t max_bytes, const std::string& kind, const std::string& limit) {
+    const auto fail = [&](const std::string& what) { throw_bad_input(source.subject + ": " + quote(source.path) + ": " + what); };
+    const int fd = ::open(source.path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) fail(std::string("cannot open: ") + std::strerror(errno));
+    struct Closer {
+        int fd;
+        ~Closer() { ::close(fd); }
+    } closer{fd};
+    pollfd p{fd, POLLIN, 0};
+    int ready;
+    do {
+        ready = ::poll(&p, 1, fifo_wait_ms);
+    } while (ready < 0 && errno == EINTR);
+    if (ready == 0) fail("a FIFO that nothing wrote to for " + std::to_string(fifo_wait_ms / 1000) + " s");
+    ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) & ~O_NONBLOCK);
+    std::string text;
+    char buf[1 << 16];
+    for (;;) {
+        const ssize_t n = ::read(fd, buf, sizeof buf);
+        if (n < 0 && errno == EINTR) continue;
+        if (n < 0) fail(std::string("cannot read: ") + std::strerror(errno));
+        if (n == 0) break;
+        text.append(buf, static_cast<std::size_t>(n));
+        if (text.size() > max_bytes) fail("more than " + std::to_string(max_bytes) + " bytes; " + kind + " may hold at most " + limit);
+    }
+    return text;
+}
+
+}  // namespace
+
 std::string read_json_text(const JsonSource& source, std::uintmax_t max_bytes) {
     const auto fail = [&](const std::string& what) { throw_bad_input(source.subject + ": " + quote(source.path) + ": " + what); };
     const std::string kind = "a " + source.subject + " file";
@@ -275,10 +316,11 @@ std::string read_json_text(const JsonSource& source, std::uintmax_t max_bytes) {
         const std::uintmax_t size = std::filesystem::file_size(source.path, ec);
         if (!ec && size > max_bytes) fail(std::to_string(size) + " bytes; " + kind + " may hold at most " + limit);
     }
+    if (!ec && std::filesystem::is_fifo(status)) return read_fifo_text(source, max_bytes, kind, limit);
     errno = 0;
     std::ifstream in(source.path, std::ios::binary);
     if (!in) fail(std::string("cannot open: ") + std::strerror(errno ? errno : ENOENT));
-    // At most one buffer past the limit is read, so a FIFO or a file that grows is refused too.
+    // At most one buffer past the limit is read, so a file that grows is refused too.
     std::string text;
     char buf[1 << 16];
     while (in.read(buf, sizeof buf) || in.gcount() > 0) {

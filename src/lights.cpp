@@ -210,8 +210,13 @@ LightScene parse_lights(const std::string& text, const std::string& path) {
 }
 
 LightScene read_lights(const std::string& path) {
-    LightScene scene = parse_lights(detail::read_json_text({"lights", path}, max_lights_bytes), path);
-    scene.sha256 = sha256_file(path);
+    // The hash is of the bytes parsed, not of a second read: a pipe (`--lights <(make_lights)`, a named
+    // FIFO) can be read only once.
+    const std::string text = detail::read_json_text({"lights", path}, max_lights_bytes);
+    LightScene scene = parse_lights(text, path);
+    Sha256 hash;
+    hash.update(text.data(), text.size());
+    scene.sha256 = Sha256::hex(hash.finish());
     return scene;
 }
 

@@ -2,11 +2,13 @@
 // manifests and --export. Outputs are parsed, never matched with a regex.
 #include <shprobe/error.h>
 #include <shprobe/exports.h>
+#include <shprobe/sha256.h>
 
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include <sys/stat.h>
 #include <unistd.h>
@@ -282,6 +284,32 @@ TEST_F(Pipeline, ExportsAreWrittenBesideTheResultExactlyAsTheLibraryMakesThem) {
     EXPECT_EQ(run_shprobe({"bake", map, "-o", out, "--order", "1", "--export", "glsl"}).exit_code, usage);
     EXPECT_EQ(run_shprobe({"bake", map, "--output-dir", dir.file("b"), "--export", "glsl=x.glsl"}).exit_code, usage);
     EXPECT_EQ(run_shprobe({"bake", map, "-o", out, "--export", "glsl=" + map}).exit_code, usage);  // never overwrite the map
+}
+
+// JSON inputs may be pipes (`--lights <(make_lights)`), read once (the recorded hash is of the bytes
+// read); a FIFO that nothing writes to is refused after a wait, never waited on for ever.
+TEST_F(Pipeline, LightsFromAPipeAndAFifoWithNoWriter) {
+    const std::string lights = std::string(SHPROBE_SOURCE_DIR) + "/testdata/lights_seed.json";
+    const std::string fifo = dir.file("lights.fifo");
+    ASSERT_EQ(mkfifo(fifo.c_str(), 0600), 0);
+    std::thread writer([&] {
+        std::ofstream out(fifo, std::ios::binary);  // blocks until shprobe opens the FIFO
+        out << test::read_text_file(lights);
+    });
+    test::RunOptions o;
+    o.timeout_seconds = 60;
+    const test::ProcessResult r = run_shprobe({"bake", "--lights", fifo, "-o", "-", "-q"}, o);
+    writer.join();
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_EQ(nlohmann::json::parse(r.out).at("lights").at("file").at("sha256"), sha256_file(lights));
+
+    const std::string silent = dir.file("silent.fifo");
+    ASSERT_EQ(mkfifo(silent.c_str(), 0600), 0);
+    const test::ProcessResult s = run_shprobe({"bake", "--lights", silent, "-o", dir.file("never.json")}, o);
+    EXPECT_FALSE(s.timed_out);
+    EXPECT_EQ(s.exit_code, bad_input) << s.err;
+    EXPECT_NE(s.err.find("lights: " + quote(silent) + ": a FIFO that nothing wrote to for 10 s"), std::string::npos) << s.err;
+    EXPECT_FALSE(fs::exists(dir.file("never.json")));
 }
 
 }  // namespace
