@@ -591,8 +591,27 @@ Coef exact_projection(const Map& m) {
 // The cube corner function: the solid angle of [0, u] × [0, v] on a face.
 inline double corner(double u, double v) { return std::atan2(u * v, std::sqrt(1 + u * u + v * v)); }
 
-// (a) and (b): Σ_t w_t Y(centre_t) L_t, the weights built inside the timing (they depend only on the size).
-Coef centre_rule(const Map& m, bool exact_weight) {
+// The exact solid angles of the probe's texels (0 outside the disc), from one octant: the table is
+// symmetric under u → −u, v → −v and u ↔ v.
+std::vector<double> probe_solid_angles(int N) {
+    std::vector<double> t(static_cast<std::size_t>(N) * N);
+    const int half = N / 2;
+    for (int j = 0; j < half; ++j)
+        for (int i = j; i < half; ++i) {
+            const double w = probe_texel_in_disc(N, i, j) ? shprobe::disc_texel_solid_angle(shprobe::DiscMapping::angular, N, i, j) : 0.0;
+            for (auto [x, y] : {std::pair{i, j}, std::pair{j, i}})
+                for (int sx : {0, 1})
+                    for (int sy : {0, 1}) {
+                        const int X = sx ? N - 1 - x : x, Y = sy ? N - 1 - y : y;
+                        t[static_cast<std::size_t>(Y) * N + X] = w;
+                    }
+        }
+    return t;
+}
+
+// (a) and (b): Σ_t w_t Y(centre_t) L_t, the weights built inside the timing (they depend only on the
+// size) unless the probe's exact-Ω table is given (for the untimed runs of the other scenes).
+Coef centre_rule(const Map& m, bool exact_weight, const std::vector<double>* probe_table = nullptr) {
     double acc[ncoef][3] = {};
     auto add = [&](const float* t, double w, double x, double y, double z) {
         double b[ncoef];
@@ -649,14 +668,16 @@ Coef centre_rule(const Map& m, bool exact_weight) {
     } else {
         const int N = m.size;
         const double h = 2.0 / N;
+        std::vector<double> own;
+        const std::vector<double>& table = probe_table ? *probe_table : own;
+        if (exact_weight && !probe_table) own = probe_solid_angles(N);
         for (int j = 0; j < N; ++j)
             for (int i = 0; i < N; ++i) {
                 const double u = -1 + h * (i + 0.5), v = 1 - h * (j + 0.5), r = std::sqrt(u * u + v * v);
                 double w;
                 if (exact_weight) {
-                    if (!probe_texel_in_disc(N, i, j)) continue;
-                    // The table is symmetric under u → −u, v → −v and u ↔ v; a tool would cache it.
-                    w = shprobe::disc_texel_solid_angle(shprobe::DiscMapping::angular, N, i, j);
+                    w = table[static_cast<std::size_t>(j) * N + i];
+                    if (w == 0) continue;
                 } else {
                     if (r > 1) continue;
                     w = h * h * (r == 0 ? pi * pi : pi * std::sin(pi * r) / r);
@@ -724,7 +745,7 @@ void write_exr(const Map& m, const std::string& path) {
     auto out = OIIO::ImageOutput::create(path);
     if (!out) throw std::runtime_error("cannot create " + path);
     OIIO::ImageSpec spec(m.width, m.height, 3, OIIO::TypeFloat);
-    spec.attribute("compression", "zip");
+    spec.attribute("compression", "none");  // maketx's input only; the MIP file is maketx's (zip)
     if (!out->open(path, spec) || !out->write_image(OIIO::TypeFloat, m.px.data()) || !out->close())
         throw std::runtime_error("cannot write " + path + ": " + out->geterror());
 }
@@ -759,9 +780,10 @@ double median(std::vector<double> v) {
     return v[v.size() / 2];
 }
 
+// Fewer repetitions for the large maps (each run of those takes a sizeable fraction of a second).
 int runs_for(std::size_t texels, int base) {
-    if (texels > 8'000'000) return std::max(1, base / 3);
-    if (texels > 1'000'000) return std::max(1, base / 2);
+    if (texels > 8'000'000) return 1;
+    if (texels > 1'000'000) return std::max(1, std::min(base, 3));
     return base;
 }
 
@@ -930,6 +952,7 @@ int main(int argc, char** argv) {
 
         // Maps per scene and size. Closed-form scenes: made at each size; sky: downsamples of the full map.
         for (int size : sizes) {
+            std::vector<double> probe_table;
             for (const std::string& scene : scene_names) {
                 Map m;
                 if (scene == "sky") m = size == full ? sky_full : downsample(sky_full, full / size);
@@ -942,11 +965,14 @@ int main(int argc, char** argv) {
                     const char* key;
                     std::function<Coef()> f;
                 };
-                const S strategies[] = {{"a", [&] { return centre_rule(m, false); }}, {"b", [&] { return centre_rule(m, true); }}, {"c", [&] { return exact_projection(m); }}};
+                if (fam == Family::probe && time_it) probe_table = probe_solid_angles(size);
+                const S strategies[] = {{"a", [&] { return centre_rule(m, false); }},
+                                        {"b", [&] { return time_it ? centre_rule(m, true) : centre_rule(m, true, &probe_table); }},
+                                        {"c", [&] { return exact_projection(m); }}};
                 for (const S& s : strategies) {
                     Row r{family_name(fam), scene, s.key, size_label(fam, size), "", m.texels()};
                     // The probe's exact-Ω table is expensive to build; time it on fewer runs.
-                    const int nr = (fam == Family::probe && std::string(s.key) == "b") ? 1 : n;
+                    const int nr = (fam == Family::probe && std::string(s.key) == "b") ? std::min(n, 3) : n;
                     Coef c;
                     if (time_it) {
                         r.seconds = timed(nr, [&] { c = s.f(); });
@@ -970,7 +996,8 @@ int main(int argc, char** argv) {
                         r.error = error_of(c, ref);
                         rows.push_back(r);
                     }
-                    for (long long ns = 1000; ns <= 10'000'000; ns *= 10) {
+                    // Monte Carlo's error hardly depends on the scene's resolution; N = 1e7 on the sky only.
+                    for (long long ns = 1000; ns <= (time_it ? 10'000'000 : 1'000'000); ns *= 10) {
                         Row r{family_name(fam), scene, "f", size_label(fam, size), "N=" + number(static_cast<double>(ns), "%.0e"), m.texels()};
                         Coef c;
                         const int nr = ns >= 1'000'000 ? 1 : 3;

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Runs the benchmarks in one go and writes bench/results/{projection.txt,bake.md,bake.csv,memory.md}.
+# Runs the benchmarks in one go and writes bench/results/{projection.txt,bake.md,bake.csv,memory.md}
+# and, through bench/strategies.sh, strategies.{md,csv,svg} (run time against error).
 #   bench/run.sh            4096×2048 maps
 #   bench/run.sh --large    also 8192×4096 maps
 # Maps are generated once into ${BENCH_MAPS:-build/bench-maps} (never committed).
@@ -27,3 +28,6 @@ mkdir -p "$out" "$maps"
     echo "| $(basename "$f") | $((kib / 1024)) | $secs |"
   done
 } | tee "$out/memory.md"
+
+# Run time against error (bench_strategies, its own maps; about 5 minutes on 2 idle cores).
+bash bench/strategies.sh --no-build
