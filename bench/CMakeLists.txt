@@ -8,3 +8,8 @@ target_link_libraries(bench_bake PRIVATE shprobe::shprobe OpenImageIO::OpenImage
 
 add_executable(bench_strategies bench_strategies.cpp)
 target_link_libraries(bench_strategies PRIVATE shprobe::shprobe OpenImageIO::OpenImageIO)
+target_compile_options(bench_strategies PRIVATE ${SHPROBE_WARNINGS} -Wno-conversion)
+# The benchmark's own long-double reference against closed forms (a few seconds; no timing).
+if(SHPROBE_BUILD_TESTS)
+  add_test(NAME BenchStrategies.ReferenceSelfCheck COMMAND bench_strategies --self-check)
+endif()

@@ -970,7 +970,7 @@ int main(int argc, char** argv) {
                                         {"b", [&] { return time_it ? centre_rule(m, true) : centre_rule(m, true, &probe_table); }},
                                         {"c", [&] { return exact_projection(m); }}};
                 for (const S& s : strategies) {
-                    Row r{family_name(fam), scene, s.key, size_label(fam, size), "", m.texels()};
+                    Row r{family_name(fam), scene, s.key, size_label(fam, size), "", m.texels(), 0, 0, {}};
                     // The probe's exact-Ω table is expensive to build; time it on fewer runs.
                     const int nr = (fam == Family::probe && std::string(s.key) == "b") ? std::min(n, 3) : n;
                     Coef c;
@@ -985,7 +985,7 @@ int main(int argc, char** argv) {
                 // (d) and (f) on the full map only.
                 if (size == full) {
                     for (int k = 2; k <= 64; k *= 2) {
-                        Row r{family_name(fam), scene, "d", size_label(fam, size / k), "x" + std::to_string(k), m.texels() / (k * k)};
+                        Row r{family_name(fam), scene, "d", size_label(fam, size / k), "x" + std::to_string(k), m.texels() / (k * k), 0, 0, {}};
                         Coef c;
                         auto f = [&] { c = exact_projection(downsample(m, k)); };
                         if (time_it) {
@@ -998,7 +998,7 @@ int main(int argc, char** argv) {
                     }
                     // Monte Carlo's error hardly depends on the scene's resolution; N = 1e7 on the sky only.
                     for (long long ns = 1000; ns <= (time_it ? 10'000'000 : 1'000'000); ns *= 10) {
-                        Row r{family_name(fam), scene, "f", size_label(fam, size), "N=" + number(static_cast<double>(ns), "%.0e"), m.texels()};
+                        Row r{family_name(fam), scene, "f", size_label(fam, size), "N=" + number(static_cast<double>(ns), "%.0e"), m.texels(), 0, 0, {}};
                         Coef c;
                         const int nr = ns >= 1'000'000 ? 1 : 3;
                         auto f = [&] { c = monte_carlo(m, ns, 12345); };
@@ -1017,8 +1017,9 @@ int main(int argc, char** argv) {
 
         // (e) maketx on the full sky, then (c) on each MIP level read directly.
         t0 = std::chrono::steady_clock::now();
-        const std::string src = dir + "/strategies_sky_" + family_key(fam) + "_" + std::to_string(full) + ".exr";
-        const std::string tx = dir + "/strategies_sky_" + family_key(fam) + "_" + std::to_string(full) + ".tx.exr";
+        // v1: the generator's version; change it with sky_radiance or centre_sampled.
+        const std::string stem = dir + "/strategies_sky_v1_" + family_key(fam) + "_" + std::to_string(full);
+        const std::string src = stem + ".exr", tx = stem + ".tx.exr";
         if (!std::filesystem::exists(tx)) {
             write_exr(sky_full, src);
             const std::string cmd = "maketx --filter box -d float --tile 64 64 -o '" + tx + "' '" + src + "' >/dev/null";
@@ -1033,7 +1034,7 @@ int main(int argc, char** argv) {
             const std::size_t texels = sky_full.texels() >> (2 * level);
             const int n = runs_for(texels, runs);
             Coef c;
-            Row r{family_name(fam), "sky", "e", size_label(fam, full >> level), "level " + std::to_string(level), texels};
+            Row r{family_name(fam), "sky", "e", size_label(fam, full >> level), "level " + std::to_string(level), texels, 0, 0, {}};
             r.seconds = timed(n, [&] { c = exact_projection(read_level(fam, tx, level)); });
             r.runs = n;
             r.error = error_of(c, sky_ref);
@@ -1086,7 +1087,7 @@ int main(int argc, char** argv) {
             const bool keep = ((r.strategy == "a" || r.strategy == "b" || r.strategy == "c") && std::find(shown.begin(), shown.end(), r.resolution) != shown.end()) ||
                               (r.strategy == "d" && (r.parameter == "x4" || r.parameter == "x16" || r.parameter == "x64")) ||
                               (r.strategy == "e" && (r.parameter == "level 2" || r.parameter == "level 4" || r.parameter == "level 6")) ||
-                              (r.strategy == "f" && (r.parameter == "N=1e+05" || r.parameter == "N=1e+07"));
+                              (r.strategy == "f" && (r.parameter == "N=1e+05" || r.parameter == "N=1e+06" || r.parameter == "N=1e+07"));
             if (!keep) continue;
             md << "| (" << r.strategy << ") | " << r.resolution << " | " << r.parameter << " | " << number(r.seconds, "%.4f") << " | " << err(r, "sky") << " | "
                << err(r, "band-limited") << " | " << err(r, "cap") << " |\n";
