@@ -882,6 +882,8 @@ void write_svg(const std::vector<Row>& rows, const std::string& path) {
                 o << "<line x1=\"" << x0 << "\" y1=\"" << y << "\" x2=\"" << x0 + pw << "\" y2=\"" << y << "\" stroke=\"#ddd\"/>\n";
                 o << "<text x=\"" << x0 - 3 << "\" y=\"" << y + 4 << "\" text-anchor=\"end\">1e" << static_cast<int>(e) << "</text>\n";
             }
+            if (fi == 0)
+                o << "<text transform=\"translate(14," << y0 + ph / 2 << ") rotate(-90)\" text-anchor=\"middle\">max error / mean irradiance</text>\n";
             if (si == scenes.size() - 1) o << "<text x=\"" << x0 + pw / 2 << "\" y=\"" << y0 + ph + 26 << "\" text-anchor=\"middle\">run time (s)</text>\n";
             for (const auto& [key, colour] : series) {
                 std::vector<std::pair<double, double>> pts;
