@@ -80,6 +80,7 @@ set(SHPROBE_PUBLIC_HDRS
   include/shprobe/result_reader.h
   include/shprobe/compare.h
   include/shprobe/bake.h
+  include/shprobe/max_error.h
   include/shprobe/sha256.h
   include/shprobe/window.h
   include/shprobe/output.h
@@ -110,6 +111,7 @@ set(SHPROBE_SRCS
   src/result_reader.cpp
   src/compare.cpp
   src/bake.cpp
+  src/max_error.cpp
   src/sha256.cpp
   src/window.cpp
   src/output.cpp

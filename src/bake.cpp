@@ -55,6 +55,8 @@ void validate(const BakeOptions& o) {
         throw_usage("--reference/--error-map/--measure-error: not with --lights (the reference integrates the map alone, not the analytical lights)");
     if (transformed && o.layout != Layout::automatic && !is_cube_layout(o.layout))
         throw_usage("--face-rotate/--face-flip: only for cube layouts, not --layout " + to_string(o.layout));
+    if (o.max_error && !(std::isfinite(*o.max_error) && *o.max_error > 0))
+        throw_usage("--max-error: must be a finite number > 0 (the irradiance error relative to the mean irradiance)");
     validate(o.window);
 }
 
@@ -84,6 +86,12 @@ SHCoefficients project_latlong(const float* rgb, int width, int height, int orde
 }
 
 namespace {
+
+std::string format_number(double x) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.3g", x);
+    return b;
+}
 
 int resolve_threads(int requested) {
     if (requested > 0) return requested;
@@ -139,6 +147,97 @@ struct Context {
     std::string working_space;
     // Set with options.measure_error: each layout's bake creates the grid and adds every texel to it.
     std::optional<RadianceGridBuilder>* grid = nullptr;
+    // Set with options.max_error: how the projection is coarsened, and the report.
+    struct Coarsening* coarsening = nullptr;
+    MaxErrorReport* max_error = nullptr;
+};
+
+// --max-error's state for one projection: a downsample of the streamed rows by `factor` (shprobe's
+// area-weighted mean), or the data bound of the MIP level being read (`box`).
+struct Coarsening {
+    int factor = 1;
+    std::optional<CoarseGeometry> geometry;
+    std::optional<BoxLevelBound> box;
+    double area_bound = 0;  // the downsampler's data bound, set when the projection ends
+};
+
+// A lat-long projection as stream_bands drives it: the projector itself, the projector behind a
+// downsampler, or the projector with a MIP level's bound watching the rows.
+class LatLongRows {
+public:
+    LatLongRows(const Context& ctx, int width, int height, LatLongConvention convention) : coarsening_(ctx.coarsening) {
+        if (coarsening_ && coarsening_->factor > 1) {
+            const int k = coarsening_->factor;
+            coarse_.emplace(width / k, height / k, ctx.internal_order, 0, ctx.options.nonfinite, convention);
+            downsampler_.emplace(*coarsening_->geometry, ctx.options.order, ctx.options.nonfinite, [this](const RowBand& b) { coarse_->project(b); },
+                                 nullptr);
+        } else {
+            full_.emplace(width, height, ctx.internal_order, ctx.threads - 1, ctx.options.nonfinite, convention);
+        }
+    }
+    void submit(const RowBand& band) {
+        if (downsampler_) {
+            downsampler_->add_latlong_band(band);
+            return;
+        }
+        if (coarsening_ && coarsening_->box) coarsening_->box->add_latlong_band(band);
+        full_->submit(band);
+    }
+    Projection result() {
+        if (!downsampler_) return full_->result();
+        downsampler_->finish();
+        Projection p = coarse_->result();
+        p.census = downsampler_->census();
+        coarsening_->area_bound = downsampler_->relative();
+        return p;
+    }
+
+private:
+    Coarsening* coarsening_;
+    std::optional<LatLongProjector> full_, coarse_;
+    std::optional<AreaDownsampler> downsampler_;
+};
+
+// The same for cube faces.
+class CubeRows {
+public:
+    CubeRows(const Context& ctx, int face_size, const std::array<Mat3, 6>& frames, CubeGrid grid) : coarsening_(ctx.coarsening) {
+        if (coarsening_ && coarsening_->factor > 1) {
+            coarse_.emplace(face_size / coarsening_->factor, ctx.internal_order, frames, grid, ctx.options.nonfinite);
+            downsampler_.emplace(*coarsening_->geometry, ctx.options.order, ctx.options.nonfinite, nullptr,
+                                 [this](int face, const RowBand& b) { coarse_->add_face_rows(face, b); });
+        } else {
+            full_.emplace(face_size, ctx.internal_order, frames, grid, ctx.options.nonfinite);
+        }
+    }
+    void add_face_rows(int face, const RowBand& band) {
+        if (downsampler_) {
+            downsampler_->add_face_rows(face, band);
+            return;
+        }
+        if (coarsening_ && coarsening_->box) coarsening_->box->add_face_rows(face, band);
+        full_->add_face_rows(face, band);
+    }
+    const TexelCensus& face_census(int face) const { return downsampler_ ? downsampler_->face_census(face) : full_->face_census(face); }
+    Projection result() {
+        if (!downsampler_) return full_->result();
+        downsampler_->finish();
+        Projection p = coarse_->result();
+        p.census = {};
+        for (int f = 0; f < 6; ++f) {
+            const TexelCensus& c = downsampler_->face_census(f);
+            p.census.texels += c.texels;
+            p.census.nonfinite += c.nonfinite;
+            p.census.negative += c.negative;
+        }
+        coarsening_->area_bound = downsampler_->relative();
+        return p;
+    }
+
+private:
+    Coarsening* coarsening_;
+    std::optional<CubeProjector> full_, coarse_;
+    std::optional<AreaDownsampler> downsampler_;
 };
 
 // The reference grid's view of a texel: the radiance the projector sees (non-finite values replaced as
@@ -295,7 +394,7 @@ Projection bake_latlong(const Context& ctx, ImageSource& source, const FileColou
     if (desc.convention == LatLongConvention::openexr && ctx.options.note)
         ctx.options.note("layout: OpenEXR envmap attribute is latlong: using Imf::LatLongMap's mapping (+X left of +Z)");
     BandBuffers buffers;  // before the projector: it may still read them while unwinding
-    LatLongProjector projector(info.width, info.height, ctx.internal_order, ctx.threads - 1, ctx.options.nonfinite, desc.convention);
+    LatLongRows projector(ctx, info.width, info.height, desc.convention);
     std::function<void(const RowBand&)> to_grid;
     std::optional<LatLongGeometry> solid_angles;
     if (ctx.grid) {
@@ -323,7 +422,7 @@ Projection bake_cube_image(const Context& ctx, ImageSource& source, const FileCo
     for (const BlankRegion& b : arr.blanks) desc.blanks.push_back({b.name, 0});
 
     BandBuffers buffers;  // before the pipeline, which drains on destruction
-    CubeProjector projector(arr.face_size, ctx.internal_order, frames, arr.grid, ctx.options.nonfinite);
+    CubeRows projector(ctx, arr.face_size, frames, arr.grid);
     std::optional<CubeGridRows> grid_rows;
     if (ctx.grid) {
         const auto [gw, gh] = reference_grid_size(desc.layout, info.width, info.height, false);
@@ -417,7 +516,66 @@ Projection bake_disc(const Context& ctx, ImageSource& source, const FileColour& 
     return p;
 }
 
+// --max-error on a plain (not mip-mapped) input: the largest downsample factor whose a priori bound
+// is <= E (1: full resolution), recorded in the report.
+std::optional<Coarsening> plan_downsample(const Context& ctx, const CellGrid& grid) {
+    MaxErrorReport& rep = *ctx.max_error;
+    const int k = choose_downsample_factor(grid, ctx.options.order, *ctx.options.max_error);
+    if (k == 1) {
+        rep.notes.push_back("no downsample factor (2 ... 64) has an a priori bound <= " + format_number(*ctx.options.max_error) +
+                            " at this resolution: full resolution");
+        return std::nullopt;
+    }
+    Coarsening c;
+    c.factor = k;
+    c.geometry.emplace(grid, k);
+    rep.strategy = "downsample";
+    rep.factor = k;
+    rep.filter = "area-weighted mean";
+    rep.a_priori_bound = a_priori_bound(*c.geometry, CoarseFilter::area, ctx.options.order, float_rounding());
+    const CellGrid coarse = coarsened(grid, k);
+    rep.projected_width = grid.cube ? coarse.face_size : coarse.width;
+    rep.projected_height = grid.cube ? coarse.face_size : coarse.height;
+    return c;
+}
+
+// After a downsampled projection: its data bound, which holds for any texels, is the bound. Above E
+// (only possible with negative texels, which the a priori bound excludes) the caller bakes again at
+// full resolution.
+bool downsample_kept(const Context& ctx, const Coarsening& c) {
+    MaxErrorReport& rep = *ctx.max_error;
+    rep.data_bound = c.area_bound;
+    if (c.area_bound <= *ctx.options.max_error) {
+        rep.bound = c.area_bound;
+        return true;
+    }
+    const std::string why = "the data bound of the x" + std::to_string(c.factor) + " downsample is " + format_number(c.area_bound) +
+                            " > --max-error " + format_number(*ctx.options.max_error) +
+                            " (negative texels: the a priori bound assumes none); baked again at full resolution";
+    if (ctx.options.warning) ctx.options.warning(why);
+    rep = MaxErrorReport{};
+    rep.requested = *ctx.options.max_error;
+    rep.notes.push_back(why);
+    return false;
+}
+
 // Six face files, one after the other.
+Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>& paths, SourceDescription& desc);
+
+Projection bake_face_files_within_error(const Context& ctx, const std::array<std::string, 6>& paths, SourceDescription& desc) {
+    // The face size, from the first face's header (bake_face_files checks the six agree).
+    const int size = ImageSource::open(paths[0], ctx.read)->info().width;
+    std::optional<Coarsening> plan = plan_downsample(ctx, CellGrid{true, 0, 0, size});
+    if (!plan) return bake_face_files(ctx, paths, desc);
+    Context local = ctx;
+    local.coarsening = &*plan;
+    const SourceDescription before = desc;
+    Projection p = bake_face_files(local, paths, desc);
+    if (downsample_kept(ctx, *plan)) return p;
+    desc = before;
+    return bake_face_files(ctx, paths, desc);
+}
+
 Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>& paths, SourceDescription& desc) {
     std::array<std::unique_ptr<ImageSource>, 6> sources;
     int size = 0;
@@ -445,7 +603,7 @@ Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>&
     desc.face_size = size;
     desc.face_frames = frames;
     BandBuffers buffers;
-    CubeProjector projector(size, ctx.internal_order, frames, CubeGrid::cells, ctx.options.nonfinite);
+    CubeRows projector(ctx, size, frames, CubeGrid::cells);
     std::optional<CubeGridRows> grid_rows;
     if (ctx.grid) {
         const auto [gw, gh] = reference_grid_size(Layout::faces, size, size, false);
@@ -485,6 +643,118 @@ Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>&
                                texel_name(*first, sources[static_cast<std::size_t>(f)]->info().channels_used));
     p.pole_frame = canonical_to_output_frame(p.pole_frame, ctx.options.frame);
     return p;
+}
+
+// The layouts the bound covers: lat-long cells (not OpenEXR's Imf::LatLongMap grid, whose coarser
+// levels do not nest) and cube faces with the cells grid (not OpenEXR's own cube).
+std::optional<CellGrid> bounded_grid(const Context& ctx, const ImageInfo& info, const SourceDescription& desc) {
+    if (desc.layout == Layout::latlong && info.envmap != "latlong" && info.width == 2 * info.height) return CellGrid{false, info.width, info.height, 0};
+    if (is_cube_layout(desc.layout) && desc.layout != Layout::exr_cube) {
+        const CubeArrangement arr = cube_arrangement(desc.layout, info.width, info.height, info.path, ctx.options.face_transforms);
+        if (arr.grid == CubeGrid::cells) return CellGrid{true, 0, 0, arr.face_size};
+    }
+    return std::nullopt;
+}
+
+Projection bake_at_full_resolution(const Context& ctx, ImageSource& source, const FileColour& fc, SourceDescription& desc) {
+    if (desc.layout == Layout::latlong) return bake_latlong(ctx, source, fc, desc);
+    if (is_cube_layout(desc.layout)) return bake_cube_image(ctx, source, fc, desc);
+    return bake_disc(ctx, source, fc, desc);
+}
+
+// The MIP levels of the file that are exact 2^l-fold box coarsenings of level 0 in the bound's sense:
+// each halves the size exactly, nests (face size divisible), and has a whole data window.
+int usable_mip_levels(const Context& ctx, const ImageInfo& info, const CellGrid& grid) {
+    if (info.mip_levels < 2 || (info.pixel_type != "half" && info.pixel_type != "float")) return 0;
+    int usable = 0;
+    for (int level = 1; level < info.mip_levels && level <= 30; ++level) {
+        const int k = 1 << level;
+        if (!coarsening_nests(grid, k)) break;
+        ReadOptions ro = ctx.read;
+        ro.mip_level = level;
+        const ImageInfo li = ImageSource::open(info.path, ro)->info();
+        if (li.width * k != info.width || li.height * k != info.height || li.data_x != 0 || li.data_y != 0 || li.data_width != li.width ||
+            li.data_height != li.height)
+            break;
+        usable = level;
+    }
+    return usable;
+}
+
+// --max-error for one image file (see max_error.h and the man page, MAX ERROR).
+Projection bake_within_error(const Context& ctx, ImageSource& source, const FileColour& fc, SourceDescription& desc) {
+    MaxErrorReport& rep = *ctx.max_error;
+    const double limit = *ctx.options.max_error;
+    const ImageInfo& info = source.info();
+    const int order = ctx.options.order;
+    const std::optional<CellGrid> grid = bounded_grid(ctx, info, desc);
+    if (!grid) {
+        rep.notes.push_back("no error bound for the " + to_string(desc.layout) +
+                            (info.envmap.empty() ? std::string() : " (OpenEXR envmap " + info.envmap + ")") + " layout: full resolution");
+        return bake_at_full_resolution(ctx, source, fc, desc);
+    }
+    const int levels = usable_mip_levels(ctx, info, *grid);
+    if (levels > 0) {
+        const StorageRounding rounding = info.pixel_type == "half" ? half_rounding() : float_rounding();
+        int a_priori_level = 0;
+        std::vector<double> a_priori(static_cast<std::size_t>(levels) + 1, 0.0);
+        for (int level = 1; level <= levels; ++level) {
+            a_priori[static_cast<std::size_t>(level)] = a_priori_bound(CoarseGeometry(*grid, 1 << level), CoarseFilter::box, order, rounding);
+            if (a_priori[static_cast<std::size_t>(level)] <= limit) a_priori_level = level;
+        }
+        for (int level = levels; level >= std::max(a_priori_level, 1); --level) {
+            Coarsening c;
+            c.geometry.emplace(*grid, 1 << level);
+            c.box.emplace(*c.geometry, order, rounding);
+            Context local = ctx;
+            local.coarsening = &c;
+            ReadOptions ro = ctx.read;
+            ro.mip_level = level;
+            std::unique_ptr<ImageSource> level_source = ImageSource::open(info.path, ro);
+            SourceDescription attempt = desc;
+            Projection p = bake_at_full_resolution(local, *level_source, fc, attempt);
+            MaxErrorAttempt tried{level, 1 << level, c.box->relative(), false};
+            if (c.box->saw_negative()) {
+                rep.levels_tried.push_back(tried);
+                const std::string why = "MIP level " + std::to_string(level) +
+                                        " has negative (or non-finite) texels, so the map has some: no bound from its levels; full resolution";
+                if (ctx.options.warning) ctx.options.warning(quote(info.path) + ": " + why);
+                rep.notes.push_back(why);
+                break;
+            }
+            const bool accept = tried.data_bound <= limit || level == a_priori_level;
+            tried.accepted = accept;
+            rep.levels_tried.push_back(tried);
+            if (!accept) continue;
+            rep.strategy = "mip";
+            rep.mip_level = level;
+            rep.factor = 1 << level;
+            rep.filter = "box mean (the file's MIP level)";
+            rep.projected_width = grid->cube ? grid->face_size >> level : level_source->info().width;
+            rep.projected_height = grid->cube ? grid->face_size >> level : level_source->info().height;
+            rep.a_priori_bound = a_priori[static_cast<std::size_t>(level)];
+            rep.data_bound = tried.data_bound;
+            rep.bound = std::min(tried.data_bound, *rep.a_priori_bound);
+            desc = attempt;
+            if (grid->cube) desc.face_size = grid->face_size;
+            return p;
+        }
+        if (rep.notes.empty())
+            rep.notes.push_back("no MIP level has a bound <= " + format_number(limit) + ": full resolution (level 0)");
+        return bake_at_full_resolution(ctx, source, fc, desc);
+    }
+    if (info.mip_levels > 1)
+        rep.notes.push_back("the file's MIP levels are not exact halvings of a float or half map: downsampled while streaming instead");
+    std::optional<Coarsening> plan = plan_downsample(ctx, *grid);
+    if (!plan) return bake_at_full_resolution(ctx, source, fc, desc);
+    Context local = ctx;
+    local.coarsening = &*plan;
+    const SourceDescription before = desc;
+    Projection p = bake_at_full_resolution(local, source, fc, desc);
+    if (downsample_kept(ctx, *plan)) return p;
+    desc = before;
+    std::unique_ptr<ImageSource> again = ImageSource::open(info.path, ctx.read);
+    return bake_at_full_resolution(ctx, *again, fc, desc);
 }
 
 // The content hash, computed beside the decoding: stopped as soon as `stop` is set (the bake failed),
@@ -586,6 +856,11 @@ BakeResult bake(const BakeOptions& options) {
     ctx.read.threads = threads;
     std::optional<RadianceGridBuilder> grid;
     if (options.measure_error || options.collect_radiance_grid) ctx.grid = &grid;
+    if (options.max_error && !options.inputs.empty()) {
+        result.max_error.emplace();
+        result.max_error->requested = *options.max_error;
+        ctx.max_error = &*result.max_error;
+    }
     SourceDescription& desc = result.source;
     auto note = [&](const std::string& s) {
         if (options.note) options.note(s);
@@ -621,7 +896,8 @@ BakeResult bake(const BakeOptions& options) {
             for (const std::string& p : hashed) h.push_back(sha256_file_unless(p, stop));
             return h;
         });
-        projection = beside_hashes([&] { return bake_face_files(ctx, paths, desc); }, hashes, stop);
+        projection = beside_hashes([&] { return ctx.max_error ? bake_face_files_within_error(ctx, paths, desc) : bake_face_files(ctx, paths, desc); },
+                                   hashes, stop);
         const std::vector<std::string> h = hashes.get();
         for (std::size_t i = 0; i < desc.files.size(); ++i) desc.files[i].sha256 = h[i];
     } else {
@@ -648,12 +924,25 @@ BakeResult bake(const BakeOptions& options) {
                 }
                 note("layout: " + to_string(desc.layout) + " (" + desc.layout_reason + ")");
                 fc = file_colour(ctx, info);
-                if (desc.layout == Layout::latlong) return bake_latlong(ctx, *source, fc, desc);
-                if (is_cube_layout(desc.layout)) return bake_cube_image(ctx, *source, fc, desc);
-                return bake_disc(ctx, *source, fc, desc);
+                if (ctx.max_error) return bake_within_error(ctx, *source, fc, desc);
+                return bake_at_full_resolution(ctx, *source, fc, desc);
             },
             hash, stop);
         desc.files.push_back({path, hash.get(), info, "", fc.input, fc.conversion ? fc.conversion->description() : ""});
+    }
+
+    if (result.max_error && result.max_error->strategy == "full") {
+        MaxErrorReport& rep = *result.max_error;
+        const bool cube = is_cube_layout(desc.layout);
+        rep.projected_width = cube ? desc.face_size : desc.files.front().image.width;
+        rep.projected_height = cube ? desc.face_size : desc.files.front().image.height;
+    }
+    if (result.max_error) {
+        const MaxErrorReport& rep = *result.max_error;
+        note("max-error: " + rep.strategy + (rep.strategy == "mip" ? " level " + std::to_string(rep.mip_level) : "") +
+             (rep.factor > 1 ? " x" + std::to_string(rep.factor) : "") + ", " + std::to_string(rep.projected_width) + "x" +
+             std::to_string(rep.projected_height) + " projected, bound " + format_number(rep.bound) + " <= " + format_number(rep.requested));
+        for (const std::string& n : rep.notes) note("max-error: " + n);
     }
 
     // Exposure and scale: the projection is linear, so scaling the map's coefficients (before the

@@ -201,6 +201,11 @@ public:
             if (why.empty()) why = "not an image format OpenImageIO can read";
             throw_bad_input("read: " + quote(path) + ": " + why);
         }
+        mip_level_ = options.mip_level;
+        if (mip_level_ < 0 || (mip_level_ > 0 && !input_->seek_subimage(0, mip_level_))) {
+            (void)input_->geterror();
+            throw_bad_input("read: " + quote(path) + ": has no MIP level " + std::to_string(mip_level_));
+        }
         const OIIO::ImageSpec& spec = input_->spec();
         info_.path = path;
         info_.format = input_->format_name();
@@ -253,7 +258,7 @@ public:
         }
         int levels = 1;
         while (input_->seek_subimage(0, levels)) ++levels;
-        input_->seek_subimage(0, 0);
+        input_->seek_subimage(0, mip_level_);
         info_.mip_levels = levels;
         refuse_implausibly_large_file(path, file_bytes);
 
@@ -305,10 +310,10 @@ public:
         }
         bool ok;
         if (info_.tiled) {
-            ok = input_->read_tiles(0, 0, spec.x, spec.x + spec.width, spec.y + y0, spec.y + y1, spec.z, spec.z + 1, read_begin_,
+            ok = input_->read_tiles(0, mip_level_, spec.x, spec.x + spec.width, spec.y + y0, spec.y + y1, spec.z, spec.z + 1, read_begin_,
                                     read_end_, OIIO::TypeFloat, target);
         } else {
-            ok = input_->read_scanlines(0, 0, spec.y + y0, spec.y + y1, 0, read_begin_, read_end_, OIIO::TypeFloat, target);
+            ok = input_->read_scanlines(0, mip_level_, spec.y + y0, spec.y + y1, 0, read_begin_, read_end_, OIIO::TypeFloat, target);
         }
         // Some readers (TIFF) report a short strip as an error but still return true, with zeros
         // where the texels should be: an error is an error either way.
@@ -384,7 +389,7 @@ private:
                 values += static_cast<double>(sp.width) * static_cast<double>(sp.height) * static_cast<double>(std::max(sp.depth, 1)) *
                           static_cast<double>(sp.nchannels);
             }
-        input_->seek_subimage(0, 0);
+        input_->seek_subimage(0, mip_level_);
         (void)input_->geterror();  // seeking past the last part leaves an error behind (TIFF), not ours to report
         const double allowed = 16.0 * values + 1073741824.0;
         if (!deep && static_cast<double>(file_bytes) > allowed)
@@ -406,6 +411,7 @@ private:
     }
 
     std::unique_ptr<OIIO::ImageInput> input_;
+    int mip_level_ = 0;
     std::vector<int> picked_;
     int read_begin_ = 0, read_end_ = 0;
     std::vector<float> scratch_;

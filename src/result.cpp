@@ -136,6 +136,31 @@ json colour_json(const BakeResult& r) {
             {"config", config}};
 }
 
+// max_error (max_error.h): present only with --max-error, so that other results keep their bytes.
+json bound_json(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+
+json max_error_json(const MaxErrorReport& m) {
+    json doc = {{"requested", m.requested},
+                {"metric", "max over directions n and channels of |E(n) - E_full(n)| / mean(E_full), E the order-N irradiance, E_full the exact "
+                           "per-texel integration of the full-resolution map"},
+                {"strategy", m.strategy},
+                {"factor", m.factor}};
+    if (m.strategy == "mip") doc["mip_level"] = m.mip_level;
+    if (!m.filter.empty()) doc["filter"] = m.filter;
+    doc["projected"] = {{"width", m.projected_width}, {"height", m.projected_height}};
+    doc["bound"] = bound_json(m.bound);
+    if (m.a_priori_bound) doc["a_priori_bound"] = bound_json(*m.a_priori_bound);
+    if (m.data_bound) doc["data_bound"] = bound_json(*m.data_bound);
+    if (!m.levels_tried.empty()) {
+        json tried = json::array();
+        for (const MaxErrorAttempt& a : m.levels_tried)
+            tried.push_back({{"mip_level", a.mip_level}, {"factor", a.factor}, {"data_bound", bound_json(a.data_bound)}, {"accepted", a.accepted}});
+        doc["levels_tried"] = tried;
+    }
+    if (!m.notes.empty()) doc["notes"] = m.notes;
+    return doc;
+}
+
 }  // namespace
 
 json options_json(const BakeOptions& o) {
@@ -165,6 +190,7 @@ json options_json(const BakeOptions& o) {
         doc["window"] = w;
     }
     doc["colour"] = colour_options_json(o.colour);
+    if (o.max_error) doc["max_error"] = *o.max_error;
     return doc;
 }
 
@@ -298,6 +324,7 @@ json to_json(const BakeResult& r) {
     }
     if (r.reconstruction_error) diag["reconstruction_error"] = reconstruction_error_json(*r.reconstruction_error);
     doc["diagnostics"] = diag;
+    if (r.max_error) doc["max_error"] = max_error_json(*r.max_error);
     return doc;
 }
 

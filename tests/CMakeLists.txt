@@ -25,6 +25,7 @@ add_executable(shprobe_tests
   window_test.cpp
   preview_test.cpp
   colour_test.cpp
+  max_error_test.cpp
   ../fuzz/targets.cpp
   ../fuzz/targets.h
 

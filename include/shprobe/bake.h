@@ -9,6 +9,7 @@
 #include <shprobe/latlong.h>
 #include <shprobe/layout.h>
 #include <shprobe/lights.h>
+#include <shprobe/max_error.h>
 #include <shprobe/projection.h>
 #include <shprobe/reconstruct.h>
 #include <shprobe/sh.h>
@@ -53,6 +54,9 @@ struct BakeOptions {
     WindowOptions window;
     ReadOptions read;
     ColourOptions colour;
+    // --max-error E (max_error.h): project the coarsest downsample or MIP level whose bound on the
+    // order-`order` irradiance error relative to the mean irradiance is <= E; unset: full resolution.
+    std::optional<double> max_error;
     // Called after every band with the fraction of rows done (from the reading thread).
     std::function<void(double)> progress;
     // Asked before every band (from the reading thread): true stops the bake with
@@ -120,6 +124,8 @@ struct BakeResult {
     // With options.measure_error: the downsampled source (canonical frame) and the measured error.
     std::optional<RadianceGrid> radiance_grid;
     std::optional<ReconstructionError> reconstruction_error;
+    // With options.max_error: what was projected, and the bound.
+    std::optional<MaxErrorReport> max_error;
 };
 
 // The largest order a bake accepts (the truncation estimate projects two bands more).

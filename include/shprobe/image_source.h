@@ -50,6 +50,10 @@ struct ReadOptions {
     // A single band may never need more than this (a header claiming an absurd width is refused).
     std::size_t max_band_bytes = std::size_t{256} << 20;
     int threads = 0;  // decoder threads (OpenEXR); 0 = OpenImageIO's default
+    // Read this MIP level (0 = full resolution) of a mip-mapped file; info() then describes that level
+    // (its size, data window and tiles; mip_levels still counts the file's levels). A level the file
+    // does not have is Error(bad_input).
+    int mip_level = 0;
 };
 
 class ImageSource {

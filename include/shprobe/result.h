@@ -6,7 +6,7 @@
 // `radiance` and `irradiance` read back exactly.
 //
 // Top-level keys: format, generator, basis, frame, colorspace, source, options, radiance, irradiance,
-// [window, unwindowed: only with a --window other than none], lights, diagnostics. See man/shprobe.1, "RESULT FORMAT".
+// [window, unwindowed: only with a --window other than none], lights, diagnostics, [max_error: only with --max-error]. See man/shprobe.1, "RESULT FORMAT".
 #pragma once
 
 #include <shprobe/bake.h>

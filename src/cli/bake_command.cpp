@@ -630,6 +630,20 @@ void setup_map_flags(CLI::App& app, MapFlags& f) {
                    "non-negative); the un-windowed coefficients stay in the result")
         ->type_name("NAME[=VALUE]")
         ->capture_default_str();
+    app.add_option("--max-error", f.max_error,
+                   "Project the coarsest downsample or MIP level whose bound on the irradiance error, relative to the mean irradiance, "
+                   "is <= E (see MAX ERROR in the man page); recorded in the result's max_error")
+        ->type_name("E");
+}
+
+// --max-error E: a finite number > 0.
+std::optional<double> parse_max_error(const std::string& s) {
+    if (s.empty()) return std::nullopt;
+    char* end = nullptr;
+    const double e = std::strtod(s.c_str(), &end);
+    if (!end || *end != '\0' || !std::isfinite(e) || !(e > 0))
+        throw_usage("--max-error: expected a finite number > 0 (the irradiance error relative to the mean irradiance), got " + quote(s));
+    return e;
 }
 
 void resolve_map_flags(MapFlags& f) {
@@ -683,6 +697,7 @@ void resolve_map_flags(MapFlags& f) {
     f.bake.estimate_truncation = !f.no_truncation_estimate;
     f.bake.measure_error = f.measure_error;
     f.bake.window = parse_window(f.window);
+    f.bake.max_error = parse_max_error(f.max_error);
 }
 
 void setup_bake(CLI::App& app, BakeCommand& cmd) {

@@ -30,6 +30,7 @@ struct MapFlags {
     bool no_truncation_estimate = false;
     bool measure_error = false;
     std::string window = "none";  // --window NAME[=VALUE]
+    std::string max_error;        // --max-error E; empty: full resolution
 };
 
 // The maps a bake (or `render`) writes beside its result (reconstruct.h). In `bake` the flags are

@@ -1,0 +1,359 @@
+#include <shprobe/max_error.h>
+
+#include <shprobe/cube.h>
+#include <shprobe/latlong.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <numbers>
+
+namespace shprobe {
+
+namespace {
+
+constexpr double pi = std::numbers::pi;
+constexpr double infinity = std::numeric_limits<double>::infinity();
+
+// The angle between two unit vectors, accurate near 0 and π.
+double angle_between(const Vec3& a, const Vec3& b) {
+    const Vec3 c{a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
+    return std::atan2(std::sqrt(c.x * c.x + c.y * c.y + c.z * c.z), a.x * b.x + a.y * b.y + a.z * b.z);
+}
+
+// Geodesic diameter bound of the lat-long cell [θ0, θ1] × Δφ (see max_error.h).
+double latlong_cell_diameter(double theta0, double theta1, double dphi) {
+    const double s = (theta0 <= pi / 2 && pi / 2 <= theta1) ? 1.0 : std::max(std::sin(theta0), std::sin(theta1));
+    const double path = (theta1 - theta0) + s * std::min(dphi, pi);
+    return std::min({path, 2 * theta1, 2 * (pi - theta0), pi});
+}
+
+// Geodesic diameter bound of the face cell [u0, u1] × [v0, v1] (a convex spherical quadrilateral).
+double face_cell_diameter(double u0, double u1, double v0, double v1) {
+    const std::array<Vec3, 4> vertex = {normalized({u0, v0, 1}), normalized({u1, v0, 1}), normalized({u1, v1, 1}), normalized({u0, v1, 1})};
+    double widest = 0;
+    for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j) widest = std::max(widest, angle_between(vertex[static_cast<std::size_t>(i)], vertex[static_cast<std::size_t>(j)]));
+    if (widest < pi / 2) return widest;
+    const Vec3 centre = normalized({(u0 + u1) / 2, (v0 + v1) / 2, 1});
+    double reach = 0;
+    for (const Vec3& v : vertex) reach = std::max(reach, angle_between(centre, v));
+    return reach < pi / 2 ? std::min(pi, 2 * reach) : pi;
+}
+
+double face_corner(double u, double v) { return std::atan2(u * v, std::sqrt(1 + u * u + v * v)); }
+
+// Solid angles of the fine face texels of rows [row0, row0 + rows): out[r·F + a].
+void face_row_solid_angles(const std::vector<double>& lines, int row0, int rows, std::vector<double>& out) {
+    const int f = static_cast<int>(lines.size()) - 1;
+    out.resize(static_cast<std::size_t>(rows) * static_cast<std::size_t>(f));
+    std::vector<double> below(static_cast<std::size_t>(f) + 1), above(static_cast<std::size_t>(f) + 1);
+    for (int a = 0; a <= f; ++a) above[static_cast<std::size_t>(a)] = face_corner(lines[static_cast<std::size_t>(a)], lines[static_cast<std::size_t>(row0)]);
+    for (int r = 0; r < rows; ++r) {
+        std::swap(below, above);
+        const double v1 = lines[static_cast<std::size_t>(row0 + r + 1)];
+        for (int a = 0; a <= f; ++a) above[static_cast<std::size_t>(a)] = face_corner(lines[static_cast<std::size_t>(a)], v1);
+        for (int a = 0; a < f; ++a)
+            out[static_cast<std::size_t>(r) * static_cast<std::size_t>(f) + static_cast<std::size_t>(a)] =
+                above[static_cast<std::size_t>(a) + 1] - above[static_cast<std::size_t>(a)] - below[static_cast<std::size_t>(a) + 1] + below[static_cast<std::size_t>(a)];
+    }
+}
+
+float policy_value(float v, const NonFiniteOptions& o) {
+    if (std::isfinite(v)) return v;
+    if (o.policy != NonFinitePolicy::clamp || std::isnan(v)) return 0.0f;
+    return static_cast<float>(v > 0 ? o.clamp_value : -o.clamp_value);
+}
+
+// Σ_l Â_l y_l (y_l·spread + G_l·width) over l ≤ order.
+double box_numerator(int order, double spread, double width) {
+    double s = 0;
+    for (int l = 0; l <= order; ++l) s += irradiance_factor(l) * band_norm(l) * (band_norm(l) * spread + band_gradient_bound(l) * width);
+    return s;
+}
+
+}  // namespace
+
+bool coarsening_nests(const CellGrid& fine, int k) {
+    if (k < 1) return false;
+    if (fine.cube) return fine.face_size > 0 && fine.face_size % k == 0;
+    return fine.height > 0 && fine.width == 2 * fine.height && fine.height % k == 0;
+}
+
+CellGrid coarsened(const CellGrid& fine, int k) {
+    CellGrid c = fine;
+    if (fine.cube)
+        c.face_size = fine.face_size / k;
+    else
+        c.width = fine.width / k, c.height = fine.height / k;
+    return c;
+}
+
+double band_gradient_bound(int l) { return std::sqrt(l * (l + 1.0) * (2 * l + 1.0) / (8 * pi)); }
+double band_norm(int l) { return std::sqrt((2 * l + 1.0) / (4 * pi)); }
+
+double irradiance_gradient_constant(int order) {
+    double k = 0;
+    for (int l = 1; l <= order; ++l) k += irradiance_factor(l) * band_norm(l) * band_gradient_bound(l);
+    return k;
+}
+
+double irradiance_kernel_max(int order) {
+    double k = 0;
+    for (int l = 0; l <= order; ++l) k += std::abs(irradiance_factor(l)) * (2 * l + 1.0) / (4 * pi);
+    return k;
+}
+
+StorageRounding float_rounding() { return {std::ldexp(1.0, -24) * (1 + 1e-9), 0}; }
+StorageRounding half_rounding() { return {std::ldexp(1.0, -11) * (1 + 1e-9), std::ldexp(1.0, -25)}; }
+
+CoarseGeometry::CoarseGeometry(const CellGrid& fine, int k) : fine_(fine), coarse_(coarsened(fine, k)), k_(k) {
+    if (!fine.cube) {
+        const int rows = coarse_.height;
+        for (int jc = 0; jc < rows; ++jc) {
+            double sum = 0, lo = infinity, hi = 0;
+            for (int r = 0; r < k; ++r) {
+                const double w = latlong_texel_solid_angle(fine.width, fine.height, jc * k + r);
+                sum += w;
+                lo = std::min(lo, w);
+                hi = std::max(hi, w);
+            }
+            const double mean = sum / k;
+            diameter_.push_back(latlong_cell_diameter(pi * jc * k / fine.height, pi * (jc + 1.0) * k / fine.height, 2 * pi * k / fine.width));
+            solid_angle_.push_back(sum * k);
+            spread_.push_back(std::max(hi - mean, mean - lo));
+            largest_.push_back(hi);
+            smallest_.push_back(lo);
+        }
+        return;
+    }
+    const int f = fine.face_size, fc = coarse_.face_size;
+    const std::vector<double> lines = cube_grid_lines(f, CubeGrid::cells);
+    const std::size_t n = static_cast<std::size_t>(fc) * static_cast<std::size_t>(fc);
+    diameter_.resize(n);
+    solid_angle_.assign(n, 0);
+    spread_.resize(n);
+    largest_.assign(n, 0);
+    smallest_.assign(n, infinity);
+    std::vector<double> omega;
+    for (int b = 0; b < fc; ++b) {
+        face_row_solid_angles(lines, b * k, k, omega);
+        for (int a = 0; a < fc; ++a) {
+            const std::size_t t = static_cast<std::size_t>(a) + static_cast<std::size_t>(b) * static_cast<std::size_t>(fc);
+            for (int r = 0; r < k; ++r)
+                for (int x = a * k; x < (a + 1) * k; ++x) {
+                    const double w = omega[static_cast<std::size_t>(r) * static_cast<std::size_t>(f) + static_cast<std::size_t>(x)];
+                    solid_angle_[t] += w;
+                    largest_[t] = std::max(largest_[t], w);
+                    smallest_[t] = std::min(smallest_[t], w);
+                }
+            const double mean = solid_angle_[t] / (static_cast<double>(k) * k);
+            spread_[t] = std::max(largest_[t] - mean, mean - smallest_[t]);
+            diameter_[t] = face_cell_diameter(lines[static_cast<std::size_t>(a * k)], lines[static_cast<std::size_t>((a + 1) * k)],
+                                              lines[static_cast<std::size_t>(b * k)], lines[static_cast<std::size_t>((b + 1) * k)]);
+        }
+    }
+}
+
+double a_priori_bound(const CoarseGeometry& g, CoarseFilter filter, int order, const StorageRounding& rounding) {
+    if (g.factor() == 1 && filter == CoarseFilter::area) return 0;
+    const double kmax = irradiance_kernel_max(order);
+    double worst = 0;
+    const double n = static_cast<double>(g.factor()) * g.factor();
+    for (int t = 0; t < g.texel_count(); ++t) {
+        double s;
+        if (filter == CoarseFilter::area) {
+            s = irradiance_gradient_constant(order) * g.diameter(t) + kmax * rounding.relative;
+        } else {
+            const double mean = g.solid_angle(t) / n;
+            s = (box_numerator(order, g.spread(t), g.diameter(t) * g.largest_fine(t)) + kmax * rounding.relative * mean) / g.smallest_fine(t);
+        }
+        worst = std::max(worst, s);
+    }
+    return 4 * worst;
+}
+
+BoxLevelBound::BoxLevelBound(const CoarseGeometry& g, int order, StorageRounding rounding) : g_(g), order_(order), rounding_(rounding) {}
+
+void BoxLevelBound::add_texel(int t, const float* v, int channels) {
+    const double n = static_cast<double>(g_.factor()) * g_.factor();
+    for (int c = 0; c < 3; ++c) {
+        const double x = v[channels == 3 ? c : 0];
+        if (!std::isfinite(x) || x < 0) {
+            negative_ = true;
+            continue;
+        }
+        spread_sum_[static_cast<std::size_t>(c)] += n * x * g_.spread(t);
+        width_sum_[static_cast<std::size_t>(c)] += n * x * g_.diameter(t) * g_.largest_fine(t);
+        stored_sum_[static_cast<std::size_t>(c)] += g_.solid_angle(t) * x;
+        flux_[static_cast<std::size_t>(c)] += g_.solid_angle(t) * x;
+    }
+}
+
+void BoxLevelBound::add_latlong_band(const RowBand& band) {
+    const int w = g_.coarse().width;
+    const float zero[3] = {0, 0, 0};
+    for (int y = band.first_row; y < band.first_row + band.rows; ++y) {
+        const float* row = band.data + static_cast<std::size_t>(y - band.first_row) * band.row_stride;
+        for (int x = 0; x < w; ++x) {
+            const bool inside = x >= band.first_column && x < band.end_column;
+            add_texel(y, inside ? row + static_cast<std::size_t>(x - band.first_column) * static_cast<std::size_t>(band.channels) : zero,
+                      inside ? band.channels : 3);
+        }
+    }
+}
+
+void BoxLevelBound::add_face_rows(int, const RowBand& band) {
+    const int f = g_.coarse().face_size;
+    for (int y = band.first_row; y < band.first_row + band.rows; ++y) {
+        const float* row = band.data + static_cast<std::size_t>(y - band.first_row) * band.row_stride;
+        for (int x = 0; x < f; ++x) add_texel(x + y * f, row + static_cast<std::size_t>(x) * static_cast<std::size_t>(band.channels), band.channels);
+    }
+}
+
+double BoxLevelBound::relative() const {
+    if (negative_) return infinity;
+    const double kmax = irradiance_kernel_max(order_);
+    double worst = 0;
+    for (std::size_t c = 0; c < 3; ++c) {
+        const double rounding = rounding_.relative * stored_sum_[c] + rounding_.absolute * 4 * pi;
+        const double error = box_numerator(order_, spread_sum_[c], width_sum_[c]) + kmax * rounding;
+        // Ē_full ≥ Ē_coarse − |ΔĒ|, with ΔĒ = Â_0 Y_00 Δc_00 and |Δc_00| ≤ y_0 · spread_sum (+ rounding).
+        const double mean_low = (flux_[c] - spread_sum_[c] - rounding) / 4;
+        if (error == 0) continue;
+        if (!(mean_low > 0)) return infinity;
+        worst = std::max(worst, error / mean_low);
+    }
+    return worst;
+}
+
+AreaDownsampler::AreaDownsampler(const CoarseGeometry& g, int order, NonFiniteOptions nonfinite, LatLongSink latlong_sink, FaceSink face_sink)
+    : g_(g), order_(order), nonfinite_(nonfinite), latlong_sink_(std::move(latlong_sink)), face_sink_(std::move(face_sink)) {}
+
+AreaDownsampler::~AreaDownsampler() = default;
+
+void AreaDownsampler::add_rows(Block& b, int face, const RowBand& band, int fine_width, TexelCensus& census) {
+    const int k = g_.factor();
+    const std::size_t row_floats = static_cast<std::size_t>(fine_width) * 3;
+    for (int y = band.first_row; y < band.first_row + band.rows; ++y) {
+        if (y / k != b.block_row) {
+            if (b.block_row >= 0) flush(b, face);
+            b.block_row = y / k;
+            b.rows.assign(row_floats * static_cast<std::size_t>(k), 0.0f);
+        }
+        const float* src = band.data + static_cast<std::size_t>(y - band.first_row) * band.row_stride;
+        float* dst = b.rows.data() + row_floats * static_cast<std::size_t>(y % k);
+        const int ncols = band.end_column - band.first_column;
+        census.texels += static_cast<std::uint64_t>(std::max(ncols, 0));
+        for (int i = 0; i < ncols; ++i) {
+            const int x = band.first_column + i;
+            for (int c = 0; c < band.channels; ++c) {
+                const float v = src[static_cast<std::size_t>(i) * static_cast<std::size_t>(band.channels) + static_cast<std::size_t>(c)];
+                if (!std::isfinite(v)) {
+                    if (!census.first_nonfinite) census.first_nonfinite = TexelPosition{x, y, c};
+                    ++census.nonfinite;
+                } else if (v < 0) {
+                    ++census.negative;
+                }
+                const float value = policy_value(v, nonfinite_);
+                if (band.channels == 3)
+                    dst[static_cast<std::size_t>(x) * 3 + static_cast<std::size_t>(c)] = value;
+                else
+                    for (int cc = 0; cc < 3; ++cc) dst[static_cast<std::size_t>(x) * 3 + static_cast<std::size_t>(cc)] = value;
+            }
+        }
+    }
+}
+
+void AreaDownsampler::add_latlong_band(const RowBand& band) { add_rows(latlong_, -1, band, g_.fine().width, census_); }
+
+void AreaDownsampler::add_face_rows(int face, const RowBand& band) {
+    add_rows(faces_[static_cast<std::size_t>(face)], face, band, g_.fine().face_size, face_census_[static_cast<std::size_t>(face)]);
+}
+
+void AreaDownsampler::flush(Block& b, int face) {
+    const int k = g_.factor();
+    const bool cube = g_.fine().cube;
+    const int fine_width = cube ? g_.fine().face_size : g_.fine().width;
+    const int coarse_width = cube ? g_.coarse().face_size : g_.coarse().width;
+    const int jc = b.block_row;
+    // ω of each fine texel of the block: per row for a lat-long map, per texel on a face.
+    std::vector<double> omega;
+    if (cube) {
+        face_row_solid_angles(cube_grid_lines(fine_width, CubeGrid::cells), jc * k, k, omega);
+    } else {
+        omega.resize(static_cast<std::size_t>(k) * static_cast<std::size_t>(fine_width));
+        for (int r = 0; r < k; ++r)
+            std::fill_n(omega.begin() + static_cast<std::ptrdiff_t>(r) * fine_width, fine_width,
+                        latlong_texel_solid_angle(g_.fine().width, g_.fine().height, jc * k + r));
+    }
+    out_.assign(static_cast<std::size_t>(coarse_width) * 3, 0.0f);
+    const std::size_t row_floats = static_cast<std::size_t>(fine_width) * 3;
+    for (int xc = 0; xc < coarse_width; ++xc) {
+        const int t = cube ? xc + jc * coarse_width : jc;
+        for (std::size_t c = 0; c < 3; ++c) {
+            double flux = 0, area = 0, absolute = 0;
+            for (int r = 0; r < k; ++r)
+                for (int x = xc * k; x < (xc + 1) * k; ++x) {
+                    const double w = omega[static_cast<std::size_t>(r) * static_cast<std::size_t>(fine_width) + static_cast<std::size_t>(x)];
+                    const double v = b.rows[row_floats * static_cast<std::size_t>(r) + static_cast<std::size_t>(x) * 3 + c];
+                    flux += w * v;
+                    area += w;
+                    absolute += w * std::abs(v);
+                }
+            const double mean = flux / area;
+            double deviation = 0;
+            for (int r = 0; r < k; ++r)
+                for (int x = xc * k; x < (xc + 1) * k; ++x)
+                    deviation += omega[static_cast<std::size_t>(r) * static_cast<std::size_t>(fine_width) + static_cast<std::size_t>(x)] *
+                                 std::abs(b.rows[row_floats * static_cast<std::size_t>(r) + static_cast<std::size_t>(x) * 3 + c] - mean);
+            const float stored = static_cast<float>(mean);
+            out_[static_cast<std::size_t>(xc) * 3 + c] = stored;
+            width_sum_[c] += g_.diameter(t) * std::min(absolute, deviation);
+            stored_sum_[c] += area * std::abs(static_cast<double>(stored));
+            flux_[c] += flux;
+        }
+    }
+    RowBand coarse;
+    coarse.first_row = jc;
+    coarse.rows = 1;
+    coarse.first_column = 0;
+    coarse.end_column = coarse_width;
+    coarse.channels = 3;
+    coarse.row_stride = static_cast<std::size_t>(coarse_width) * 3;
+    coarse.data = out_.data();
+    if (cube)
+        face_sink_(face, coarse);
+    else
+        latlong_sink_(coarse);
+    b.block_row = -1;
+}
+
+void AreaDownsampler::finish() {
+    if (latlong_.block_row >= 0) flush(latlong_, -1);
+    for (int f = 0; f < 6; ++f)
+        if (faces_[static_cast<std::size_t>(f)].block_row >= 0) flush(faces_[static_cast<std::size_t>(f)], f);
+}
+
+double AreaDownsampler::relative() const {
+    const double kappa = irradiance_gradient_constant(order_), kmax = irradiance_kernel_max(order_);
+    const double eps = float_rounding().relative;
+    double worst = 0;
+    for (std::size_t c = 0; c < 3; ++c) {
+        const double error = kappa * width_sum_[c] + kmax * eps * stored_sum_[c];
+        // Ē_full = flux / 4 (the area mean keeps the flux); the double sums round at ~1e-16 a term.
+        const double mean_low = flux_[c] / 4 - 1e-12 * stored_sum_[c];
+        if (error == 0) continue;
+        if (!(mean_low > 0)) return std::numeric_limits<double>::infinity();
+        worst = std::max(worst, error / mean_low);
+    }
+    return worst;
+}
+
+int choose_downsample_factor(const CellGrid& fine, int order, double max_error) {
+    for (int k = 64; k >= 2; k /= 2)
+        if (coarsening_nests(fine, k) && a_priori_bound(CoarseGeometry(fine, k), CoarseFilter::area, order, float_rounding()) <= max_error) return k;
+    return 1;
+}
+
+}  // namespace shprobe
