@@ -375,6 +375,13 @@ TEST(MaxError, BakePicksTheCoarsestDownsampleWithinTheBound) {
         EXPECT_LE(actual_error(r.radiance, full.radiance), m.bound);
         EXPECT_EQ(r.census.texels, full.census.texels);
     }
+    // Any thread count gives the same numbers.
+    BakeOptions two;
+    two.inputs = {path};
+    two.order = order;
+    two.threads = 2;
+    two.max_error = 0.5;
+    EXPECT_EQ(bake(two).radiance, bake_file(path, 0.5).radiance);
     EXPECT_EQ(bake_file(path, 0.05).max_error->factor, 1);
     EXPECT_EQ(bake_file(path, 0.5).max_error->factor, 8);
 }
@@ -468,6 +475,52 @@ TEST(MaxError, LayoutsWithoutABoundStayAtFullResolution) {
     EXPECT_EQ(r.max_error->bound, 0);
     EXPECT_EQ(r.max_error->projected_width, 64);
     ASSERT_FALSE(r.max_error->notes.empty());
+}
+
+}  // namespace
+}  // namespace shprobe
+
+namespace shprobe {
+namespace {
+
+// A horizontal cross (4F x 3F): +Y above +Z; -X, +Z, +X, -Z; -Y below +Z (layout.h), each face filled
+// from the direction through its texels' centres, with a single very bright texel at a face corner.
+Image cross_with_sun(int f) {
+    Image im = test::constant_image(4 * f, 3 * f, 0);
+    const std::array<std::pair<int, int>, 6> at = {{{2, 1}, {0, 1}, {1, 0}, {1, 2}, {1, 1}, {3, 1}}};  // +X -X +Y -Y +Z -Z
+    for (int face = 0; face < 6; ++face)
+        for (int b = 0; b < f; ++b)
+            for (int a = 0; a < f; ++a) {
+                const Vec3 d = test::gl_direction(face, (2 * a + 1.0) / f - 1, (2 * b + 1.0) / f - 1);
+                const int x = at[static_cast<std::size_t>(face)].first * f + a, y = at[static_cast<std::size_t>(face)].second * f + b;
+                im.at(x, y, 0) = static_cast<float>(0.4 + 0.3 * d.y);
+                im.at(x, y, 1) = static_cast<float>(0.5 + 0.3 * d.y);
+                im.at(x, y, 2) = static_cast<float>(0.8 + 0.4 * d.y + 0.1 * d.x);
+            }
+    for (int c = 0; c < 3; ++c) im.at(2 * f, f, c) = 1e6f;  // the top-left corner of +X
+    return im;
+}
+
+TEST(MaxError, CrossIsDownsampledFacePerFaceWithinTheBound) {
+    test::TempDir dir;
+    const std::string path = dir.file("cross.exr");
+    constexpr int face = 64;
+    test::write_image(path, cross_with_sun(face));
+    const BakeResult full = bake_file(path, std::nullopt);
+    ASSERT_EQ(full.source.layout, Layout::hcross);
+    const CellGrid grid{true, 0, 0, face};
+    for (double e : {0.3, 1.0}) {
+        SCOPED_TRACE("--max-error " + std::to_string(e));
+        const BakeResult r = bake_file(path, e);
+        const MaxErrorReport& m = *r.max_error;
+        ASSERT_EQ(m.strategy, "downsample");
+        EXPECT_EQ(m.factor, choose_downsample_factor(grid, order, e));
+        EXPECT_EQ(m.projected_width, face / m.factor);
+        EXPECT_EQ(r.source.face_size, face);
+        EXPECT_LE(m.bound, e);
+        EXPECT_LE(actual_error(r.radiance, full.radiance), m.bound);
+        EXPECT_EQ(r.census.texels, full.census.texels);
+    }
 }
 
 }  // namespace
