@@ -509,7 +509,8 @@ TEST(MaxError, CrossIsDownsampledFacePerFaceWithinTheBound) {
     const BakeResult full = bake_file(path, std::nullopt);
     ASSERT_EQ(full.source.layout, Layout::hcross);
     const CellGrid grid{true, 0, 0, face};
-    for (double e : {0.3, 1.0}) {
+    // A priori about 0.37 k on 64² faces: x2 and x4.
+    for (double e : {0.5, 1.0}) {
         SCOPED_TRACE("--max-error " + std::to_string(e));
         const BakeResult r = bake_file(path, e);
         const MaxErrorReport& m = *r.max_error;
@@ -521,6 +522,31 @@ TEST(MaxError, CrossIsDownsampledFacePerFaceWithinTheBound) {
         EXPECT_LE(actual_error(r.radiance, full.radiance), m.bound);
         EXPECT_EQ(r.census.texels, full.census.texels);
     }
+}
+
+
+TEST(MaxError, FaceFilesAreDownsampledWithinTheBound) {
+    test::TempDir dir;
+    constexpr int face = 32;
+    const Image cross = cross_with_sun(face);
+    const std::array<std::pair<int, int>, 6> at = {{{2, 1}, {0, 1}, {1, 0}, {1, 2}, {1, 1}, {3, 1}}};
+    const std::array<const char*, 6> names = {"px", "nx", "py", "ny", "pz", "nz"};
+    for (int f = 0; f < 6; ++f) {
+        Image im = test::constant_image(face, face, 0);
+        for (int b = 0; b < face; ++b)
+            for (int a = 0; a < face; ++a)
+                for (int c = 0; c < 3; ++c)
+                    im.at(a, b, c) = cross.at(at[static_cast<std::size_t>(f)].first * face + a, at[static_cast<std::size_t>(f)].second * face + b, c);
+        test::write_image(dir.file(std::string("sky_") + names[static_cast<std::size_t>(f)] + ".exr"), im);
+    }
+    const std::string pattern = dir.file("sky_{face}.exr");
+    const BakeResult full = bake_file(pattern, std::nullopt);
+    const BakeResult r = bake_file(pattern, 1.0);
+    const MaxErrorReport& m = *r.max_error;
+    ASSERT_EQ(m.strategy, "downsample");
+    EXPECT_EQ(m.factor, choose_downsample_factor(CellGrid{true, 0, 0, face}, order, 1.0));
+    EXPECT_LE(actual_error(r.radiance, full.radiance), m.bound);
+    EXPECT_EQ(r.source.files.size(), 6u);
 }
 
 }  // namespace
