@@ -549,5 +549,32 @@ TEST(MaxError, FaceFilesAreDownsampledWithinTheBound) {
     EXPECT_EQ(r.source.files.size(), 6u);
 }
 
+
+TEST(MaxError, NegativeTexelsThatBreakTheBoundFallBackToFullResolution) {
+    test::TempDir dir;
+    const std::string path = dir.file("signed.exr");
+    Image map = test::sky(256, 128);
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<float> u(-1.5f, 1.0f);
+    for (float& v : map.texels) v = u(rng);  // mean irradiance near zero: no useful relative bound
+    test::write_image(path, map);
+    BakeOptions o;
+    o.inputs = {path};
+    o.threads = 1;
+    o.max_error = 0.5;
+    std::vector<std::string> warnings;
+    o.warning = [&](const std::string& w) { warnings.push_back(w); };
+    const BakeResult r = bake(o);
+    ASSERT_TRUE(r.max_error);
+    EXPECT_EQ(r.max_error->strategy, "full");
+    EXPECT_EQ(r.max_error->bound, 0);
+    ASSERT_FALSE(r.max_error->notes.empty());
+    EXPECT_NE(r.max_error->notes.back().find("negative texels"), std::string::npos);
+    ASSERT_FALSE(warnings.empty());
+    BakeOptions plain = o;
+    plain.max_error.reset();
+    EXPECT_EQ(r.radiance, bake(plain).radiance);
+}
+
 }  // namespace
 }  // namespace shprobe
