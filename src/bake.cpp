@@ -662,23 +662,19 @@ Projection bake_at_full_resolution(const Context& ctx, ImageSource& source, cons
     return bake_disc(ctx, source, fc, desc);
 }
 
-// The MIP levels of the file that are exact 2^l-fold box coarsenings of level 0 in the bound's sense:
-// each halves the size exactly, nests (face size divisible), and has a whole data window.
-int usable_mip_levels(const Context& ctx, const ImageInfo& info, const CellGrid& grid) {
+// The MIP levels that may be exact 2^l-fold box coarsenings of level 0 in the bound's sense: half or
+// float data, and the coarsening nests (face size divisible). Each level's size is checked when it is
+// opened (each must be exactly 2^-l of level 0, with a whole data window).
+int candidate_mip_levels(const ImageInfo& info, const CellGrid& grid) {
     if (info.mip_levels < 2 || (info.pixel_type != "half" && info.pixel_type != "float")) return 0;
-    int usable = 0;
-    for (int level = 1; level < info.mip_levels && level <= 30; ++level) {
-        const int k = 1 << level;
-        if (!coarsening_nests(grid, k)) break;
-        ReadOptions ro = ctx.read;
-        ro.mip_level = level;
-        const ImageInfo li = ImageSource::open(info.path, ro)->info();
-        if (li.width * k != info.width || li.height * k != info.height || li.data_x != 0 || li.data_y != 0 || li.data_width != li.width ||
-            li.data_height != li.height)
-            break;
-        usable = level;
-    }
-    return usable;
+    int levels = 0;
+    while (levels + 1 < info.mip_levels && levels + 1 <= 30 && coarsening_nests(grid, 1 << (levels + 1))) ++levels;
+    return levels;
+}
+
+bool exact_level(const ImageInfo& level, const ImageInfo& full, int k) {
+    return level.width * k == full.width && level.height * k == full.height && level.data_x == 0 && level.data_y == 0 &&
+           level.data_width == level.width && level.data_height == level.height;
 }
 
 // --max-error for one image file (see max_error.h and the man page, MAX ERROR).
@@ -693,7 +689,7 @@ Projection bake_within_error(const Context& ctx, ImageSource& source, const File
                             (info.envmap.empty() ? std::string() : " (OpenEXR envmap " + info.envmap + ")") + " layout: full resolution");
         return bake_at_full_resolution(ctx, source, fc, desc);
     }
-    const int levels = usable_mip_levels(ctx, info, *grid);
+    const int levels = candidate_mip_levels(info, *grid);
     if (levels > 0) {
         const StorageRounding rounding = info.pixel_type == "half" ? half_rounding() : float_rounding();
         int a_priori_level = 0;
@@ -711,6 +707,12 @@ Projection bake_within_error(const Context& ctx, ImageSource& source, const File
             ReadOptions ro = ctx.read;
             ro.mip_level = level;
             std::unique_ptr<ImageSource> level_source = ImageSource::open(info.path, ro);
+            if (!exact_level(level_source->info(), info, 1 << level)) {
+                rep.notes.push_back("MIP level " + std::to_string(level) + " is " + std::to_string(level_source->info().width) + "x" +
+                                    std::to_string(level_source->info().height) + ", not an exact 1/" + std::to_string(1 << level) +
+                                    " of the map: not used");
+                continue;
+            }
             SourceDescription attempt = desc;
             Projection p = bake_at_full_resolution(local, *level_source, fc, attempt);
             MaxErrorAttempt tried{level, 1 << level, c.box->relative(), false};
@@ -720,7 +722,7 @@ Projection bake_within_error(const Context& ctx, ImageSource& source, const File
                                         " has negative (or non-finite) texels, so the map has some: no bound from its levels; full resolution";
                 if (ctx.options.warning) ctx.options.warning(quote(info.path) + ": " + why);
                 rep.notes.push_back(why);
-                break;
+                return bake_at_full_resolution(ctx, source, fc, desc);
             }
             const bool accept = tried.data_bound <= limit || level == a_priori_level;
             tried.accepted = accept;
@@ -739,8 +741,7 @@ Projection bake_within_error(const Context& ctx, ImageSource& source, const File
             if (grid->cube) desc.face_size = grid->face_size;
             return p;
         }
-        if (rep.notes.empty())
-            rep.notes.push_back("no MIP level has a bound <= " + format_number(limit) + ": full resolution (level 0)");
+        rep.notes.push_back("no MIP level has a bound <= " + format_number(limit) + ": full resolution (level 0)");
         return bake_at_full_resolution(ctx, source, fc, desc);
     }
     if (info.mip_levels > 1)
