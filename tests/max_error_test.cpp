@@ -147,7 +147,7 @@ Measured box_latlong(const Image& map, int k) {
 
 TEST(MaxError, AreaDownsampleBoundHoldsOnLatLongMaps) {
     for (const Case& c : latlong_cases())
-        for (int k = 2; k <= 32; k *= 2) {
+        for (int k = 2; k <= 64; k *= 2) {
             const Measured m = area_latlong(c.map, k);
             SCOPED_TRACE(c.name + ", x" + std::to_string(k));
             EXPECT_GE(m.data, m.actual);
@@ -176,7 +176,7 @@ TEST(MaxError, DataBoundIsNotAbsurdlyLooseOnASmoothSky) {
 
 TEST(MaxError, BoxMipBoundHoldsOnLatLongMaps) {
     for (const Case& c : latlong_cases())
-        for (int k = 2; k <= 32; k *= 2) {
+        for (int k = 2; k <= 64; k *= 2) {
             const Measured m = box_latlong(c.map, k);
             SCOPED_TRACE(c.name + ", x" + std::to_string(k));
             EXPECT_GE(m.data, m.actual);
