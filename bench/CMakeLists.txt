@@ -5,3 +5,6 @@ target_link_libraries(bench_projection PRIVATE shprobe::shprobe benchmark::bench
 
 add_executable(bench_bake bench_bake.cpp)
 target_link_libraries(bench_bake PRIVATE shprobe::shprobe OpenImageIO::OpenImageIO)
+
+add_executable(bench_lights bench_lights.cpp)
+target_link_libraries(bench_lights PRIVATE shprobe::shprobe benchmark::benchmark)

@@ -5,7 +5,7 @@
 //   decode: ImageInput::open + read_image of R, G, B as float (what any tool must do at least);
 //   bands:  shprobe's streaming reader alone, every band decoded and dropped (the floor for bake);
 //   bake:   shprobe::bake() with default options (order 2, truncation estimate, every core).
-// Prints a markdown table and writes CSV to the path given by --csv.
+// Prints a markdown table and writes CSV to the path given by --csv. --generate only writes the maps.
 #include <shprobe/bake.h>
 #include <shprobe/latlong.h>
 
@@ -92,6 +92,7 @@ double median(std::vector<double> v) {
 int main(int argc, char** argv) {
     std::string dir = "bench-maps", csv;
     int runs = 5;
+    bool generate_only = false;
     std::vector<int> heights = {2048};
     for (int i = 1; i < argc; ++i) {
         const std::string a = argv[i];
@@ -99,8 +100,9 @@ int main(int argc, char** argv) {
         else if (a == "--csv" && i + 1 < argc) csv = argv[++i];
         else if (a == "--runs" && i + 1 < argc) runs = std::atoi(argv[++i]);
         else if (a == "--large") heights = {2048, 4096};
+        else if (a == "--generate") generate_only = true;
         else {
-            std::fprintf(stderr, "usage: bench_bake [--dir DIR] [--csv FILE] [--runs N] [--large]\n");
+            std::fprintf(stderr, "usage: bench_bake [--dir DIR] [--csv FILE] [--runs N] [--large] [--generate]\n");
             return 2;
         }
     }
@@ -112,7 +114,7 @@ int main(int argc, char** argv) {
         const char* compression;
     };
     const Kind kinds[] = {{"half ZIP EXR", "exr", "half", "zip"}, {"float PIZ EXR", "exr", "float", "piz"}, {"Radiance .hdr", "hdr", "float", ""}};
-    std::printf("| map | size | decode (s) | bands (s) | bake (s) | bake / decode | bake / bands |\n|---|---|---|---|---|---|---|\n");
+    if (!generate_only) std::printf("| map | size | decode (s) | bands (s) | bake (s) | bake / decode | bake / bands |\n|---|---|---|---|---|---|---|\n");
     std::ofstream out_csv;
     if (!csv.empty()) {
         out_csv.open(csv);
@@ -124,6 +126,7 @@ int main(int argc, char** argv) {
             const std::string path = dir + "/sky_" + std::to_string(w) + "x" + std::to_string(h) + "_" + k.type + "_" +
                                      (k.compression[0] ? k.compression : "rle") + "." + k.ext;
             if (!std::filesystem::exists(path)) write_sky(path, w, h, k.type, k.compression);
+            if (generate_only) continue;
             std::vector<double> d, s, b;
             decode(path);  // warm the page cache
             for (int r = 0; r < runs; ++r) {

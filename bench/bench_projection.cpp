@@ -1,19 +1,44 @@
-// The projection kernel on in-memory float rows: texels per second against order and threads.
+// The projection on in-memory float rows: texels per second against order and threads.
+//
+//   RowKernel/N          the row kernel alone on one core (geometry built once, outside the loop);
+//   Geometry/N           the exact texel-integral tables of a 4096×2048 map (LatLongGeometry);
+//   Projector/N/T        the whole LatLongProjector on a 4096×2048 map, as a bake uses it: built inside
+//                        the timed loop (geometry, T − 1 worker threads), fed bands of the height the
+//                        bake's reader hands out (8 MiB of float RGB: 160 rows), compensated row sums,
+//                        result(). T is the number of threads that project: the caller plus T − 1
+//                        workers (T = 1: the caller alone). The same work on any T.
+//
+// After the runs it prints a table of Projector/N/T in Mtexel/s with the speed-up of 2 threads over 1
+// (and writes it to --table FILE as markdown).
 #include <shprobe/bake.h>
 #include <shprobe/projection.h>
 
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <map>
 #include <random>
+#include <string>
+#include <utility>
 #include <vector>
 
 namespace {
+
+constexpr int map_width = 4096, map_height = 2048;
 
 std::vector<float> random_map(int w, int h) {
     std::vector<float> px(static_cast<std::size_t>(w) * h * 3);
     std::mt19937 rng(1);
     std::uniform_real_distribution<float> u(0, 4);
     for (float& v : px) v = u(rng);
+    return px;
+}
+
+const std::vector<float>& shared_map() {
+    static const std::vector<float> px = random_map(map_width, map_height);
     return px;
 }
 
@@ -28,21 +53,23 @@ shprobe::RowBand band_of(const std::vector<float>& px, int w, int first, int row
     return b;
 }
 
-// One core: the row kernel alone over a 4096-wide map's rows (geometry built once, outside the loop).
+// The rows of a band of the bake's reader for a float RGB map of width w (ReadOptions::band_bytes,
+// a multiple of 32 rows: PIZ's chunk).
+int bake_band_rows(int w) {
+    const std::size_t rows = shprobe::ReadOptions{}.band_bytes / (static_cast<std::size_t>(w) * 3 * sizeof(float));
+    return std::max(32, static_cast<int>(rows / 32 * 32));
+}
+
 void RowKernel(benchmark::State& state) {
     const int order = static_cast<int>(state.range(0));
-    const int w = 4096, h = 64;
+    const int w = map_width, h = 64;
     const std::vector<float> px = random_map(w, h);
-    const shprobe::LatLongGeometry geo(w, 2048, order);
+    const shprobe::LatLongGeometry geo(w, map_height, order);
     shprobe::RowKernel kernel(geo);
     std::vector<double> out(static_cast<std::size_t>(3 * shprobe::coefficient_count(order)));
     const shprobe::RowBand band = band_of(px, w, 0, h);
     for (auto _ : state) {
-        for (int r = 0; r < h; ++r) {
-            shprobe::RowBand b = band;
-            b.first_row = 0;
-            kernel.project_row(b, r, {}, out.data());
-        }
+        for (int r = 0; r < h; ++r) kernel.project_row(band, r, {}, out.data());
         benchmark::DoNotOptimize(out.data());
     }
     state.SetItemsProcessed(state.iterations() * static_cast<int64_t>(w) * h);
@@ -51,21 +78,74 @@ void RowKernel(benchmark::State& state) {
 }
 BENCHMARK(RowKernel)->DenseRange(1, 8)->Arg(16)->Unit(benchmark::kMillisecond);
 
-// The whole projector (workers, compensated row sums) on a 4096×2048 map held in memory.
+void Geometry(benchmark::State& state) {
+    const int order = static_cast<int>(state.range(0));
+    for (auto _ : state) {
+        const shprobe::LatLongGeometry geo(map_width, map_height, order);
+        benchmark::DoNotOptimize(geo.row_factor(map_height - 1, order, order));
+    }
+}
+BENCHMARK(Geometry)->Arg(2)->Arg(8)->Unit(benchmark::kMillisecond);
+
 void Projector(benchmark::State& state) {
     const int order = static_cast<int>(state.range(0));
-    const int workers = static_cast<int>(state.range(1));
-    const int w = 4096, h = 2048;
-    static const std::vector<float> px = random_map(w, h);
+    const int threads = static_cast<int>(state.range(1));
+    const int w = map_width, h = map_height, rows = bake_band_rows(w);
+    const std::vector<float>& px = shared_map();
     for (auto _ : state) {
-        shprobe::LatLongProjector p(w, h, order, workers);
-        for (int y = 0; y < h; y += 64) p.submit(band_of(px, w, y, 64));
+        shprobe::LatLongProjector p(w, h, order, threads - 1);
+        for (int y = 0; y < h; y += rows) p.submit(band_of(px, w, y, std::min(rows, h - y)));
         benchmark::DoNotOptimize(p.result());
     }
     state.counters["Mtexel/s"] = benchmark::Counter(static_cast<double>(w) * h * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(Projector)->Args({2, 0})->Args({2, 1})->Args({2, 2})->Args({8, 0})->Args({8, 2})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(Projector)->ArgsProduct({benchmark::CreateDenseRange(1, 8, 1), {1, 2}})->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// Collects the Projector runs (wall-clock seconds per iteration) while the console reporter prints.
+class TableReporter : public benchmark::ConsoleReporter {
+public:
+    std::map<std::pair<int, int>, double> seconds;  // (order, threads) → s per map
+    void ReportRuns(const std::vector<Run>& runs) override {
+        ConsoleReporter::ReportRuns(runs);
+        for (const Run& r : runs) {
+            const std::string name = r.benchmark_name();
+            int order = 0, threads = 0;
+            if (r.run_type == Run::RT_Iteration && std::sscanf(name.c_str(), "Projector/%d/%d", &order, &threads) == 2)
+                seconds[{order, threads}] = r.GetAdjustedRealTime() * 1e-3;  // the unit is ms
+        }
+    }
+};
 
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+    std::string table_path;
+    std::vector<char*> args;
+    for (int i = 0; i < argc; ++i) {
+        if (std::strncmp(argv[i], "--table=", 8) == 0)
+            table_path = argv[i] + 8;
+        else
+            args.push_back(argv[i]);
+    }
+    int n = static_cast<int>(args.size());
+    benchmark::Initialize(&n, args.data());
+    TableReporter reporter;
+    benchmark::RunSpecifiedBenchmarks(&reporter);
+    benchmark::Shutdown();
+    if (reporter.seconds.empty()) return 0;
+
+    const double mtexels = static_cast<double>(map_width) * map_height * 1e-6;
+    std::string table = "| order | 1 thread (Mtexel/s) | 2 threads (Mtexel/s) | speed-up |\n|---|---|---|---|\n";
+    for (int order = 1; order <= 8; ++order) {
+        const auto one = reporter.seconds.find({order, 1}), two = reporter.seconds.find({order, 2});
+        if (one == reporter.seconds.end() || two == reporter.seconds.end()) continue;
+        char line[160];
+        std::snprintf(line, sizeof line, "| %d | %.0f | %.0f | %.2f |\n", order, mtexels / one->second, mtexels / two->second,
+                      one->second / two->second);
+        table += line;
+    }
+    std::printf("\nProjector, %dx%d map, bands of %d rows (threads = the caller + threads - 1 workers):\n%s", map_width, map_height,
+                bake_band_rows(map_width), table.c_str());
+    if (!table_path.empty()) std::ofstream(table_path) << table;
+    return 0;
+}

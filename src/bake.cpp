@@ -70,7 +70,7 @@ SHCoefficients to_output_frame(const SHCoefficients& pole_frame, const FrameOpti
 
 SHCoefficients project_latlong(const float* rgb, int width, int height, int order, int threads, const FrameOptions& frame,
                                LatLongConvention convention) {
-    LatLongProjector projector(width, height, order, threads > 1 ? threads : 0, {NonFinitePolicy::error, 0}, convention);
+    LatLongProjector projector(width, height, order, std::max(0, threads - 1), {NonFinitePolicy::error, 0}, convention);
     RowBand band;
     band.first_row = 0;
     band.rows = height;
@@ -256,6 +256,19 @@ void check_cancelled(const Context& ctx, const std::string& path) {
     if (ctx.options.cancelled && ctx.options.cancelled()) throw Error(ExitCode::interrupted, "bake: " + quote(path) + ": interrupted");
 }
 
+// Tells (-v) what the reader decoded: the channels used of those in the file and the bytes of float
+// texels handed out, counted band by band (other channels are never converted; an OpenEXR codec
+// still inflates every channel of a compressed chunk, a cost shprobe cannot skip).
+void note_decoded(const Context& ctx, const ImageInfo& info, std::uint64_t floats) {
+    if (!ctx.options.note) return;
+    std::string used;
+    for (const std::string& c : info.channels_used) used += (used.empty() ? "" : ", ") + c;
+    char mib[32];
+    std::snprintf(mib, sizeof mib, "%.1f", static_cast<double>(floats) * sizeof(float) / 1048576.0);
+    ctx.options.note("read: " + quote(info.path) + ": channels " + used + " of the file's " + std::to_string(info.file_channels.size()) + ": " +
+                     mib + " MiB of float texels decoded");
+}
+
 void fail_nonfinite(const std::string& path, std::uint64_t count, const std::string& where) {
     throw_bad_input("read: " + quote(path) + ": " + std::to_string(count) + " non-finite texel value(s) (NaN or infinity), the first at texel " +
                     where + "; use --nonfinite zero or --nonfinite clamp=V to bake anyway");
@@ -269,14 +282,17 @@ Projection stream_bands(const Context& ctx, ImageSource& source, const FileColou
                         const std::function<void(const RowBand&)>& to_grid = nullptr) {
     const ImageInfo& info = source.info();
     const int bands = source.band_count();
+    std::uint64_t decoded = 0;
     for (int k = 0; k < bands; ++k) {
         check_cancelled(ctx, info.path);
         const RowBand band = to_working_space(fc, source.read_band(k, buffers[static_cast<std::size_t>(k % 2)]), buffers, k);
+        decoded += buffers[static_cast<std::size_t>(k % 2)].size();
         if (to_grid) to_grid(band);
         projector.submit(band);
         if (ctx.options.progress) ctx.options.progress(static_cast<double>(k + 1) / bands);
     }
     Projection p = projector.result();
+    note_decoded(ctx, info, decoded);
     if (p.census.nonfinite > 0 && ctx.options.nonfinite.policy == NonFinitePolicy::error)
         fail_nonfinite(info.path, p.census.nonfinite, texel_name(*p.census.first_nonfinite, info.channels_used));
     return p;
@@ -332,9 +348,11 @@ Projection bake_cube_image(const Context& ctx, ImageSource& source, const FileCo
     }
     Pipeline pipeline(ctx.threads > 1);
     const int bands = source.band_count();
+    std::uint64_t decoded = 0;
     for (int k = 0; k < bands; ++k) {
         check_cancelled(ctx, info.path);
         const RowBand band = to_working_space(fc, source.read_band(k, buffers[static_cast<std::size_t>(k % 2)]), buffers, k);
+        decoded += buffers[static_cast<std::size_t>(k % 2)].size();
         if (grid_rows)
             for (int y = band.first_row; y < band.first_row + band.rows; ++y)
                 for (const FaceRegion& r : arr.faces) {
@@ -378,6 +396,7 @@ Projection bake_cube_image(const Context& ctx, ImageSource& source, const FileCo
         if (ctx.options.progress) ctx.options.progress(static_cast<double>(k + 1) / bands);
     }
     pipeline.wait();
+    note_decoded(ctx, info, decoded);
     Projection p = projector.result();
     if (p.census.nonfinite > 0 && ctx.options.nonfinite.policy == NonFinitePolicy::error) {
         std::optional<TexelPosition> first;
@@ -666,26 +685,10 @@ BakeResult bake(const BakeOptions& options) {
     SHCoefficients& full = projection.pole_frame;
     if (scene) {
         LightsReport report;
-        report.ranking = rank_lights(*scene, options.importance_c1, options.importance_c2, options.keep);
-        const double y00 = 0.5 / std::sqrt(std::numbers::pi);
-        for (const Light& l : scene->lights) {
-            if (report.ranking[static_cast<std::size_t>(l.index)].kept) {
-                report.mean_irradiance.push_back({0, 0, 0});
-                continue;
-            }
-            const SHCoefficients c = project_light(l, scene->probe_position, full.order);
-            // Finite fields can still overflow (an intensity near 1e308, a point light 1e-200 away):
-            // a result with a non-finite coefficient would be written as null and never read back.
-            if (!all_finite(c))
-                throw_bad_input("lights: " + quote(scene->path) + ": /lights/" + std::to_string(l.index) + ": " + overflow_message);
-            for (std::size_t i = 0; i < c.values.size(); ++i)
-                for (std::size_t ch = 0; ch < 3; ++ch) full.values[i][ch] += c.values[i][ch];
-            report.mean_irradiance.push_back({irradiance_factor(0) * c.values[0][0] * y00, irradiance_factor(0) * c.values[0][1] * y00,
-                                              irradiance_factor(0) * c.values[0][2] * y00});
-        }
-        for (const RGB& v : full.values)
-            if (!std::isfinite(v[0] + v[1] + v[2]))
-                throw_bad_input("lights: " + quote(*options.lights) + ": the lights together overflow a double in the coefficients");
+        FoldedLights folded = fold_lights(*scene, std::move(full), options.importance_c1, options.importance_c2, options.keep);
+        full = std::move(folded.coefficients);
+        report.ranking = std::move(folded.ranking);
+        report.mean_irradiance = std::move(folded.mean_irradiance);
         report.scene = std::move(*scene);
         result.lights = std::move(report);
     }

@@ -946,7 +946,7 @@ struct DiscProjector::Impl {
     int ncoef3;
     std::vector<detail::CompensatedSum> sums;
     TexelCensus census;
-    std::vector<DiscRowKernel> kernels;  // one per worker (or one for the caller)
+    std::vector<DiscRowKernel> kernels;  // one per worker, and one for the caller
     detail::RowPool pool;                // last: destroyed (drained) before the kernels it calls
 
     Impl(int size, int order, DiscMapping mapping, int nworkers, NonFiniteOptions nf)

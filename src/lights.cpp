@@ -335,4 +335,32 @@ std::vector<RankedLight> rank_lights(const LightScene& scene, double c1, double 
     return r;
 }
 
+FoldedLights fold_lights(const LightScene& scene, SHCoefficients base, double c1, double c2, int keep) {
+    FoldedLights f;
+    f.ranking = rank_lights(scene, c1, c2, keep);
+    f.mean_irradiance.reserve(scene.lights.size());
+    const double a0 = irradiance_factor(0), y00 = 0.5 / std::sqrt(pi);  // E_00 · Y00 is the mean irradiance
+    for (const Light& l : scene.lights) {
+        if (f.ranking[static_cast<std::size_t>(l.index)].kept) {
+            f.mean_irradiance.push_back({0, 0, 0});
+            continue;
+        }
+        const SHCoefficients c = project_light(l, scene.probe_position, base.order);
+        // Finite fields can still overflow (an intensity near 1e308, a point light 1e-200 away): a
+        // result with a non-finite coefficient would be written as null and never read back.
+        for (const RGB& v : c.values)
+            if (!std::isfinite(v[0] + v[1] + v[2]))
+                throw_bad_input("lights: " + quote(scene.path) + ": /lights/" + std::to_string(l.index) +
+                                ": the SH coefficients (radiance, or irradiance = A_l * radiance) overflow a double; an intensity or "
+                                "colour is too large, or a light too close to the probe");
+        for (std::size_t i = 0; i < c.values.size(); ++i)
+            for (std::size_t ch = 0; ch < 3; ++ch) base.values[i][ch] += c.values[i][ch];
+        f.mean_irradiance.push_back({a0 * c.values[0][0] * y00, a0 * c.values[0][1] * y00, a0 * c.values[0][2] * y00});
+    }
+    for (const RGB& v : base.values)
+        if (!std::isfinite(v[0] + v[1] + v[2])) throw_bad_input("lights: " + quote(scene.path) + ": the lights together overflow a double in the coefficients");
+    f.coefficients = std::move(base);
+    return f;
+}
+
 }  // namespace shprobe

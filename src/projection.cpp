@@ -286,7 +286,7 @@ struct LatLongProjector::Impl {
     int ncoef3;
     std::vector<detail::CompensatedSum> sums;
     TexelCensus census;
-    std::vector<RowKernel> kernels;  // one per worker (or one for the caller)
+    std::vector<RowKernel> kernels;  // one per worker, and one for the caller
     detail::RowPool pool;            // last: destroyed (drained) before the kernels it calls
 
     Impl(int w, int h, int order, int nworkers, NonFiniteOptions nf, LatLongConvention convention)

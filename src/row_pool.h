@@ -32,11 +32,15 @@ struct CompensatedSum {
     double value() const { return sum + compensation; }
 };
 
-// Runs `row(worker, i, out)` for i = 0 … rows−1 of a band on `workers` threads (0: on the caller), each
+// Runs `row(worker, i, out)` for i = 0 … rows−1 of a band on `workers` threads and on the caller, each
 // row writing `values_per_row` doubles; wait() hands the rows to `consume` in row order. At most one
-// band is in flight. A worker joins a band only while it is accepting; wait() closes it once every row
-// is done and no worker is inside it, and the destructor drains a band still in flight (an exception
-// unwinding the caller), so no worker ever touches memory the caller has released.
+// band is in flight. The caller is never idle while a band it waits for has rows left: wait() takes
+// rows from the same counter as the workers (with 0 workers, submit() runs them all), so T threads
+// in all means T − 1 workers. Rows are claimed one at a time from an atomic counter, whoever claims
+// them; a row's result never depends on who computed it. A worker joins a band only while it is
+// accepting; wait() closes it once every row is done and no worker is inside it, and the destructor
+// drains a band still in flight (an exception unwinding the caller), so no worker ever touches memory
+// the caller has released.
 class RowPool {
 public:
     using RowFunction = std::function<TexelCensus(int worker, int row, double* out)>;
@@ -57,8 +61,8 @@ public:
     RowPool(const RowPool&) = delete;
     RowPool& operator=(const RowPool&) = delete;
 
-    // Kernels are indexed by worker: max(1, workers) of them.
-    int kernel_count() const { return std::max<int>(1, static_cast<int>(threads_.size())); }
+    // Kernels are indexed by thread: workers 0 … workers−1, then the caller (index `workers`).
+    int kernel_count() const { return static_cast<int>(threads_.size()) + 1; }
 
     void submit(int rows, RowFunction row) {
         if (in_flight_) throw Error(ExitCode::internal, "RowPool: a band is already in flight");
@@ -70,7 +74,7 @@ public:
         rows_done_ = 0;
         in_flight_ = true;
         if (threads_.empty()) {
-            rows_done_ = run_rows(0);
+            rows_done_ = run_rows(caller_index());
             return;
         }
         {
@@ -85,7 +89,9 @@ public:
     void wait(Consume&& consume) {
         if (!in_flight_) return;
         if (!threads_.empty()) {
+            const int done = run_rows(caller_index());  // the rows no worker has claimed yet
             std::unique_lock lock(mutex_);
+            rows_done_ += done;
             work_done_.wait(lock, [&] { return busy_ == 0 && (rows_done_ >= rows_ || failure_); });
             accepting_ = false;
         }
@@ -96,6 +102,8 @@ public:
     }
 
 private:
+    int caller_index() const { return static_cast<int>(threads_.size()); }
+
     int run_rows(int worker) {
         int done = 0;
         try {

@@ -6,6 +6,7 @@
 #include <numbers>
 #include <ostream>
 #include <utility>
+#include <vector>
 
 namespace shprobe {
 
@@ -58,21 +59,50 @@ std::ostream& operator<<(std::ostream& os, const SHCoefficients& c) {
 //     q_00 = 1/√(4π),  q_mm = √((2m+1)/(2m)) q_{m−1,m−1},  q_{m+1,m} = √(2m+3) z q_mm,
 //     q_lm = a_lm (z q_{l−1,m} − b_lm q_{l−2,m}),
 //     a_lm = √((4l²−1)/(l²−m²)),  b_lm = √(((l−1)²−m²)/(4(l−1)²−1)).
+namespace {
+
+// The recurrences' constants up to the largest order eval_basis accepts, computed once with the very
+// expressions the recurrence would evaluate (so the polynomials keep every bit): they cost two square
+// roots and two divisions per term, five times the rest of the recurrence.
+struct LegendreConstants {
+    static constexpr int orders = max_order + 9;
+    std::vector<double> qmm, first, a, b;  // q_mm; √(2m+3); a_lm, b_lm at zonal_index(l, m)
+    LegendreConstants() : qmm(orders), first(orders), a(zonal_index(orders, 0)), b(a.size()) {
+        double q = 0.5 / std::sqrt(std::numbers::pi);
+        for (int m = 0; m < orders; ++m) {
+            if (m > 0) q *= std::sqrt((2.0 * m + 1.0) / (2.0 * m));
+            qmm[static_cast<std::size_t>(m)] = q;
+            first[static_cast<std::size_t>(m)] = std::sqrt(2.0 * m + 3.0);
+            for (int l = m + 2; l < orders; ++l) {
+                const double ll = l, mm = m;
+                a[static_cast<std::size_t>(zonal_index(l, m))] = std::sqrt((4 * ll * ll - 1) / (ll * ll - mm * mm));
+                b[static_cast<std::size_t>(zonal_index(l, m))] = std::sqrt(((ll - 1) * (ll - 1) - mm * mm) / (4 * (ll - 1) * (ll - 1) - 1));
+            }
+        }
+    }
+};
+
+const LegendreConstants& legendre_constants() {
+    static const LegendreConstants k;
+    return k;
+}
+
+}  // namespace
+
 void legendre_polynomials(int order, double z, double* out) {
-    double qmm = 0.5 / std::sqrt(std::numbers::pi);
+    const LegendreConstants& k = legendre_constants();
+    if (order >= LegendreConstants::orders) throw Error(ExitCode::internal, "legendre_polynomials: order out of range");
     for (int m = 0; m <= order; ++m) {
-        if (m > 0) qmm *= std::sqrt((2.0 * m + 1.0) / (2.0 * m));
+        const double qmm = k.qmm[static_cast<std::size_t>(m)];
         double q_prev2 = 0, q_prev = qmm;
         out[zonal_index(m, m)] = qmm;
         for (int l = m + 1; l <= order; ++l) {
             double q;
             if (l == m + 1) {
-                q = std::sqrt(2.0 * m + 3.0) * z * qmm;
+                q = k.first[static_cast<std::size_t>(m)] * z * qmm;
             } else {
-                const double ll = l, mm = m;
-                const double a = std::sqrt((4 * ll * ll - 1) / (ll * ll - mm * mm));
-                const double b = std::sqrt(((ll - 1) * (ll - 1) - mm * mm) / (4 * (ll - 1) * (ll - 1) - 1));
-                q = a * (z * q_prev - b * q_prev2);
+                const std::size_t i = static_cast<std::size_t>(zonal_index(l, m));
+                q = k.a[i] * (z * q_prev - k.b[i] * q_prev2);
             }
             q_prev2 = q_prev;
             q_prev = q;

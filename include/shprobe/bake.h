@@ -140,7 +140,8 @@ std::vector<std::string> input_files(const BakeOptions& options);
 BakeResult bake(const BakeOptions& options);
 
 // Projects an in-memory lat-long map (RGB floats, row-major, top row first) with the same pipeline
-// as bake() but no file: the building block for tests and benchmarks.
+// as bake() but no file: the building block for tests and benchmarks. `threads` in all (the caller
+// and threads − 1 workers).
 SHCoefficients project_latlong(const float* rgb, int width, int height, int order, int threads = 1,
                                const FrameOptions& frame = {}, LatLongConvention convention = LatLongConvention::cells);
 

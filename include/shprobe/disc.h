@@ -82,8 +82,9 @@ void disc_texel_integrals(DiscMapping mapping, int size, int order, int i, int j
 // Projects a disc image streamed as bands of rows (RowBand, as for LatLongProjector: rows in order, at
 // most one band in flight, columns outside [first_column, end_column) are zero). Each row is projected
 // by one thread alone; rows are summed in row order with a compensated sum, so the result is
-// bit-identical for any number of workers and any band height. With 0 workers submit() projects on the
-// caller before it returns. Per-row texel integrals are computed on the fly (one row's worth of memory
+// bit-identical for any number of workers and any band height. The caller projects rows too while it
+// waits for a band (as LatLongProjector); with 0 workers submit() projects on the caller before it
+// returns. Per-row texel integrals are computed on the fly (one row's worth of memory
 // per worker); no N²-sized table is built.
 //
 // Census: texels are counted when they intersect the disc (and lie in the band's data window). Texels

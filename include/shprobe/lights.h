@@ -103,6 +103,19 @@ struct RankedLight {
 // in all, the highest-ranked lights not pinned with "fold".
 std::vector<RankedLight> rank_lights(const LightScene& scene, double c1, double c2, int keep);
 
+// The lights of a scene folded into SH coefficients: ranked (rank_lights), then every light not kept
+// projected to base.order and added to `base`, light by light in file order (so the bits do not
+// depend on anything but the scene and base). The cost is O(lights · (order + 1)²) once, at bake time;
+// what is stored is (order + 1)² coefficients whatever the number of lights. Throws
+// Error(bad_input) naming the file and /lights/N when a light's coefficients overflow a double, or
+// the file when the lights together do.
+struct FoldedLights {
+    SHCoefficients coefficients;       // base + the folded lights
+    std::vector<RankedLight> ranking;  // in file order
+    std::vector<RGB> mean_irradiance;  // per light in file order: its folded contribution to the mean irradiance (0 when kept)
+};
+FoldedLights fold_lights(const LightScene& scene, SHCoefficients base, double c1, double c2, int keep);
+
 // ∫_{cos α}^{1} P_l(t) dt for l = 0 … order, without cancellation for tiny caps (Gauss–Legendre on
 // the cap, exact for the polynomial P_l, with 1 − cos α = 2 sin²(α/2)).
 std::vector<double> cap_legendre_integrals(double alpha, int order);

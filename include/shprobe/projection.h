@@ -61,8 +61,10 @@ struct Projection {
     TexelCensus census;
 };
 
-// Projects bands of a lat-long map on `workers` background threads; with 0 workers submit() projects
-// on the caller before it returns.
+// Projects bands of a lat-long map on `workers` background threads and on the caller: while wait()
+// (or submit(), which waits for the previous band) waits for a band, the caller projects the band's
+// rows no worker has taken yet, so T threads in all is T − 1 workers. With 0 workers submit()
+// projects on the caller before it returns.
 class LatLongProjector {
 public:
     LatLongProjector(int width, int height, int order, int workers, NonFiniteOptions nonfinite = {},
