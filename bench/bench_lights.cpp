@@ -7,8 +7,8 @@
 //   EvaluateIrradiance/N   the stored order-2 irradiance of that scene (folded at order 8, truncated, as
 //                          a bake stores it) evaluated at 4096 directions, per evaluation.
 //
-// The scene: a fixed mix of point (40 %), spot (30 %), directional (20 %) and sphere (10 %) lights at
-// pseudo-random positions and directions (numbers of 3 significant digits, as the JSON writes them).
+// The scene: a fixed mix of point (50 %), spot (20 %), directional (20 %) and sphere (10 %) lights at
+// pseudo-random positions and directions (numbers of 2 significant digits, as the JSON writes them).
 //
 //   bench_lights --write-scene FILE N   writes that scene of N lights as shprobe.lights/1 JSON (for
 //                                       the CLI figure: `shprobe bake --lights FILE`, parse included).
@@ -29,14 +29,15 @@
 
 namespace {
 
-// A number as the JSON holds it (3 significant digits), and its text.
+// A number as the JSON holds it (2 significant digits, so that 1 000 000 lights fit in the 64 MiB a
+// lights file may hold), and its text.
 struct Number {
     double value;
     std::string text;
 };
 Number rounded(double v) {
     char s[32];
-    std::snprintf(s, sizeof s, "%.3g", v);
+    std::snprintf(s, sizeof s, "%.2g", v);
     return {std::strtod(s, nullptr), s};
 }
 
@@ -66,7 +67,7 @@ GeneratedScene generate(int n) {
         const Number intensity = rounded(bright(rng));
         l.intensity = intensity.value;
         const int kind = i % 10;
-        if (kind < 4) {
+        if (kind < 5) {
             l.type = shprobe::LightType::point;
             triple(pos, l.position, p);
             l.source_json = R"({"type":"point","position":)" + p + R"(,"intensity":)" + intensity.text + "}";
@@ -89,7 +90,8 @@ GeneratedScene generate(int n) {
             l.radius = 0.5;
             l.source_json = R"({"type":"sphere","position":)" + p + R"(,"radius":0.5,"intensity":)" + intensity.text + "}";
         }
-        // A light at the probe's own position would be refused by the parser: left out.
+        // A light at the probe's own position would be refused by the parser: left out (so a scene
+        // may hold a few lights fewer than asked for).
         if (l.type != shprobe::LightType::directional && l.position.x == 0 && l.position.y == 0 && l.position.z == 0) continue;
         g.json.push_back(l.source_json);
         g.scene.lights.push_back(std::move(l));
@@ -146,7 +148,7 @@ int main(int argc, char** argv) {
         const GeneratedScene g = generate(std::atoi(argv[3]));
         std::ofstream out(argv[2], std::ios::binary);
         out << R"({"format":"shprobe.lights/1","probe_position":[0,0,0],"lights":[)";
-        for (std::size_t i = 0; i < g.json.size(); ++i) out << (i ? ",\n" : "\n") << g.json[i];
+        for (std::size_t i = 0; i < g.json.size(); ++i) out << (i ? "," : "") << g.json[i];
         out << "\n]}\n";
         return out ? 0 : 1;
     }

@@ -1,7 +1,12 @@
 #!/usr/bin/env bash
-# Runs the benchmarks in one go and writes bench/results/{projection.txt,bake.md,bake.csv,memory.md}.
-#   bench/run.sh            4096×2048 maps
-#   bench/run.sh --large    also 8192×4096 maps
+# Runs the benchmarks in one go and writes bench/results/:
+#   projection.txt, projection.md   the projection kernel and projector (order 1 … 8, 1 and 2 threads)
+#   bake.md, bake.csv               bake against decode, 4096×2048 and 8192×4096
+#   lights.txt, lights_cli.md       folding 1 … 1 000 000 lights; render-time evaluation; the CLI
+#   skip_work.md                    what a scene doesn't need costs nothing (bench/skip_work.sh)
+#   memory.md                       peak RSS of the CLI
+#   bench/run.sh            everything
+#   bench/run.sh --small    bake against decode at 4096×2048 only
 # Maps are generated once into ${BENCH_MAPS:-build/bench-maps} (never committed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,13 +15,40 @@ command -v /usr/bin/time >/dev/null || { export DEBIAN_FRONTEND=noninteractive; 
 out=bench/results
 maps=${BENCH_MAPS:-build/bench-maps}
 mkdir -p "$out" "$maps"
+sizes=--large
+[ "${1:-}" = --small ] && sizes=
+elapsed() { echo "run.sh: $1 took $((SECONDS - $2)) s" >&2; }
 
+t0=$SECONDS
 {
   echo "# $(date -u +%Y-%m-%d) $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
-  ./build/bench/bench_projection --benchmark_min_time=0.5
+  ./build/bench/bench_projection --benchmark_min_time=0.5 --table="$out/projection.md"
 } | tee "$out/projection.txt"
+elapsed projection $t0
 
-./build/bench/bench_bake --dir "$maps" --csv "$out/bake.csv" --runs 5 "$@" | tee "$out/bake.md"
+t0=$SECONDS
+./build/bench/bench_bake --dir "$maps" --csv "$out/bake.csv" --runs 5 $sizes | tee "$out/bake.md"
+elapsed bake $t0
+
+t0=$SECONDS
+./build/bench/bench_lights | tee "$out/lights.txt"
+lights=build/bench-skip/lights_1m.json
+mkdir -p build/bench-skip
+./build/bench/bench_lights --write-scene "$lights" 1000000
+{
+  echo "| lights-only CLI bake of 1 000 000 lights ($(du -m "$lights" | cut -f1) MiB of JSON) | wall (s) | peak RSS (MiB) | result (MiB) |"
+  echo "|---|---|---|---|"
+  for run in 1 2 3; do
+    /usr/bin/time -f "%e %M" -o /tmp/shprobe-time ./build/shprobe bake --lights "$lights" -o build/bench-skip/lights_1m_result.json -q
+    read -r secs kib < /tmp/shprobe-time
+    echo "| run $run | $secs | $((kib / 1024)) | $(du -m build/bench-skip/lights_1m_result.json | cut -f1) |"
+  done
+} | tee "$out/lights_cli.md"
+elapsed lights $t0
+
+t0=$SECONDS
+bash bench/skip_work.sh 3
+elapsed skip_work $t0
 
 {
   echo "| map | peak RSS (MiB) | wall (s) |"

@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <vector>
 
@@ -120,56 +121,76 @@ std::string number_text(double v) {
     return s.str();
 }
 
+// The DOM builder of nlohmann's SAX interface, watching every event for duplicate keys and depth.
+// (Not Json::parse with a callback: nlohmann 3.11's callback parser scans the whole parent container
+// for discarded values at the end of every object, so an array of N objects took O(N²): an hour for
+// a million lights.)
 template <class Json>
-Json parse_strict(const std::string& text, const JsonSource& source) {
+class StrictSax : public nlohmann::detail::json_sax_dom_parser<Json> {
+    using Base = nlohmann::detail::json_sax_dom_parser<Json>;
     struct Frame {
         bool array;
         int next_index = 0;
         std::string pointer, last_key;
         std::set<std::string> keys;
     };
-    std::vector<Frame> frames;
+
+public:
+    StrictSax(Json& result, const JsonSource& source) : Base(result, true), source_(source) {}
+
     // The pointer of the value about to be parsed (the next element of an array, or the value of the
     // key just read).
-    auto value_pointer = [&]() -> std::string {
-        if (frames.empty()) return "";
-        const Frame& p = frames.back();
+    std::string value_pointer() const {
+        if (frames_.empty()) return "";
+        const Frame& p = frames_.back();
         if (p.array) return p.pointer + "/" + std::to_string(p.next_index);
         return p.pointer + "/" + pointer_token(p.last_key);
-    };
-    const typename Json::parser_callback_t cb = [&](int, typename Json::parse_event_t event, Json& parsed) {
-        switch (event) {
-            case Json::parse_event_t::object_start:
-            case Json::parse_event_t::array_start: {
-                const std::string ptr = value_pointer();
-                if (!frames.empty() && frames.back().array) ++frames.back().next_index;
-                frames.push_back({event == Json::parse_event_t::array_start, 0, ptr, "", {}});
-                if (frames.size() > max_json_depth)
-                    source.fail(ptr, "nested more than " + std::to_string(max_json_depth) + " levels deep");
-                break;
-            }
-            case Json::parse_event_t::key: {
-                Frame& f = frames.back();
-                f.last_key = parsed.template get<std::string>();
-                if (!f.keys.insert(f.last_key).second) source.fail(f.pointer + "/" + pointer_token(f.last_key), "duplicate key");
-                break;
-            }
-            case Json::parse_event_t::object_end:
-            case Json::parse_event_t::array_end:
-                frames.pop_back();
-                break;
-            case Json::parse_event_t::value:
-                if (!frames.empty() && frames.back().array) ++frames.back().next_index;
-                break;
-        }
-        return true;
-    };
+    }
+
+    bool null() { return scalar(), Base::null(); }
+    bool boolean(bool v) { return scalar(), Base::boolean(v); }
+    bool number_integer(typename Json::number_integer_t v) { return scalar(), Base::number_integer(v); }
+    bool number_unsigned(typename Json::number_unsigned_t v) { return scalar(), Base::number_unsigned(v); }
+    bool number_float(typename Json::number_float_t v, const typename Json::string_t& text) { return scalar(), Base::number_float(v, text); }
+    bool string(typename Json::string_t& v) { return scalar(), Base::string(v); }
+    bool binary(typename Json::binary_t& v) { return scalar(), Base::binary(v); }
+    bool start_object(std::size_t n) { return open(false), Base::start_object(n); }
+    bool start_array(std::size_t n) { return open(true), Base::start_array(n); }
+    bool end_object() { return frames_.pop_back(), Base::end_object(); }
+    bool end_array() { return frames_.pop_back(), Base::end_array(); }
+    bool key(typename Json::string_t& k) {
+        Frame& f = frames_.back();
+        f.last_key = k;
+        if (!f.keys.insert(f.last_key).second) source_.fail(f.pointer + "/" + pointer_token(f.last_key), "duplicate key");
+        return Base::key(k);
+    }
+
+private:
+    void scalar() {
+        if (!frames_.empty() && frames_.back().array) ++frames_.back().next_index;
+    }
+    void open(bool array) {
+        const std::string ptr = value_pointer();
+        scalar();
+        frames_.push_back({array, 0, ptr, "", {}});
+        if (frames_.size() > max_json_depth) source_.fail(ptr, "nested more than " + std::to_string(max_json_depth) + " levels deep");
+    }
+
+    const JsonSource& source_;
+    std::vector<Frame> frames_;
+};
+
+template <class Json>
+Json parse_strict(const std::string& text, const JsonSource& source) {
+    Json result;
+    StrictSax<Json> sax(result, source);
     try {
-        return Json::parse(text, cb);
+        Json::sax_parse(text, &sax);
+        return result;
     } catch (const typename Json::out_of_range& e) {
         // 406, "number overflow parsing '1e999'": the lexer gives no position, but the value's pointer
         // is known.
-        if (e.id == 406) source.fail(value_pointer(), without_exception_id(e.what()));
+        if (e.id == 406) source.fail(sax.value_pointer(), without_exception_id(e.what()));
         throw_bad_input(source.subject + ": " + quote(source.path) + ": " + without_exception_id(e.what()));
     } catch (const typename Json::exception& e) {
         throw_bad_input(source.subject + ": " + quote(source.path) + ": " + without_exception_id(e.what()));

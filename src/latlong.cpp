@@ -2,6 +2,7 @@
 
 #include <shprobe/error.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 
@@ -68,7 +69,7 @@ long long row_denominator(LatLongConvention c, int height) { return c == LatLong
 
 }  // namespace
 
-LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConvention convention)
+LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConvention convention, RowFactors rows)
     : width_(width),
       height_(height),
       order_(order),
@@ -76,9 +77,9 @@ LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConven
       column_stride_(static_cast<std::size_t>(width) + 8),
       zonal_count_(static_cast<std::size_t>((order + 1) * (order + 2) / 2)) {
     const int min_size = convention == LatLongConvention::cells ? 1 : 2;
-    if (width < min_size || height < min_size || order < 0)
+    if (width < min_size || height < min_size || order < 0 || order > max_order)
         throw Error(ExitCode::internal, "LatLongGeometry: bad size or order");
-    const long long cq = column_denominator(convention, width), rq = row_denominator(convention, height);
+    const long long cq = column_denominator(convention, width);
 
     // Column factors. For OpenEXR's convention the longitude falls as x grows: column i is the cell
     // numbered W−1−i in increasing φ.
@@ -111,7 +112,7 @@ LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConven
     // Fourier series of g_lm(θ) = Q_l^m(cos θ) sin θ, degree ≤ order + 1.
     const int kmax = order + 1;
     // Band l uses its own M = l + 3 samples, so its bits do not depend on the order asked for.
-    std::vector<double> coeff(zonal_count_ * static_cast<std::size_t>(kmax + 1), 0.0);
+    fourier_.assign(zonal_count_ * static_cast<std::size_t>(kmax + 1), 0.0);
     {
         std::vector<double> q(zonal_count_);
         for (int l = 0; l <= order; ++l) {
@@ -123,7 +124,7 @@ LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConven
                 for (int m = 0; m <= l; ++m) {
                     const std::size_t z = static_cast<std::size_t>(l * (l + 1) / 2 + m);
                     const double g = q[z] * std::pow(st, m) * st;
-                    double* a = coeff.data() + z * static_cast<std::size_t>(kmax + 1);
+                    double* a = fourier_.data() + z * static_cast<std::size_t>(kmax + 1);
                     for (int k = 0; k <= l + 1; ++k) {
                         const auto [ck, sk] = cos_sin_pi_ratio(k * p, den);
                         if (m % 2 == 0) {
@@ -136,69 +137,80 @@ LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConven
             }
         }
     }
-
-    // Antiderivative G_lm at every row edge θ_e = π e/H; row factors are its differences.
-    //   even m: g = Σ b_k sin kθ → G = −Σ b_k cos kθ / k
-    //   odd m:  g = a_0 + Σ a_k cos kθ → G = a_0 θ + Σ a_k sin kθ / k
-    std::vector<double> g_prev(zonal_count_), g_next(zonal_count_);
-    std::vector<double> ck(static_cast<std::size_t>(kmax + 1)), sk(ck.size());
-    rows_.assign(static_cast<std::size_t>(height) * zonal_count_, 0.0);
-    for (int e = 0; e <= height; ++e) {
-        for (int k = 0; k <= kmax; ++k) {
-            const auto [c, s] = cos_sin_pi_ratio(k * row_numerator(convention, height, e), rq);
-            ck[static_cast<std::size_t>(k)] = c;
-            sk[static_cast<std::size_t>(k)] = s;
-        }
-        const double theta = std::numbers::pi * static_cast<double>(row_numerator(convention, height, e)) / static_cast<double>(rq);
-        for (int l = 0; l <= order; ++l)
-            for (int m = 0; m <= l; ++m) {
-                const std::size_t z = static_cast<std::size_t>(l * (l + 1) / 2 + m);
-                const double* a = coeff.data() + z * static_cast<std::size_t>(kmax + 1);
-                double sum = 0;
-                if (m % 2 == 0) {
-                    for (int k = 1; k <= l + 1; ++k) sum -= a[k] * ck[static_cast<std::size_t>(k)] / k;
-                } else {
-                    sum = a[0] * theta;
-                    for (int k = 1; k <= l + 1; ++k) sum += a[k] * sk[static_cast<std::size_t>(k)] / k;
-                }
-                g_next[z] = sum;
-            }
-        if (e > 0) {
-            double* row = rows_.data() + static_cast<std::size_t>(e - 1) * zonal_count_;
-            for (std::size_t z = 0; z < zonal_count_; ++z) row[z] = g_next[z] - g_prev[z];
-        }
-        std::swap(g_prev, g_next);
-    }
-
-    // Near the poles Q_l^m sin θ ~ sin^(m+1) θ is far smaller than the antiderivative it is the
-    // difference of, and the difference loses relative precision (1 % for l = m = 2 in the top row of
-    // an 8192-row map). For m ≥ 1 on narrow rows, integrate directly instead: the integrand is a
-    // trigonometric polynomial of degree ≤ K+1 on a row of width ≤ π/(4(K+1)), where 12 Gauss–Legendre
-    // nodes leave an error below 1e-30 of its size, and every node is evaluated without cancellation.
-    // (m = 0 keeps the telescoping rows that make the furnace exact; for m ≥ 1 the column factors
-    // sum to exactly zero around the circle, so the furnace is exact either way.)
-    if (order >= 1 && height >= 4 * (order + 1)) {
+    gauss_rows_ = order >= 1 && height >= 4 * (order + 1);
+    if (gauss_rows_) {
         const GaussLegendre gl = gauss_legendre(12);
-        std::vector<double> q(zonal_count_);
-        for (int j = 0; j < height; ++j) {
-            const double t0 = std::numbers::pi * static_cast<double>(row_numerator(convention, height, j)) / static_cast<double>(rq);
-            const double t1 = std::numbers::pi * static_cast<double>(row_numerator(convention, height, j + 1)) / static_cast<double>(rq);
-            double* row = rows_.data() + static_cast<std::size_t>(j) * zonal_count_;
-            std::vector<double> sum(zonal_count_, 0.0);
-            for (std::size_t n = 0; n < gl.nodes.size(); ++n) {
-                const double theta = t0 + (t1 - t0) * 0.5 * (gl.nodes[n] + 1);
-                const double w = gl.weights[n] * 0.5 * (t1 - t0);
-                const double st = std::sin(theta);
-                legendre_polynomials(order, std::cos(theta), q.data());
-                double sm = 1.0;  // sin^m θ
-                for (int m = 1; m <= order; ++m) {
-                    sm *= st;
-                    for (int l = m; l <= order; ++l) sum[static_cast<std::size_t>(zonal_index(l, m))] += w * q[static_cast<std::size_t>(zonal_index(l, m))] * sm * st;
-                }
+        gauss_nodes_ = gl.nodes;
+        gauss_weights_ = gl.weights;
+    }
+    rows_.assign(static_cast<std::size_t>(height) * zonal_count_, 0.0);
+    if (rows == RowFactors::now) fill_rows(0, height);
+}
+
+// Antiderivative G_lm at row edge θ_e = π e/H; row factors are its differences, so that the rows
+// telescope over the sphere (each edge's value is a function of e alone: the row above and the row
+// below see the same bits).
+//   even m: g = Σ b_k sin kθ → G = −Σ b_k cos kθ / k
+//   odd m:  g = a_0 + Σ a_k cos kθ → G = a_0 θ + Σ a_k sin kθ / k
+void LatLongGeometry::edge_antiderivative(int e, double* g) const {
+    const int kmax = order_ + 1;
+    const long long rq = row_denominator(convention_, height_);
+    double ck[max_order + 2], sk[max_order + 2];
+    for (int k = 0; k <= kmax; ++k) {
+        const auto [c, s] = cos_sin_pi_ratio(k * row_numerator(convention_, height_, e), rq);
+        ck[static_cast<std::size_t>(k)] = c;
+        sk[static_cast<std::size_t>(k)] = s;
+    }
+    const double theta = std::numbers::pi * static_cast<double>(row_numerator(convention_, height_, e)) / static_cast<double>(rq);
+    for (int l = 0; l <= order_; ++l)
+        for (int m = 0; m <= l; ++m) {
+            const std::size_t z = static_cast<std::size_t>(l * (l + 1) / 2 + m);
+            const double* a = fourier_.data() + z * static_cast<std::size_t>(kmax + 1);
+            double sum = 0;
+            if (m % 2 == 0) {
+                for (int k = 1; k <= l + 1; ++k) sum -= a[k] * ck[static_cast<std::size_t>(k)] / k;
+            } else {
+                sum = a[0] * theta;
+                for (int k = 1; k <= l + 1; ++k) sum += a[k] * sk[static_cast<std::size_t>(k)] / k;
             }
-            for (int m = 1; m <= order; ++m)
-                for (int l = m; l <= order; ++l) row[zonal_index(l, m)] = sum[static_cast<std::size_t>(zonal_index(l, m))];
+            g[z] = sum;
         }
+}
+
+void LatLongGeometry::fill_rows(int first, int end) {
+    constexpr std::size_t most = zonal_index(max_order + 1, 0);  // zonal terms up to max_order
+    double g_prev[most], g_next[most], q[most], sum[most];
+    const long long rq = row_denominator(convention_, height_);
+    for (int j = std::max(first, 0); j < std::min(end, height_); ++j) {
+        double* row = rows_.data() + static_cast<std::size_t>(j) * zonal_count_;
+        edge_antiderivative(j, g_prev);
+        edge_antiderivative(j + 1, g_next);
+        for (std::size_t z = 0; z < zonal_count_; ++z) row[z] = g_next[z] - g_prev[z];
+        if (!gauss_rows_) continue;
+        // Near the poles Q_l^m sin θ ~ sin^(m+1) θ is far smaller than the antiderivative it is the
+        // difference of, and the difference loses relative precision (1 % for l = m = 2 in the top row
+        // of an 8192-row map). For m ≥ 1 on narrow rows, integrate directly instead: the integrand is a
+        // trigonometric polynomial of degree ≤ K+1 on a row of width ≤ π/(4(K+1)), where 12
+        // Gauss–Legendre nodes leave an error below 1e-30 of its size, and every node is evaluated
+        // without cancellation. (m = 0 keeps the telescoping rows that make the furnace exact; for
+        // m ≥ 1 the column factors sum to exactly zero around the circle, so the furnace is exact
+        // either way.)
+        const double t0 = std::numbers::pi * static_cast<double>(row_numerator(convention_, height_, j)) / static_cast<double>(rq);
+        const double t1 = std::numbers::pi * static_cast<double>(row_numerator(convention_, height_, j + 1)) / static_cast<double>(rq);
+        std::fill(sum, sum + zonal_count_, 0.0);
+        for (std::size_t n = 0; n < gauss_nodes_.size(); ++n) {
+            const double theta = t0 + (t1 - t0) * 0.5 * (gauss_nodes_[n] + 1);
+            const double w = gauss_weights_[n] * 0.5 * (t1 - t0);
+            const double st = std::sin(theta);
+            legendre_polynomials(order_, std::cos(theta), q);
+            double sm = 1.0;  // sin^m θ
+            for (int m = 1; m <= order_; ++m) {
+                sm *= st;
+                for (int l = m; l <= order_; ++l) sum[zonal_index(l, m)] += w * q[zonal_index(l, m)] * sm * st;
+            }
+        }
+        for (int m = 1; m <= order_; ++m)
+            for (int l = m; l <= order_; ++l) row[zonal_index(l, m)] = sum[zonal_index(l, m)];
     }
 }
 

@@ -290,7 +290,7 @@ struct LatLongProjector::Impl {
     detail::RowPool pool;            // last: destroyed (drained) before the kernels it calls
 
     Impl(int w, int h, int order, int nworkers, NonFiniteOptions nf, LatLongConvention convention)
-        : geometry(w, h, order, convention), nonfinite(nf), ncoef3(3 * coefficient_count(order)),
+        : geometry(w, h, order, convention, RowFactors::on_demand), nonfinite(nf), ncoef3(3 * coefficient_count(order)),
           sums(static_cast<std::size_t>(ncoef3)), pool(nworkers, static_cast<std::size_t>(ncoef3)) {
         for (int i = 0; i < pool.kernel_count(); ++i) kernels.emplace_back(geometry);
     }
@@ -301,7 +301,11 @@ struct LatLongProjector::Impl {
         if (b.first_row < 0 || b.first_row + b.rows > geometry.height() || b.first_column < 0 ||
             b.end_column > geometry.width() || b.first_column > b.end_column || (b.channels != 1 && b.channels != 3))
             throw Error(ExitCode::internal, "LatLongProjector: band outside the map");
+        // Each row's factors are computed by the thread that projects the row, just before: the
+        // geometry's set-up is spread over the threads like the projection (only the column factors
+        // are computed up front).
         pool.submit(b.rows, [this, b](int worker, int i, double* out) {
+            geometry.fill_rows(b.first_row + i, b.first_row + i + 1);
             return kernels[static_cast<std::size_t>(worker)].project_row(b, b.first_row + i, nonfinite, out);
         });
     }

@@ -2,6 +2,11 @@
 
 #include <shprobe/error.h>
 
+#if defined(__x86_64__)
+#include <cpuid.h>
+#include <immintrin.h>
+#endif
+#include <atomic>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -23,7 +28,72 @@ constexpr std::uint32_t round_constants[64] = {
 
 constexpr std::uint32_t rotr(std::uint32_t x, int n) { return (x >> n) | (x << (32 - n)); }
 
+#if defined(__x86_64__)
+bool cpu_has_sha_extensions() {
+    unsigned a = 0, b = 0, c = 0, d = 0;
+    if (!__get_cpuid(1, &a, &b, &c, &d) || !(c & bit_SSSE3) || !(c & bit_SSE4_1)) return false;
+    if (!__get_cpuid_count(7, 0, &a, &b, &c, &d)) return false;
+    return (b & bit_SHA) != 0;
+}
+
+// The same compression with the x86 SHA extensions (four rounds per SHA256RNDS2 pair). The state is
+// kept as the instructions want it, ABEF and CDGH; the message schedule follows FIPS 180-4 §6.2.2:
+// W_t = σ1(W_t−2) + W_t−7 + σ0(W_t−15) + W_t−16, four words at a time (SHA256MSG1 adds the σ0 terms,
+// the shifted W_t−7 words are added by hand, SHA256MSG2 adds the σ1 terms).
+__attribute__((target("sha,sse4.1,ssse3"))) void compress_shani(std::uint32_t* state, const std::uint8_t* p, std::size_t blocks) {
+    const __m128i byte_swap = _mm_set_epi64x(0x0c0d0e0f08090a0bLL, 0x0405060700010203LL);
+    __m128i t = _mm_shuffle_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(state)), 0xB1);  // B A D C
+    __m128i cdgh = _mm_shuffle_epi32(_mm_loadu_si128(reinterpret_cast<const __m128i*>(state + 4)), 0x1B);  // H G F E
+    __m128i abef = _mm_alignr_epi8(t, cdgh, 8);
+    cdgh = _mm_blend_epi16(cdgh, t, 0xF0);
+    for (; blocks > 0; --blocks, p += 64) {
+        const __m128i abef_in = abef, cdgh_in = cdgh;
+        __m128i w[4];
+        for (int g = 0; g < 16; ++g) {
+            __m128i& x = w[g % 4];
+            if (g < 4) {
+                x = _mm_shuffle_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 16 * g)), byte_swap);
+            } else {
+                const __m128i& w12 = w[(g + 1) % 4];  // W_t−12 … W_t−9 (x holds W_t−16 … W_t−13)
+                const __m128i& w8 = w[(g + 2) % 4];   // W_t−8 … W_t−5
+                const __m128i& w4 = w[(g + 3) % 4];   // W_t−4 … W_t−1
+                x = _mm_sha256msg2_epu32(_mm_add_epi32(_mm_sha256msg1_epu32(x, w12), _mm_alignr_epi8(w4, w8, 4)), w4);
+            }
+            __m128i k = _mm_add_epi32(x, _mm_loadu_si128(reinterpret_cast<const __m128i*>(round_constants + 4 * g)));
+            cdgh = _mm_sha256rnds2_epu32(cdgh, abef, k);
+            k = _mm_shuffle_epi32(k, 0x0E);
+            abef = _mm_sha256rnds2_epu32(abef, cdgh, k);
+        }
+        abef = _mm_add_epi32(abef, abef_in);
+        cdgh = _mm_add_epi32(cdgh, cdgh_in);
+    }
+    t = _mm_shuffle_epi32(abef, 0x1B);    // A B E F
+    cdgh = _mm_shuffle_epi32(cdgh, 0xB1);  // G H C D
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(state), _mm_blend_epi16(t, cdgh, 0xF0));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(state + 4), _mm_alignr_epi8(cdgh, t, 8));
+}
+
+std::atomic<bool> use_sha_extensions{cpu_has_sha_extensions()};
+#endif
+
 }  // namespace
+
+bool set_portable_sha256(bool portable) {
+#if defined(__x86_64__)
+    use_sha_extensions = !portable && cpu_has_sha_extensions();
+    return use_sha_extensions;
+#else
+    (void)portable;
+    return false;
+#endif
+}
+
+void Sha256::compress_blocks(const std::uint8_t* p, std::size_t blocks) {
+#if defined(__x86_64__)
+    if (use_sha_extensions) return compress_shani(state_.data(), p, blocks);
+#endif
+    for (; blocks > 0; --blocks, p += 64) compress(p);
+}
 
 Sha256::Sha256()
     : state_{0x6a09e667, 0xbb67ae85, 0x3c6ef372, 0xa54ff53a, 0x510e527f, 0x9b05688c, 0x1f83d9ab, 0x5be0cd19} {}
@@ -76,10 +146,12 @@ void Sha256::update(const void* data, std::size_t size) {
         p += take;
         size -= take;
         if (buffered_ < 64) return;
-        compress(buffer_.data());
+        compress_blocks(buffer_.data(), 1);
         buffered_ = 0;
     }
-    for (; size >= 64; p += 64, size -= 64) compress(p);
+    compress_blocks(p, size / 64);
+    p += size / 64 * 64;
+    size %= 64;
     std::memcpy(buffer_.data(), p, size);
     buffered_ = size;
 }

@@ -37,6 +37,21 @@ TEST(Sha256, IncrementalUpdatesAgree) {
     }
 }
 
+// The x86 SHA extensions and the portable rounds give the same digest for every length around the
+// block and padding boundaries.
+TEST(Sha256, ShaExtensionsAgreeWithThePortableRounds) {
+    std::string data;
+    for (int i = 0; i < 5000; ++i) data += static_cast<char>((i * 2654435761u) >> 13);
+    for (std::size_t n : {0u, 1u, 55u, 56u, 63u, 64u, 65u, 119u, 120u, 128u, 1000u, 4999u, 5000u}) {
+        set_portable_sha256(true);
+        const std::string portable = digest(data.substr(0, n));
+        const bool extensions = set_portable_sha256(false);
+        const std::string fast = digest(data.substr(0, n));
+        if (!extensions) GTEST_SKIP() << "no SHA extensions on this machine";
+        EXPECT_EQ(fast, portable) << n << " bytes";
+    }
+}
+
 TEST(Sha256, FileDigestMatchesTheBytes) {
     test::TempDir dir;
     const std::string path = dir.file("f.bin");

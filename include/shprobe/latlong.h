@@ -58,10 +58,15 @@ enum class LatLongConvention {
     openexr,
 };
 
-// The separable factors of the exact texel integrals, for one map size and order.
+// When a LatLongGeometry computes its row factors: in the constructor, or row by row when asked
+// (fill_rows), so that a projector computes each band's rows on the threads that project them.
+enum class RowFactors { now, on_demand };
+
+// The separable factors of the exact texel integrals, for one map size and order (0 … max_order).
 class LatLongGeometry {
 public:
-    LatLongGeometry(int width, int height, int order, LatLongConvention convention = LatLongConvention::cells);
+    LatLongGeometry(int width, int height, int order, LatLongConvention convention = LatLongConvention::cells,
+                    RowFactors rows = RowFactors::now);
 
     int width() const { return width_; }
     int height() const { return height_; }
@@ -75,7 +80,12 @@ public:
     }
     std::size_t column_stride() const { return column_stride_; }
 
-    // ∫ Q_l^m(cos θ) sin θ dθ over row j, m ≥ 0.
+    // Computes the row factors of rows [first, end) (RowFactors::on_demand). Each row's factors depend
+    // on the row alone, with the bits the constructor gives them; calls on disjoint ranges may run
+    // at once on different threads.
+    void fill_rows(int first, int end);
+
+    // ∫ Q_l^m(cos θ) sin θ dθ over row j, m ≥ 0 (after fill_rows for RowFactors::on_demand).
     double row_factor(int row, int l, int m) const {
         return rows_[static_cast<std::size_t>(row) * zonal_count_ + static_cast<std::size_t>(l * (l + 1) / 2 + m)];
     }
@@ -86,12 +96,17 @@ public:
     }
 
 private:
+    void edge_antiderivative(int edge, double* out) const;
+
     int width_, height_, order_;
     LatLongConvention convention_;
     std::size_t column_stride_;
     std::size_t zonal_count_;
     std::vector<double> columns_;
     std::vector<double> rows_;
+    std::vector<double> fourier_;  // of Q_l^m(cos θ) sin θ, per zonal index
+    bool gauss_rows_ = false;      // m ≥ 1 integrated by Gauss–Legendre on each row
+    std::vector<double> gauss_nodes_, gauss_weights_;
 };
 
 }  // namespace shprobe

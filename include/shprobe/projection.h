@@ -84,6 +84,7 @@ public:
     // Waits, then returns the sum so far. Rows never submitted contribute zero.
     Projection result();
 
+    // The geometry: its column factors, and the row factors of the rows projected so far.
     const LatLongGeometry& geometry() const;
 
 private:

@@ -18,11 +18,16 @@ public:
 
 private:
     void compress(const std::uint8_t* block);
+    void compress_blocks(const std::uint8_t* blocks, std::size_t count);  // the SHA extensions where the CPU has them
     std::array<std::uint32_t, 8> state_;
     std::array<std::uint8_t, 64> buffer_{};
     std::size_t buffered_ = 0;
     std::uint64_t length_ = 0;
 };
+
+// Selects the portable compression instead of the x86 SHA extensions (for tests: the two must agree).
+// Returns whether the SHA extensions are in use afterwards.
+bool set_portable_sha256(bool portable);
 
 // The lowercase hex SHA-256 of a file's bytes. Throws Error(bad_input) naming the file on failure.
 std::string sha256_file(const std::string& path);
