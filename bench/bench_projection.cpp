@@ -1,7 +1,8 @@
 // The projection on in-memory float rows: texels per second against order and threads.
 //
 //   RowKernel/N          the row kernel alone on one core (geometry built once, outside the loop);
-//   Geometry/N           the exact texel-integral tables of a 4096×2048 map (LatLongGeometry);
+//   Geometry/N/R         the exact texel-integral tables of a 4096×2048 map (LatLongGeometry), with
+//                        the row factors (R = 1) or the column factors alone (R = 0);
 //   Projector/N/T        the whole LatLongProjector on a 4096×2048 map, as a bake uses it: built inside
 //                        the timed loop (geometry, T − 1 worker threads), fed bands of the height the
 //                        bake's reader hands out (8 MiB of float RGB: 160 rows), compensated row sums,
@@ -78,14 +79,18 @@ void RowKernel(benchmark::State& state) {
 }
 BENCHMARK(RowKernel)->DenseRange(1, 8)->Arg(16)->Unit(benchmark::kMillisecond);
 
+// Geometry/N/1: every table (what the projector computed before it started, until 2026-12);
+// Geometry/N/0: the column factors alone (RowFactors::on_demand: what is left before the first band,
+// the rows being computed by the threads that project them).
 void Geometry(benchmark::State& state) {
     const int order = static_cast<int>(state.range(0));
+    const auto rows = state.range(1) ? shprobe::RowFactors::now : shprobe::RowFactors::on_demand;
     for (auto _ : state) {
-        const shprobe::LatLongGeometry geo(map_width, map_height, order);
+        const shprobe::LatLongGeometry geo(map_width, map_height, order, shprobe::LatLongConvention::cells, rows);
         benchmark::DoNotOptimize(geo.row_factor(map_height - 1, order, order));
     }
 }
-BENCHMARK(Geometry)->Arg(2)->Arg(8)->Unit(benchmark::kMillisecond);
+BENCHMARK(Geometry)->ArgsProduct({{2, 8}, {0, 1}})->Unit(benchmark::kMillisecond);
 
 void Projector(benchmark::State& state) {
     const int order = static_cast<int>(state.range(0));
