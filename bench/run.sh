@@ -27,7 +27,7 @@ t0=$SECONDS
 elapsed projection $t0
 
 t0=$SECONDS
-./build/bench/bench_bake --dir "$maps" --csv "$out/bake.csv" --runs 5 $sizes | tee "$out/bake.md"
+./build/bench/bench_bake --dir "$maps" --csv "$out/bake.csv" --runs 3 $sizes | tee "$out/bake.md"
 elapsed bake $t0
 
 t0=$SECONDS

@@ -437,3 +437,27 @@ TEST(Streaming, PeakMemoryIsBoundedAsTheMapGrows) {
 
 }  // namespace
 }  // namespace shprobe
+
+namespace shprobe {
+namespace {
+
+// -v says which channels were decoded and how many bytes of float texels, counted band by band: the
+// extra channels of a file with AOVs are not among them.
+TEST(Cli, VerboseSaysWhichChannelsAndHowManyBytesWereDecoded) {
+    test::TempDir dir;
+    test::Image im;
+    im.width = 512;
+    im.height = 256;
+    im.channels = 6;
+    im.texels.assign(static_cast<std::size_t>(512) * 256 * 6, 0.5f);
+    const std::string path = dir.file("aovs.exr");
+    test::write_image(path, im, {"float", "zip", 0, {"A", "B", "G", "R", "Z", "N.x"}});
+    const test::ProcessResult r = test::run_shprobe({"bake", path, "-o", dir.file("out.json"), "-v"});
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    // 512 × 256 texels × 3 channels × 4 bytes = 1.5 MiB.
+    EXPECT_NE(r.err.find("read: " + quote(path) + ": channels R, G, B of the file's 6: 1.5 MiB of float texels decoded"), std::string::npos)
+        << r.err;
+}
+
+}  // namespace
+}  // namespace shprobe

@@ -10,6 +10,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <tuple>
 #include <numbers>
 #include <random>
 
@@ -303,6 +304,26 @@ TEST(SolidAngle, RowsSumToTheSphere) {
     }
     // Closed form for a row: (2π/W)(cos θ0 − cos θ1).
     EXPECT_NEAR(latlong_texel_solid_angle(8, 4, 1), 2 * pi / 8 * (std::cos(pi / 4) - std::cos(pi / 2)), 1e-15);
+}
+
+
+// Row factors computed on demand, row by row in any order (as the projector's threads do), have the
+// bits of the table built up front, for both conventions and with and without the Gauss rows.
+TEST(Determinism, RowFactorsOnDemandEqualTheTableBuiltUpFront) {
+    for (auto [w, h, order] : {std::tuple{64, 32, 8}, {16, 8, 3}, {8, 4, 2}, {2, 1, 0}})
+        for (LatLongConvention c : {LatLongConvention::cells, LatLongConvention::openexr}) {
+            if (c == LatLongConvention::openexr && h < 2) continue;
+            const LatLongGeometry now(w, h, order, c);
+            LatLongGeometry later(w, h, order, c, RowFactors::on_demand);
+            for (int j = h - 1; j >= 0; j -= 2) later.fill_rows(j, j + 1);
+            for (int j = 0; j < h; j += 2) later.fill_rows(j, j + 1);
+            for (int j = 0; j < h; ++j)
+                for (int l = 0; l <= order; ++l)
+                    for (int m = 0; m <= l; ++m) {
+                        const double a = now.row_factor(j, l, m), b = later.row_factor(j, l, m);
+                        EXPECT_EQ(std::memcmp(&a, &b, sizeof a), 0) << w << "x" << h << " order " << order << " row " << j << " l " << l << " m " << m;
+                    }
+        }
 }
 
 }  // namespace
