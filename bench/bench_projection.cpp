@@ -7,7 +7,9 @@
 //                        the timed loop (geometry, T − 1 worker threads), fed bands of the height the
 //                        bake's reader hands out (8 MiB of float RGB: 160 rows), compensated row sums,
 //                        result(). T is the number of threads that project: the caller plus T − 1
-//                        workers (T = 1: the caller alone). The same work on any T.
+//                        workers (T = 1: the caller alone). The same work on any T. Its CPU column is
+//                        the CPU time of every thread (so T = 2 costing no more CPU than T = 1 shows
+//                        that the threads add no work, whatever the machine's load).
 //
 // After the runs it prints a table of Projector/N/T in Mtexel/s with the speed-up of 2 threads over 1
 // (and writes it to --table FILE as markdown).
@@ -104,7 +106,7 @@ void Projector(benchmark::State& state) {
     }
     state.counters["Mtexel/s"] = benchmark::Counter(static_cast<double>(w) * h * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(Projector)->ArgsProduct({benchmark::CreateDenseRange(1, 8, 1), {1, 2}})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(Projector)->ArgsProduct({benchmark::CreateDenseRange(1, 8, 1), {1, 2}})->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
 // Collects the Projector runs (wall-clock seconds per iteration) while the console reporter prints.
 class TableReporter : public benchmark::ConsoleReporter {
