@@ -13,3 +13,5 @@ target_compile_options(bench_strategies PRIVATE ${SHPROBE_WARNINGS} -Wno-convers
 if(SHPROBE_BUILD_TESTS)
   add_test(NAME BenchStrategies.ReferenceSelfCheck COMMAND bench_strategies --self-check)
 endif()
+add_executable(bench_lights bench_lights.cpp)
+target_link_libraries(bench_lights PRIVATE shprobe::shprobe benchmark::benchmark)
