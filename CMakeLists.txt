@@ -105,6 +105,12 @@ set(SHPROBE_SRCS
   src/disc.cpp
   src/projection.cpp
   src/image_source.cpp
+  src/image_reading.h
+  src/image_reading.cpp
+  src/exr_source.h
+  src/exr_source.cpp
+  src/oiio_module.h
+  src/oiio_loader.cpp
   src/diagnostics.cpp
   src/result.cpp
   src/result_reader.cpp
@@ -129,13 +135,35 @@ target_include_directories(shprobe_lib
 target_compile_options(shprobe_lib PRIVATE ${SHPROBE_WARNINGS})
 target_link_libraries(shprobe_lib
   PUBLIC nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE OpenImageIO::OpenImageIO OpenEXR::OpenEXR Imath::Imath PkgConfig::OCIO)
+  PRIVATE OpenEXR::OpenEXR Imath::Imath PkgConfig::OCIO ${CMAKE_DL_LIBS})
+
+# OpenImageIO (every format but OpenEXR, and the PNG preview) in a module that libshprobe loads on
+# first use (src/oiio_module.h): OpenImageIO's 260 shared libraries cost every run about 100 MiB and
+# half a second otherwise. It is built beside the program (build/shprobe-oiio.so) and installed in
+# LIBDIR/shprobe; src/oiio_loader.cpp finds it relative to the program in both trees.
+add_library(shprobe_oiio MODULE src/oiio_module.cpp src/oiio_module.h src/image_reading.cpp src/image_reading.h src/error.cpp)
+set_target_properties(shprobe_oiio PROPERTIES
+  PREFIX "" OUTPUT_NAME shprobe-oiio
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
+  CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
+target_include_directories(shprobe_oiio PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include ${CMAKE_CURRENT_BINARY_DIR}/generated)
+target_compile_options(shprobe_oiio PRIVATE ${SHPROBE_WARNINGS})
+target_link_libraries(shprobe_oiio PRIVATE OpenImageIO::OpenImageIO)
+if(NOT SHPROBE_SANITIZE AND NOT SHPROBE_FUZZ)
+  # Every symbol resolved at link time (the sanitizers' runtimes come from the program instead).
+  target_link_options(shprobe_oiio PRIVATE -Wl,--no-undefined)
+endif()
+add_dependencies(shprobe_lib shprobe_oiio)
+file(RELATIVE_PATH SHPROBE_MODULE_INSTALL_RELATIVE_DIR ${CMAKE_INSTALL_FULL_BINDIR} ${CMAKE_INSTALL_FULL_LIBDIR}/shprobe)
+set_property(SOURCE src/oiio_loader.cpp APPEND PROPERTY COMPILE_DEFINITIONS
+  SHPROBE_MODULE_INSTALL_RELATIVE_DIR="${SHPROBE_MODULE_INSTALL_RELATIVE_DIR}")
 
 add_executable(shprobe src/cli/main.cpp src/cli/commands.cpp src/cli/bake_command.cpp src/cli/compare_command.cpp src/cli/render_command.cpp src/cli/commands.h)
 target_compile_options(shprobe PRIVATE ${SHPROBE_WARNINGS})
 target_link_libraries(shprobe PRIVATE shprobe::shprobe CLI11::CLI11)
 
 install(TARGETS shprobe RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS shprobe_oiio LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/shprobe)
 install(FILES man/shprobe.1 DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
 
 if(SHPROBE_BUILD_TESTS)

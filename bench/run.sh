@@ -1,12 +1,11 @@
 #!/usr/bin/env bash
-# Runs the benchmarks in one go and writes bench/results/{projection.txt,bake.md,bake.csv,memory.md}.
+# Runs the benchmarks in one go and writes bench/results/{projection.txt,bake.md,bake.csv,memory.md,memory.csv}.
 #   bench/run.sh            4096×2048 maps
 #   bench/run.sh --large    also 8192×4096 maps
 # Maps are generated once into ${BENCH_MAPS:-build/bench-maps} (never committed).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
-command -v /usr/bin/time >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q time >&2; }
 out=bench/results
 maps=${BENCH_MAPS:-build/bench-maps}
 mkdir -p "$out" "$maps"
@@ -18,12 +17,5 @@ mkdir -p "$out" "$maps"
 
 ./build/bench/bench_bake --dir "$maps" --csv "$out/bake.csv" --runs 5 "$@" | tee "$out/bake.md"
 
-{
-  echo "| map | peak RSS (MiB) | wall (s) |"
-  echo "|---|---|---|"
-  for f in testdata/sample_sky.exr "$maps"/*; do
-    /usr/bin/time -f "%M %e" -o /tmp/shprobe-time ./build/shprobe bake "$f" -o /dev/null -q
-    read -r kib secs < /tmp/shprobe-time
-    echo "| $(basename "$f") | $((kib / 1024)) | $secs |"
-  done
-} | tee "$out/memory.md"
+# Peak memory as the map grows (bench/memory.sh: about 5 minutes on 2 cores, maps kept).
+bash bench/memory.sh

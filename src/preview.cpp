@@ -3,8 +3,7 @@
 #include <shprobe/error.h>
 #include <shprobe/latlong.h>
 
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imageio.h>
+#include "oiio_module.h"
 
 #include <algorithm>
 #include <array>
@@ -524,15 +523,12 @@ PreviewImage render_preview(const PreviewInputs& in, const PreviewOptions& optio
 }
 
 std::string encode_png(const PreviewImage& image) {
-    std::vector<unsigned char> bytes;
-    OIIO::Filesystem::IOVecOutput proxy(bytes);
-    auto out = OIIO::ImageOutput::create("preview.png", &proxy);
-    if (!out) throw Error(ExitCode::internal, "preview: OpenImageIO has no PNG writer: " + OIIO::geterror());
-    OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
-    spec.attribute("png:compressionLevel", 6);
-    if (!out->open("preview.png", spec) || !out->write_image(OIIO::TypeDesc::UINT8, image.rgb.data()) || !out->close())
-        throw Error(ExitCode::internal, "preview: encoding the PNG failed: " + out->geterror());
-    return std::string(bytes.begin(), bytes.end());
+    // OpenImageIO's PNG writer, in the module (oiio_module.h): loaded only when a preview is written.
+    const oiio_module::Api& oiio = oiio_module::api("preview");
+    std::string bytes;
+    oiio_module::Failure failure;
+    if (!oiio.encode_png(image, bytes, failure)) throw Error(failure.code, failure.message);
+    return bytes;
 }
 
 }  // namespace shprobe

@@ -6,6 +6,7 @@ add_executable(shprobe_tests
   latlong_test.cpp
   projection_test.cpp
   image_source_test.cpp
+  exr_source_test.cpp
   cli_test.cpp
   sha256_test.cpp
   cube_test.cpp
@@ -66,3 +67,7 @@ endforeach()
 add_test(NAME golden.exports
   COMMAND ${CMAKE_COMMAND} -DSHPROBE=$<TARGET_FILE:shprobe> -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
           -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/golden_exports -P ${CMAKE_CURRENT_SOURCE_DIR}/golden_exports.cmake)
+# The program's dynamic dependencies: no OpenImageIO (tests/dynamic_dependencies.cmake).
+add_test(NAME Cli.ProgramDoesNotLinkOpenImageIO
+  COMMAND ${CMAKE_COMMAND} -DPROGRAM=$<TARGET_FILE:shprobe> -DMODULE=$<TARGET_FILE:shprobe_oiio>
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/dynamic_dependencies.cmake)

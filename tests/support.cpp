@@ -54,6 +54,7 @@ ProcessResult run_shprobe(const std::vector<std::string>& args, const RunOptions
         if (as_uid >= 0) {
             if (setgid(static_cast<gid_t>(as_uid)) != 0 || setuid(static_cast<uid_t>(as_uid)) != 0) _exit(126);
         }
+        for (const auto& [name, value] : options.environment) setenv(name.c_str(), value.c_str(), 1);
         std::vector<char*> argv;
         std::string binary = SHPROBE_BINARY;
         argv.push_back(binary.data());

@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -29,6 +30,8 @@ struct RunOptions {
     // Non-empty: the delay counts from when stderr first holds this text (a sign that the child got
     // that far, whatever the machine's load), not from the start.
     std::string signal_after_stderr;
+    // Environment variables set in the child only (name, value), e.g. SHPROBE_OIIO_MODULE.
+    std::vector<std::pair<std::string, std::string>> environment;
 };
 
 // Runs SHPROBE_BINARY with the arguments (no shell), capturing stdout and stderr.

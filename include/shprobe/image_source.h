@@ -1,9 +1,13 @@
-// shprobe — reading environment maps in bands of rows (OpenImageIO stays inside image_source.cpp).
+// shprobe — reading environment maps in bands of rows.
 //
 // An ImageSource opens one image file, picks the colour channels (R, G, B by name; a single-channel
 // image is grey), and hands out bands of rows as 32-bit floats, decoding only those channels where the
 // format allows it (OpenEXR decodes per channel). Memory is bounded by one band, not by the image:
 // a band is sized to about `band_bytes` and aligned to the file's tiles and compression chunks.
+//
+// OpenEXR files (told by their magic number, whatever their name) are read with OpenEXR itself; every
+// other format with OpenImageIO, which lives in a module loaded the first time such a file is opened
+// (src/oiio_module.h): a program that reads only OpenEXR never loads OpenImageIO's 260 libraries.
 //
 // The map's geometry is the display window (OpenEXR) or the image size (other formats); texels outside
 // the data window are black. Images are read top row first (OpenImageIO turns bottom-up formats
@@ -49,13 +53,17 @@ struct ReadOptions {
     std::size_t band_bytes = std::size_t{8} << 20;
     // A single band may never need more than this (a header claiming an absurd width is refused).
     std::size_t max_band_bytes = std::size_t{256} << 20;
-    int threads = 0;  // decoder threads (OpenEXR); 0 = OpenImageIO's default
+    int threads = 0;  // decoder threads (OpenEXR's and OpenImageIO's pools); 0 = one per core
+    // Read this MIP level (0 = full resolution) of a mip-mapped file; info() then describes that level.
+    int mip_level = 0;
 };
 
 class ImageSource {
 public:
     // Throws Error(bad_input) naming the file: missing, not a regular file, unreadable, not an image
-    // OpenImageIO knows, no usable channels, deep data, a band too large for the memory bound.
+    // OpenImageIO knows, no usable channels, deep data, a band too large for the memory bound, a MIP
+    // level the file does not have. Throws Error(internal) when a format other than OpenEXR is to be
+    // read and OpenImageIO's module cannot be loaded.
     static std::unique_ptr<ImageSource> open(const std::string& path, const ReadOptions& options = {});
     virtual ~ImageSource();
 

@@ -133,7 +133,7 @@ double preview_scale(const SHCoefficients& irradiance, double exposure_ev);
 PreviewImage render_preview(const PreviewInputs& inputs, const PreviewOptions& options = {});
 
 // The picture as PNG file bytes (8-bit RGB, no time chunk), for write_files_atomically.
-// Throws Error(internal) if OpenImageIO cannot encode it.
+// Throws Error(internal) if OpenImageIO cannot encode it or its module (src/oiio_module.h) cannot be loaded.
 std::string encode_png(const PreviewImage& image);
 
 // A lat-long map of E(n) from the coefficients: width × height floats × 3, top row first, texel

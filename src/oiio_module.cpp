@@ -1,0 +1,315 @@
+// The OpenImageIO module (shprobe-oiio.so, see oiio_module.h): every format but OpenEXR read in bands
+// through OpenImageIO, and the PNG encoder of the preview. The only file that sees an OpenImageIO type.
+// It carries its own copy of error.cpp and image_reading.cpp (hidden symbols): errors are thrown and
+// caught inside the module and cross the boundary as a Failure.
+#include "oiio_module.h"
+
+#include "image_reading.h"
+
+#include <shprobe/error.h>
+
+#include <OpenImageIO/filesystem.h>
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <new>
+#include <sstream>
+
+namespace shprobe {
+
+namespace {
+
+using namespace reading;
+
+// libpng prints its errors on stderr itself before OpenImageIO sees them (a second line beside
+// shprobe's own), so a PNG's chunks are checked first: each must fit in the file and match its CRC,
+// up to IEND. Then a truncated or damaged PNG is refused here, in one line, before libpng reads it.
+// Checks every chunk's length and CRC; returns true when the file has a chunk that states its colour
+// encoding (sRGB, gAMA, iCCP, cHRM).
+bool check_png_chunks(const std::string& path) {
+    static const auto table = [] {
+        std::array<std::uint32_t, 256> t{};
+        for (std::uint32_t n = 0; n < 256; ++n) {
+            std::uint32_t c = n;
+            for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xedb88320u ^ (c >> 1) : c >> 1;
+            t[n] = c;
+        }
+        return t;
+    }();
+    std::ifstream in(path, std::ios::binary);
+    const auto fail = [&](const std::string& why) { throw_bad_input("read: " + quote(path) + ": truncated or corrupt PNG: " + why); };
+    char signature[8];
+    if (!in.read(signature, 8)) fail("no signature");
+    std::uint64_t offset = 8;
+    std::vector<char> data;
+    bool colour_chunk = false;
+    for (;;) {
+        unsigned char head[8];
+        if (!in.read(reinterpret_cast<char*>(head), 8)) fail("the file ends at byte " + std::to_string(offset) + ", before the IEND chunk");
+        const std::uint32_t length = (std::uint32_t{head[0]} << 24) | (std::uint32_t{head[1]} << 16) | (std::uint32_t{head[2]} << 8) | head[3];
+        const std::string type(reinterpret_cast<const char*>(head + 4), 4);
+        const std::string name = quote(type).substr(1, quote(type).size() - 2);
+        if (length > 0x7fffffffu) fail("chunk " + name + " at byte " + std::to_string(offset) + " claims " + std::to_string(length) + " bytes");
+        std::uint32_t crc = 0xffffffffu;
+        for (int k = 4; k < 8; ++k) crc = table[(crc ^ head[k]) & 0xffu] ^ (crc >> 8);
+        for (std::uint32_t left = length; left > 0;) {
+            data.resize(std::min<std::uint32_t>(left, 1u << 16));
+            if (!in.read(data.data(), static_cast<std::streamsize>(data.size())))
+                fail("chunk " + name + " at byte " + std::to_string(offset) + " claims " + std::to_string(length) + " bytes; the file ends first");
+            for (char c : data) crc = table[(crc ^ static_cast<unsigned char>(c)) & 0xffu] ^ (crc >> 8);
+            left -= static_cast<std::uint32_t>(data.size());
+        }
+        unsigned char stored[4];
+        if (!in.read(reinterpret_cast<char*>(stored), 4)) fail("chunk " + name + " at byte " + std::to_string(offset) + " has no CRC; the file ends first");
+        const std::uint32_t expected = (std::uint32_t{stored[0]} << 24) | (std::uint32_t{stored[1]} << 16) | (std::uint32_t{stored[2]} << 8) | stored[3];
+        if ((crc ^ 0xffffffffu) != expected) fail("chunk " + name + " at byte " + std::to_string(offset) + " fails its CRC");
+        colour_chunk = colour_chunk || type == "sRGB" || type == "gAMA" || type == "iCCP" || type == "cHRM";
+        if (type == "IEND") return colour_chunk;
+        offset += 12 + std::uint64_t{length};
+    }
+}
+
+// OpenImageIO's thread pool is process-wide, and resizing it while another bake of a batch decodes
+// trips an assertion in OpenImageIO: set it once per value, under a lock (a batch gives every map the
+// same share, so it is set once). OpenEXR's pool, which OpenImageIO would resize too, is set to the
+// same count by exr_source.cpp.
+void set_decoder_threads(int threads) {
+    static std::mutex mutex;
+    static int current = -1;
+    if (threads <= 0) return;
+    std::lock_guard lock(mutex);
+    if (threads == current) return;
+    OIIO::attribute("threads", threads);
+    OIIO::attribute("exr_threads", threads);
+    current = threads;
+}
+
+class OiioSource final : public oiio_module::Reader {
+public:
+    OiioSource(const std::string& path, const ReadOptions& options) {
+        check_regular_readable_file(path);
+        if (options.mip_level != 0)
+            throw_bad_input("read: " + quote(path) + ": MIP level " + std::to_string(options.mip_level) +
+                            ": shprobe reads the levels of tiled mip-mapped OpenEXR files only");
+        set_decoder_threads(options.threads);
+        input_ = OIIO::ImageInput::open(path);
+        if (!input_) {
+            std::string why = last_line(OIIO::geterror());
+            if (why.empty()) why = "not an image format OpenImageIO can read";
+            throw_bad_input("read: " + quote(path) + ": " + why);
+        }
+        const OIIO::ImageSpec& spec = input_->spec();
+        info_.path = path;
+        info_.format = input_->format_name();
+        const bool png_states_colour = info_.format == "png" && check_png_chunks(path);
+        if (spec.deep) throw_bad_input("read: " + quote(path) + ": deep image data is not an environment map");
+        if (spec.depth > 1) throw_bad_input("read: " + quote(path) + ": volume images are not environment maps");
+        if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
+            throw_bad_input("read: " + quote(path) + ": the image has no texels (" + std::to_string(spec.width) + "x" +
+                            std::to_string(spec.height) + ", " + std::to_string(spec.nchannels) + " channels)");
+
+        const std::uintmax_t file_bytes = std::filesystem::file_size(path);
+        check_header_size(path, spec.width, spec.height, file_bytes);
+        info_.envmap = envmap_kind(spec.get_string_attribute("textureformat"));
+        // An environment map (a TIFF made by maketx -envlatl, say) is its data window.
+        const bool whole_data = !info_.envmap.empty();
+        info_.width = whole_data ? spec.width : spec.full_width;
+        info_.height = whole_data ? spec.height : spec.full_height;
+        info_.data_x = whole_data ? 0 : spec.x - spec.full_x;
+        info_.data_y = whole_data ? 0 : spec.y - spec.full_y;
+        info_.data_width = spec.width;
+        info_.data_height = spec.height;
+        check_display_size(path, info_.width, info_.height);
+        for (int c = 0; c < spec.nchannels; ++c) info_.file_channels.push_back(spec.channel_name(c));
+        info_.tiled = spec.tile_width > 0;
+        info_.tile_width = spec.tile_width;
+        info_.tile_height = spec.tile_height;
+        info_.compression = spec.get_string_attribute("compression");
+        info_.colorspace = spec.get_string_attribute("oiio:ColorSpace");
+        info_.colorspace_guessed = (info_.format == "jpeg" && info_.colorspace == "sRGB") ||
+                                   (info_.format == "png" && info_.colorspace == "sRGB" && !png_states_colour) ||
+                                   (info_.format == "pnm" && info_.colorspace == "Rec709");  // PFM/PPM: no colour metadata
+        if (const OIIO::ParamValue* c = spec.find_attribute("chromaticities", OIIO::TypeDesc(OIIO::TypeDesc::FLOAT, 8))) {
+            std::array<float, 8> xy{};
+            for (std::size_t i = 0; i < 8; ++i) xy[i] = c->get_float_indexed(static_cast<int>(i));
+            info_.chromaticities = xy;
+        }
+        int levels = 1;
+        while (input_->seek_subimage(0, levels)) ++levels;
+        input_->seek_subimage(0, 0);
+        info_.mip_levels = levels;
+        refuse_implausibly_large_file(path, file_bytes);
+
+        choose_channels(spec);
+        info_.pixel_type = spec.channelformat(picked_[0]).c_str();
+
+        const int align = info_.tiled ? spec.tile_height : 1;
+        // OpenImageIO decodes whole tiles, each into a buffer of its own, whatever the band.
+        band_rows_ = band_rows_for(path, spec.width, spec.height, align, static_cast<std::size_t>(read_end_ - read_begin_) * sizeof(float),
+                                   scratch_needed() ? 2 : 1, options);
+        if (info_.tiled) check_tile_size(path, spec.tile_width, spec.tile_height, spec.nchannels, options);
+    }
+
+    const ImageInfo& info() const override { return info_; }
+    int band_rows() const override { return band_rows_; }
+
+    bool read_band(int k, std::vector<float>& buffer, RowBand& band, oiio_module::Failure& failure) override {
+        try {
+            band = read(k, buffer);
+            return true;
+        } catch (const Error& e) {
+            failure = {e.code(), e.what()};
+        } catch (const std::bad_alloc&) {
+            failure = {ExitCode::internal, "read: " + quote(info_.path) + ": out of memory"};
+        } catch (const std::exception& e) {
+            failure = {ExitCode::internal, "read: " + quote(info_.path) + ": " + e.what()};
+        }
+        return false;
+    }
+
+private:
+    RowBand read(int k, std::vector<float>& buffer) {
+        const OIIO::ImageSpec& spec = input_->spec();
+        const int y0 = k * band_rows_;
+        const int y1 = std::min(spec.height, y0 + band_rows_);
+        const int rows = y1 - y0;
+        const int nread = read_end_ - read_begin_;
+        const std::size_t texels = static_cast<std::size_t>(spec.width) * static_cast<std::size_t>(rows);
+        const int out_channels = static_cast<int>(picked_.size());
+        buffer.resize(texels * static_cast<std::size_t>(out_channels));
+        float* target = buffer.data();
+        if (scratch_needed()) {
+            scratch_.resize(texels * static_cast<std::size_t>(nread));
+            target = scratch_.data();
+        }
+        bool ok;
+        if (info_.tiled) {
+            ok = input_->read_tiles(0, 0, spec.x, spec.x + spec.width, spec.y + y0, spec.y + y1, spec.z, spec.z + 1, read_begin_,
+                                    read_end_, OIIO::TypeFloat, target);
+        } else {
+            ok = input_->read_scanlines(0, 0, spec.y + y0, spec.y + y1, 0, read_begin_, read_end_, OIIO::TypeFloat, target);
+        }
+        // Some readers (TIFF) report a short strip as an error but still return true, with zeros
+        // where the texels should be: an error is an error either way.
+        if (!ok || input_->has_error()) {
+            std::string why = last_line(input_->geterror());
+            if (why.empty()) why = "decoding failed";
+            throw_bad_input(rows_message(info_, y0, y1, why));
+        }
+        if (scratch_needed()) {
+            for (std::size_t t = 0; t < texels; ++t)
+                for (int c = 0; c < out_channels; ++c)
+                    buffer[t * static_cast<std::size_t>(out_channels) + static_cast<std::size_t>(c)] =
+                        scratch_[t * static_cast<std::size_t>(nread) + static_cast<std::size_t>(picked_[static_cast<std::size_t>(c)] - read_begin_)];
+        }
+        return crop_to_display(info_, y0, y1, out_channels, buffer);
+    }
+
+    static std::string envmap_kind(const std::string& textureformat) {
+        if (textureformat == "LatLong Environment") return "latlong";
+        if (textureformat == "CubeFace Environment") return "cube";
+        return "";
+    }
+
+    void choose_channels(const OIIO::ImageSpec& spec) {
+        auto find = [&](const char* name) {
+            for (int c = 0; c < spec.nchannels; ++c)
+                if (spec.channel_name(c) == name) return c;
+            return -1;
+        };
+        const int r = find("R"), g = find("G"), b = find("B");
+        if (r >= 0 && g >= 0 && b >= 0) {
+            picked_ = {r, g, b};
+            info_.channels_used = {"R", "G", "B"};
+        } else if (spec.nchannels == 1 && !is_not_colour(spec.channel_name(0))) {
+            picked_ = {0};
+            info_.channels_used = {spec.channel_name(0)};
+        } else {
+            throw_bad_input("read: " + quote(info_.path) + ": has " + std::to_string(spec.nchannels) + " channels (" +
+                            join(info_.file_channels) +
+                            "); shprobe reads channels named R, G and B, or a single grey channel");
+        }
+        read_begin_ = *std::min_element(picked_.begin(), picked_.end());
+        read_end_ = *std::max_element(picked_.begin(), picked_.end()) + 1;
+    }
+
+    // Every subimage and level counts toward what the file may hold. Deep data has no such bound.
+    void refuse_implausibly_large_file(const std::string& path, std::uintmax_t file_bytes) {
+        double values = 0;
+        bool deep = false;
+        for (int s = 0; input_->seek_subimage(s, 0); ++s)
+            for (int level = 0; input_->seek_subimage(s, level); ++level) {
+                const OIIO::ImageSpec& sp = input_->spec();
+                deep = deep || sp.deep;
+                values += static_cast<double>(sp.width) * static_cast<double>(sp.height) * static_cast<double>(std::max(sp.depth, 1)) *
+                          static_cast<double>(sp.nchannels);
+            }
+        input_->seek_subimage(0, 0);
+        (void)input_->geterror();  // seeking past the last part leaves an error behind (TIFF), not ours to report
+        if (!deep) reading::refuse_implausibly_large_file(path, file_bytes, values, input_->spec().width, input_->spec().height);
+    }
+
+    bool scratch_needed() const {
+        if (read_end_ - read_begin_ != static_cast<int>(picked_.size())) return true;
+        for (std::size_t c = 0; c < picked_.size(); ++c)
+            if (picked_[c] != read_begin_ + static_cast<int>(c)) return true;
+        return false;
+    }
+
+    ImageInfo info_;
+    int band_rows_ = 1;
+    std::unique_ptr<OIIO::ImageInput> input_;
+    std::vector<int> picked_;
+    int read_begin_ = 0, read_end_ = 0;
+    std::vector<float> scratch_;
+};
+
+oiio_module::Reader* open_image(const std::string& path, const ReadOptions& options, oiio_module::Failure& failure) {
+    try {
+        return new OiioSource(path, options);
+    } catch (const Error& e) {
+        failure = {e.code(), e.what()};
+    } catch (const std::bad_alloc&) {
+        failure = {ExitCode::internal, "read: " + quote(path) + ": out of memory"};
+    } catch (const std::exception& e) {
+        failure = {ExitCode::internal, "read: " + quote(path) + ": " + e.what()};
+    }
+    return nullptr;
+}
+
+bool encode_png(const PreviewImage& image, std::string& bytes, oiio_module::Failure& failure) {
+    try {
+        std::vector<unsigned char> data;
+        OIIO::Filesystem::IOVecOutput proxy(data);
+        auto out = OIIO::ImageOutput::create("preview.png", &proxy);
+        if (!out) {
+            failure = {ExitCode::internal, "preview: OpenImageIO has no PNG writer: " + OIIO::geterror()};
+            return false;
+        }
+        OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
+        spec.attribute("png:compressionLevel", 6);
+        if (!out->open("preview.png", spec) || !out->write_image(OIIO::TypeDesc::UINT8, image.rgb.data()) || !out->close()) {
+            failure = {ExitCode::internal, "preview: encoding the PNG failed: " + out->geterror()};
+            return false;
+        }
+        bytes.assign(data.begin(), data.end());
+        return true;
+    } catch (const std::exception& e) {
+        failure = {ExitCode::internal, std::string("preview: encoding the PNG failed: ") + e.what()};
+        return false;
+    }
+}
+
+const oiio_module::Api module_api{oiio_module::abi_version, sizeof(ImageInfo), sizeof(ReadOptions), sizeof(RowBand), sizeof(PreviewImage),
+                                  &open_image, &encode_png};
+
+}  // namespace
+
+}  // namespace shprobe
+
+extern "C" __attribute__((visibility("default"))) const shprobe::oiio_module::Api* shprobe_oiio_module_api() { return &shprobe::module_api; }
