@@ -427,7 +427,10 @@ TEST(Streaming, PeakMemoryIsBoundedAsTheMapGrows) {
     const long rss_growth_kib = b.max_rss_kib - a.max_rss_kib;
     RecordProperty("rss_small_kib", std::to_string(a.max_rss_kib));
     RecordProperty("rss_large_kib", std::to_string(b.max_rss_kib));
-    // Two bands of about 8 MiB and the decoder's own buffers: measured 16–34 MiB. Holding the image
+    // Two bands of about 8 MiB and OpenEXR's line buffers (a few MiB at these widths). A child's peak
+    // includes this test process's own resident set at fork (about 50 MiB, with OpenImageIO loaded),
+    // which now exceeds shprobe's whole peak for both maps (about 30 MiB since OpenImageIO is no longer
+    // linked): measured growth 0-1 MiB. bench/memory.sh measures shprobe alone. Holding the image
     // would add all 90 MiB; half of it separates the two with room for allocator noise.
     EXPECT_LT(rss_growth_kib, raw_growth_kib / 2) << a.max_rss_kib << " KiB -> " << b.max_rss_kib << " KiB";
     // And the large furnace is still exact.

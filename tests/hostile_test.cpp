@@ -40,8 +40,9 @@ const fs::path data_dir = fs::path(SHPROBE_SOURCE_DIR) / "testdata";
 
 // A failed command is given this long; every case here fails within a few seconds.
 constexpr double timeout_seconds = 20;
-// Peak resident memory of any case: loading OpenImageIO costs about 130 MiB; a bomb refused before
-// it is decoded costs little more. 512 MiB leaves room for a busy machine, none for a real allocation.
+// Peak resident memory of any case: with OpenImageIO's module loaded shprobe takes about 130 MiB (10
+// without, for OpenEXR), and a child's peak includes this test process's own at fork; a bomb refused
+// before it is decoded costs little more. 512 MiB leaves room for a busy machine, none for a real allocation.
 constexpr long max_rss_kib = 512 * 1024;
 // A FIFO fed without end must be cut off at the JSON readers' 64 MiB bound.
 constexpr std::size_t fifo_chunk = 1 << 16;
