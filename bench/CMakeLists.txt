@@ -15,3 +15,6 @@ if(SHPROBE_BUILD_TESTS)
 endif()
 add_executable(bench_lights bench_lights.cpp)
 target_link_libraries(bench_lights PRIVATE shprobe::shprobe benchmark::benchmark)
+# The maps of bench/memory.sh, written a band at a time with OpenEXR (any size, little memory).
+add_executable(make_sky_exr make_sky_exr.cpp)
+target_link_libraries(make_sky_exr PRIVATE shprobe::shprobe OpenEXR::OpenEXR Imath::Imath)

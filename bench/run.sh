@@ -4,7 +4,7 @@
 #   bake.md, bake.csv               bake against decode, 4096×2048 and 8192×4096
 #   lights.txt, lights_cli.md       folding 1 … 1 000 000 lights; render-time evaluation; the CLI
 #   skip_work.md                    what a scene doesn't need costs nothing (bench/skip_work.sh)
-#   memory.md                       peak RSS of the CLI
+#   memory.md, memory.csv           peak RSS of the CLI as the map grows (bench/memory.sh)
 #   strategies.md, .csv, .svg       run time against error (bench/strategies.sh)
 #   bench/run.sh            everything
 #   bench/run.sh --small    bake against decode at 4096×2048 only
@@ -12,7 +12,6 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
-command -v /usr/bin/time >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q time >&2; }
 out=bench/results
 maps=${BENCH_MAPS:-build/bench-maps}
 mkdir -p "$out" "$maps"
@@ -51,15 +50,12 @@ t0=$SECONDS
 bash bench/skip_work.sh 3
 elapsed skip_work $t0
 
-{
-  echo "| map | peak RSS (MiB) | wall (s) |"
-  echo "|---|---|---|"
-  for f in testdata/sample_sky.exr "$maps"/*; do
-    /usr/bin/time -f "%M %e" -o /tmp/shprobe-time ./build/shprobe bake "$f" -o /dev/null -q
-    read -r kib secs < /tmp/shprobe-time
-    echo "| $(basename "$f") | $((kib / 1024)) | $secs |"
-  done
-} | tee "$out/memory.md"
+# Peak memory as the map grows (bench/memory.sh: about 5 minutes on 2 cores the first time, maps kept).
+t0=$SECONDS
+bash bench/memory.sh
+elapsed memory $t0
 
 # Run time against error (bench_strategies, its own maps; about 5 minutes on 2 idle cores).
+t0=$SECONDS
 bash bench/strategies.sh --no-build
+elapsed strategies $t0
