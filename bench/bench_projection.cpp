@@ -80,6 +80,8 @@ void RowKernel(benchmark::State& state) {
     state.counters["Mtexel/s"] = benchmark::Counter(static_cast<double>(w) * h * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(RowKernel)->DenseRange(1, 8)->Arg(16)->Unit(benchmark::kMillisecond);
+// The same kernel on 1 and 2 threads at once, each on rows of its own (Mtexel/s counts both).
+BENCHMARK(RowKernel)->Arg(2)->Arg(8)->Threads(1)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // Geometry/N/1: every table (what the projector computed before it started, until 2026-12);
 // Geometry/N/0: the column factors alone (RowFactors::on_demand: what is left before the first band,
@@ -94,6 +96,13 @@ void Geometry(benchmark::State& state) {
 }
 BENCHMARK(Geometry)->ArgsProduct({{2, 8}, {0, 1}})->Unit(benchmark::kMillisecond);
 
+// N = 1 … 8, each with T = 1 and then T = 2 right after it: the two runs that a speed-up compares are
+// measured next to each other (this machine kind's per-core speed drifts over tens of seconds).
+void orders_then_threads(benchmark::internal::Benchmark* b) {
+    for (int order = 1; order <= 8; ++order)
+        for (int threads = 1; threads <= 2; ++threads) b->Args({order, threads});
+}
+
 void Projector(benchmark::State& state) {
     const int order = static_cast<int>(state.range(0));
     const int threads = static_cast<int>(state.range(1));
@@ -106,19 +115,44 @@ void Projector(benchmark::State& state) {
     }
     state.counters["Mtexel/s"] = benchmark::Counter(static_cast<double>(w) * h * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
 }
-BENCHMARK(Projector)->ArgsProduct({benchmark::CreateDenseRange(1, 8, 1), {1, 2}})->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
+BENCHMARK(Projector)->Apply(orders_then_threads)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
+
+// ProjectorHot/N/T: the same, but every band is the same block of memory, as in a bake, where each band
+// has just been decoded and is still in the cache when it is projected; Projector/N/T streams a 100 MB
+// map from main memory, which on this machine's kind bounds two threads by memory bandwidth.
+void ProjectorHot(benchmark::State& state) {
+    const int order = static_cast<int>(state.range(0));
+    const int threads = static_cast<int>(state.range(1));
+    const int w = map_width, h = map_height, rows = bake_band_rows(w);
+    const std::vector<float>& px = shared_map();
+    for (auto _ : state) {
+        shprobe::LatLongProjector p(w, h, order, threads - 1);
+        for (int y = 0; y < h; y += rows) {
+            shprobe::RowBand b = band_of(px, w, 0, std::min(rows, h - y));
+            b.first_row = y;
+            p.submit(b);
+        }
+        benchmark::DoNotOptimize(p.result());
+    }
+    state.counters["Mtexel/s"] = benchmark::Counter(static_cast<double>(w) * h * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(ProjectorHot)->Apply(orders_then_threads)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
 // Collects the Projector runs (wall-clock seconds per iteration) while the console reporter prints.
 class TableReporter : public benchmark::ConsoleReporter {
 public:
-    std::map<std::pair<int, int>, double> seconds;  // (order, threads) → s per map
+    std::map<std::pair<int, int>, double> seconds, hot;  // (order, threads) → s per map
     void ReportRuns(const std::vector<Run>& runs) override {
         ConsoleReporter::ReportRuns(runs);
         for (const Run& r : runs) {
             const std::string name = r.benchmark_name();
             int order = 0, threads = 0;
-            if (r.run_type == Run::RT_Iteration && std::sscanf(name.c_str(), "Projector/%d/%d", &order, &threads) == 2)
+            // With --benchmark_repetitions, the median of the repetitions; else the one run.
+            if (r.run_type == Run::RT_Aggregate ? r.aggregate_name != "median" : r.run_type != Run::RT_Iteration) continue;
+            if (std::sscanf(name.c_str(), "Projector/%d/%d", &order, &threads) == 2)
                 seconds[{order, threads}] = r.GetAdjustedRealTime() * 1e-3;  // the unit is ms
+            else if (std::sscanf(name.c_str(), "ProjectorHot/%d/%d", &order, &threads) == 2)
+                hot[{order, threads}] = r.GetAdjustedRealTime() * 1e-3;
         }
     }
 };
@@ -142,15 +176,17 @@ int main(int argc, char** argv) {
     if (reporter.seconds.empty()) return 0;
 
     const double mtexels = static_cast<double>(map_width) * map_height * 1e-6;
-    std::string table = "| order | 1 thread (Mtexel/s) | 2 threads (Mtexel/s) | speed-up |\n|---|---|---|---|\n";
-    for (int order = 1; order <= 8; ++order) {
-        const auto one = reporter.seconds.find({order, 1}), two = reporter.seconds.find({order, 2});
-        if (one == reporter.seconds.end() || two == reporter.seconds.end()) continue;
-        char line[160];
-        std::snprintf(line, sizeof line, "| %d | %.0f | %.0f | %.2f |\n", order, mtexels / one->second, mtexels / two->second,
-                      one->second / two->second);
-        table += line;
-    }
+    std::string table =
+        "| order | bands in cache: 1 thread (Mtexel/s) | 2 threads | speed-up | map in memory: 1 thread (Mtexel/s) | 2 threads | speed-up |\n"
+        "|---|---|---|---|---|---|---|\n";
+    const auto cells = [&](const std::map<std::pair<int, int>, double>& m, int order) {
+        const auto one = m.find({order, 1}), two = m.find({order, 2});
+        if (one == m.end() || two == m.end()) return std::string(" – | – | – |");
+        char c[96];
+        std::snprintf(c, sizeof c, " %.0f | %.0f | %.2f |", mtexels / one->second, mtexels / two->second, one->second / two->second);
+        return std::string(c);
+    };
+    for (int order = 1; order <= 8; ++order) table += "| " + std::to_string(order) + " |" + cells(reporter.hot, order) + cells(reporter.seconds, order) + "\n";
     std::printf("\nProjector, %dx%d map, bands of %d rows (threads = the caller + threads - 1 workers):\n%s", map_width, map_height,
                 bake_band_rows(map_width), table.c_str());
     if (!table_path.empty()) std::ofstream(table_path) << table;

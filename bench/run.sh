@@ -22,7 +22,7 @@ elapsed() { echo "run.sh: $1 took $((SECONDS - $2)) s" >&2; }
 t0=$SECONDS
 {
   echo "# $(date -u +%Y-%m-%d) $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)"
-  ./build/bench/bench_projection --benchmark_min_time=0.5 --table="$out/projection.md"
+  ./build/bench/bench_projection --benchmark_min_time=0.3 --benchmark_repetitions=5 --benchmark_enable_random_interleaving=true --benchmark_report_aggregates_only=true --table="$out/projection.md"
 } | tee "$out/projection.txt"
 elapsed projection $t0
 

@@ -38,8 +38,11 @@ target_link_libraries(shprobe_tests PRIVATE shprobe::shprobe GTest::gtest_main
   OpenImageIO::OpenImageIO OpenEXR::OpenEXR Imath::Imath)
 target_compile_definitions(shprobe_tests PRIVATE
   SHPROBE_BINARY="$<TARGET_FILE:shprobe>"
+  SHPROBE_RSS_LAUNCHER="$<TARGET_FILE:rss_launcher>"
   SHPROBE_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(shprobe_tests shprobe)
+add_dependencies(shprobe_tests shprobe rss_launcher)
+# Starts shprobe from a small process, so that its peak RSS is its own (support.h: own_peak_rss).
+add_executable(rss_launcher rss_launcher.cpp)
 # Two discoveries of one executable: the large stress tests (StressLarge.*, a 16384x8192 map through
 # the CLI) carry the label `large`, so `ctest -L large` runs them alone and `ctest -LE large` skips
 # them; a plain `ctest` (scripts/test.sh, CI) runs everything.

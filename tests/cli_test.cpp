@@ -419,19 +419,19 @@ TEST(Streaming, PeakMemoryIsBoundedAsTheMapGrows) {
     const std::string small = dir.file("small.exr"), large = dir.file("large.exr");
     test::write_image(small, test::constant_image(1024, 512, 1.0f), {"float", "zip", 0, {}});
     test::write_image(large, test::constant_image(4096, 2048, 1.0f), {"float", "zip", 0, {}});
-    const test::ProcessResult a = run_shprobe({"bake", small, "--threads", "2"});
-    const test::ProcessResult b = run_shprobe({"bake", large, "--threads", "2"});
+    test::RunOptions alone;
+    alone.own_peak_rss = true;  // shprobe's own peak, not this process's resident set at fork
+    const test::ProcessResult a = run_shprobe({"bake", small, "--threads", "2"}, alone);
+    const test::ProcessResult b = run_shprobe({"bake", large, "--threads", "2"}, alone);
     ASSERT_EQ(a.exit_code, 0) << a.err;
     ASSERT_EQ(b.exit_code, 0) << b.err;
     const long raw_growth_kib = (4096L * 2048 - 1024L * 512) * 12 / 1024;  // 90 MiB of float RGB
     const long rss_growth_kib = b.max_rss_kib - a.max_rss_kib;
     RecordProperty("rss_small_kib", std::to_string(a.max_rss_kib));
     RecordProperty("rss_large_kib", std::to_string(b.max_rss_kib));
-    // Two bands of about 8 MiB and OpenEXR's line buffers (a few MiB at these widths). A child's peak
-    // includes this test process's own resident set at fork (about 50 MiB, with OpenImageIO loaded),
-    // which now exceeds shprobe's whole peak for both maps (about 30 MiB since OpenImageIO is no longer
-    // linked): measured growth 0-1 MiB. bench/memory.sh measures shprobe alone. Holding the image
-    // would add all 90 MiB; half of it separates the two with room for allocator noise.
+    // Two bands of about 8 MiB and OpenEXR's line buffers (a few MiB at these widths), measured from a
+    // small launcher so that the figures are shprobe's alone. Holding the image would add all 90 MiB;
+    // half of it separates the two with room for allocator noise.
     EXPECT_LT(rss_growth_kib, raw_growth_kib / 2) << a.max_rss_kib << " KiB -> " << b.max_rss_kib << " KiB";
     // And the large furnace is still exact.
     const nlohmann::json j = nlohmann::json::parse(b.out);

@@ -262,6 +262,7 @@ TEST(StressLarge, ConstantMap16384x8192ThroughTheCli) {
     const double write_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     test::RunOptions run;
     run.timeout_seconds = 600;
+    run.own_peak_rss = true;
     const test::ProcessResult r = run_shprobe({"bake", map, "-o", "-", "-q", "--threads", "2"}, run);
     ASSERT_EQ(r.exit_code, 0) << r.err;
     RecordProperty("file_bytes", std::to_string(fs::file_size(map)));
@@ -278,8 +279,15 @@ TEST(StressLarge, ConstantMap16384x8192ThroughTheCli) {
     for (std::size_t ch = 0; ch < 3; ++ch) EXPECT_NEAR(c.values[0][ch], l00, tolerance * l00);
     for (std::size_t i = 1; i < c.values.size(); ++i)
         for (std::size_t ch = 0; ch < 3; ++ch) EXPECT_NEAR(c.values[i][ch], 0.0, tolerance * l00) << "index " << i;
-    // Holding the map would take 1.5 GiB; two bands and the decoder's buffers took 170 MiB here.
-    EXPECT_LT(r.max_rss_kib, 512L * 1024) << "peak RSS " << r.max_rss_kib << " KiB";
+    // Holding the map would take 1.5 GiB. Issue 7's bound is 128 MiB: two bands of 8 MiB and OpenEXR's
+    // line buffers (a 16-row ZIP chunk of 16384 float texels, twice per decoder thread) took about
+    // 52 MiB in bench/memory.sh. The sanitizers' shadow memory and quarantine are not shprobe's.
+#if defined(__SANITIZE_ADDRESS__)
+    constexpr long bound_kib = 512L * 1024;
+#else
+    constexpr long bound_kib = 128L * 1024;
+#endif
+    EXPECT_LT(r.max_rss_kib, bound_kib) << "peak RSS " << r.max_rss_kib << " KiB";
 }
 
 // The smallest lat-long map, 2×1: two texels, each a hemisphere (x < 0 on the left, x > 0 on the

@@ -56,12 +56,13 @@ ProcessResult run_shprobe(const std::vector<std::string>& args, const RunOptions
         }
         for (const auto& [name, value] : options.environment) setenv(name.c_str(), value.c_str(), 1);
         std::vector<char*> argv;
-        std::string binary = SHPROBE_BINARY;
+        std::string launcher = SHPROBE_RSS_LAUNCHER, binary = SHPROBE_BINARY;
+        if (options.own_peak_rss) argv.push_back(launcher.data());
         argv.push_back(binary.data());
         std::vector<std::string> copy = args;
         for (std::string& a : copy) argv.push_back(a.data());
         argv.push_back(nullptr);
-        execv(binary.c_str(), argv.data());
+        execv(argv[0], argv.data());
         _exit(127);
     }
     close(out_pipe[1]);
@@ -116,6 +117,14 @@ ProcessResult run_shprobe(const std::vector<std::string>& args, const RunOptions
     wait4(pid, &status, 0, &usage);
     r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
     r.max_rss_kib = usage.ru_maxrss;
+    if (options.own_peak_rss) {
+        // The launcher's last stderr line: "rss_launcher: peak_rss_kib=N".
+        const std::string key = "rss_launcher: peak_rss_kib=";
+        const std::size_t at = r.err.rfind(key);
+        if (at == std::string::npos) throw std::runtime_error("rss_launcher reported no peak: " + r.err);
+        r.max_rss_kib = std::stol(r.err.substr(at + key.size()));
+        r.err.erase(at);
+    }
     r.seconds = elapsed();
     return r;
 }

@@ -32,6 +32,9 @@ struct RunOptions {
     std::string signal_after_stderr;
     // Environment variables set in the child only (name, value), e.g. SHPROBE_OIIO_MODULE.
     std::vector<std::pair<std::string, std::string>> environment;
+    // Start shprobe through rss_launcher (tests/rss_launcher.cpp), so that max_rss_kib is shprobe's
+    // own peak rather than at least this test process's resident set at fork.
+    bool own_peak_rss = false;
 };
 
 // Runs SHPROBE_BINARY with the arguments (no shell), capturing stdout and stderr.
