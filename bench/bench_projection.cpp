@@ -10,9 +10,12 @@
 //                        workers (T = 1: the caller alone). The same work on any T. Its CPU column is
 //                        the CPU time of every thread (so T = 2 costing no more CPU than T = 1 shows
 //                        that the threads add no work, whatever the machine's load).
+//   ProjectorHot/N/T     the same with every band in cache, as a just-decoded band is in a bake.
+//   RowKernel/N/…/threads:2  the row kernel on two threads at once, each on rows of its own.
 //
-// After the runs it prints a table of Projector/N/T in Mtexel/s with the speed-up of 2 threads over 1
-// (and writes it to --table FILE as markdown).
+// After the runs it prints a table of Projector/N/T and ProjectorHot/N/T in Mtexel/s with the
+// speed-up of 2 threads over 1 (and writes it to --table FILE as markdown); with
+// --benchmark_repetitions it takes the medians.
 #include <shprobe/bake.h>
 #include <shprobe/projection.h>
 
@@ -103,24 +106,11 @@ void orders_then_threads(benchmark::internal::Benchmark* b) {
         for (int threads = 1; threads <= 2; ++threads) b->Args({order, threads});
 }
 
-void Projector(benchmark::State& state) {
-    const int order = static_cast<int>(state.range(0));
-    const int threads = static_cast<int>(state.range(1));
-    const int w = map_width, h = map_height, rows = bake_band_rows(w);
-    const std::vector<float>& px = shared_map();
-    for (auto _ : state) {
-        shprobe::LatLongProjector p(w, h, order, threads - 1);
-        for (int y = 0; y < h; y += rows) p.submit(band_of(px, w, y, std::min(rows, h - y)));
-        benchmark::DoNotOptimize(p.result());
-    }
-    state.counters["Mtexel/s"] = benchmark::Counter(static_cast<double>(w) * h * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
-}
-BENCHMARK(Projector)->Apply(orders_then_threads)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
-
-// ProjectorHot/N/T: the same, but every band is the same block of memory, as in a bake, where each band
-// has just been decoded and is still in the cache when it is projected; Projector/N/T streams a 100 MB
-// map from main memory, which on this machine's kind bounds two threads by memory bandwidth.
-void ProjectorHot(benchmark::State& state) {
+// Projects the map once per iteration, on `threads` = the caller + threads − 1 workers. With
+// `same_band`, every band is the same block of memory (the map's first rows, handed out as each band
+// in turn), as in a bake, where a band has just been decoded and is still in the cache when it is
+// projected; otherwise the bands stream the 100 MB map from main memory.
+void project_map(benchmark::State& state, bool same_band) {
     const int order = static_cast<int>(state.range(0));
     const int threads = static_cast<int>(state.range(1));
     const int w = map_width, h = map_height, rows = bake_band_rows(w);
@@ -128,7 +118,7 @@ void ProjectorHot(benchmark::State& state) {
     for (auto _ : state) {
         shprobe::LatLongProjector p(w, h, order, threads - 1);
         for (int y = 0; y < h; y += rows) {
-            shprobe::RowBand b = band_of(px, w, 0, std::min(rows, h - y));
+            shprobe::RowBand b = band_of(px, w, same_band ? 0 : y, std::min(rows, h - y));
             b.first_row = y;
             p.submit(b);
         }
@@ -136,6 +126,12 @@ void ProjectorHot(benchmark::State& state) {
     }
     state.counters["Mtexel/s"] = benchmark::Counter(static_cast<double>(w) * h * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
 }
+
+void Projector(benchmark::State& state) { project_map(state, false); }
+BENCHMARK(Projector)->Apply(orders_then_threads)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
+
+// ProjectorHot/N/T: the same with every band in cache.
+void ProjectorHot(benchmark::State& state) { project_map(state, true); }
 BENCHMARK(ProjectorHot)->Apply(orders_then_threads)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
 // Collects the Projector runs (wall-clock seconds per iteration) while the console reporter prints.

@@ -4,6 +4,7 @@
 #   bake.md, bake.csv               bake against decode, 4096×2048 and 8192×4096
 #   lights.txt, lights_cli.md       folding 1 … 1 000 000 lights; render-time evaluation; the CLI
 #   skip_work.md                    what a scene doesn't need costs nothing (bench/skip_work.sh)
+#   mip_levels.md                   --max-error reads a mip-mapped file at the level it needs (bench/mip_levels.sh)
 #   memory.md, memory.csv           peak RSS of the CLI as the map grows (bench/memory.sh)
 #   strategies.md, .csv, .svg       run time against error (bench/strategies.sh)
 #   bench/run.sh            everything
@@ -49,6 +50,10 @@ elapsed lights $t0
 t0=$SECONDS
 bash bench/skip_work.sh 3
 elapsed skip_work $t0
+
+t0=$SECONDS
+bash bench/mip_levels.sh 3
+elapsed mip_levels $t0
 
 # Peak memory as the map grows (bench/memory.sh: about 5 minutes on 2 cores the first time, maps kept).
 t0=$SECONDS

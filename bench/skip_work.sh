@@ -16,18 +16,7 @@ mkdir -p "$maps" "$work" bench/results
 sky=$maps/sky_4096x2048_float_piz.exr
 half=$maps/sky_4096x2048_half_zip.exr
 
-# median SECONDS of `runs` runs of a command (stdout and stderr dropped; a failure stops the script)
-median() {
-  local times=() i s e
-  for ((i = 0; i < runs; i++)); do
-    s=$(date +%s.%N)
-    "$@" >/dev/null 2>&1 || { echo "skip_work: failed: $*" >&2; exit 1; }
-    e=$(date +%s.%N)
-    times+=("$(awk -v a="$s" -v b="$e" 'BEGIN { printf "%.3f", b - a }')")
-  done
-  printf '%s\n' "${times[@]}" | sort -g | sed -n "$(((runs + 1) / 2))p"
-}
-ratio() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.2f", a / b }'; }
+. bench/common.sh
 mib() { awk -v b="$(stat -c %s "$1")" 'BEGIN { printf "%.1f", b / 1048576 }'; }
 decoded() { "$shprobe" bake "$1" -o /dev/null -v 2>&1 | sed -n 's/.*: \([0-9.]* MiB\) of float texels decoded/\1/p' | head -1; }
 
