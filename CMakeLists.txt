@@ -28,6 +28,7 @@ find_package(PkgConfig REQUIRED)
 find_package(OpenImageIO CONFIG REQUIRED)
 find_package(Imath CONFIG REQUIRED)
 find_package(OpenEXR CONFIG REQUIRED)
+find_package(ZLIB REQUIRED)  # the preview's PNG writer
 find_package(CLI11 CONFIG REQUIRED)
 find_package(nlohmann_json 3.11 CONFIG REQUIRED)
 # Debian 12's OpenColorIOConfig.cmake points at /include; its pkg-config file is right.
@@ -137,9 +138,9 @@ target_include_directories(shprobe_lib
 target_compile_options(shprobe_lib PRIVATE ${SHPROBE_WARNINGS})
 target_link_libraries(shprobe_lib
   PUBLIC nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE OpenEXR::OpenEXR Imath::Imath PkgConfig::OCIO ${CMAKE_DL_LIBS})
+  PRIVATE OpenEXR::OpenEXR Imath::Imath PkgConfig::OCIO ZLIB::ZLIB ${CMAKE_DL_LIBS})
 
-# OpenImageIO (every format but OpenEXR, and the PNG preview) in a module that libshprobe loads on
+# OpenImageIO (every format but OpenEXR) in a module that libshprobe loads on
 # first use (src/oiio_module.h): OpenImageIO's 260 shared libraries cost every run about 100 MiB and
 # half a second otherwise. It is built beside the program (build/shprobe-oiio.so) and installed in
 # LIBDIR/shprobe; src/oiio_loader.cpp finds it relative to the program in both trees.

@@ -7,7 +7,7 @@ set -euo pipefail
 packages=(
   g++ cmake ninja-build pkg-config
   libopenimageio-dev openimageio-tools
-  libopenexr-dev libimath-dev libopencolorio-dev
+  libopenexr-dev libimath-dev libopencolorio-dev zlib1g-dev
   libcli11-dev nlohmann-json3-dev
   libgtest-dev libbenchmark-dev
 )

@@ -4,7 +4,8 @@
 // linking it costs every run of shprobe about 100 MiB of resident memory and half a second of dynamic
 // loading, even `shprobe --version`. So it lives in a module that libshprobe loads (dlopen) the first
 // time a file needs it — an image that is not OpenEXR (OpenEXR is read by OpenEXR itself,
-// exr_source.cpp), or a PNG preview to encode — and never otherwise.
+// exr_source.cpp) — and never otherwise. (It still exports a PNG encoder, which libshprobe no longer
+// calls: the preview's PNG is written with zlib in preview.cpp.)
 //
 // The module is built from the same sources in the same build as libshprobe, and it is found beside
 // the program (oiio_loader.cpp). Nothing is thrown across the boundary: each call reports a failure as

@@ -3,11 +3,12 @@
 #include <shprobe/error.h>
 #include <shprobe/latlong.h>
 
-#include "oiio_module.h"
+#include <zlib.h>
 
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <numbers>
 #include <thread>
@@ -523,12 +524,43 @@ PreviewImage render_preview(const PreviewInputs& in, const PreviewOptions& optio
 }
 
 std::string encode_png(const PreviewImage& image) {
-    // OpenImageIO's PNG writer, in the module (oiio_module.h): loaded only when a preview is written.
-    const oiio_module::Api& oiio = oiio_module::api("preview");
-    std::string bytes;
-    oiio_module::Failure failure;
-    if (!oiio.encode_png(image, bytes, failure)) throw Error(failure.code, failure.message);
-    return bytes;
+    // An 8-bit RGB PNG written here with zlib (no OpenImageIO, so a preview never loads the module):
+    // the signature, IHDR, one IDAT of the rows (each with filter type 0) deflated at level 9, IEND.
+    // The bytes depend only on the pixels.
+    const std::size_t stride = static_cast<std::size_t>(image.width) * 3;
+    if (image.width <= 0 || image.height <= 0 || image.rgb.size() != stride * static_cast<std::size_t>(image.height))
+        throw Error(ExitCode::internal, "preview: encode_png: the image is empty or its pixels do not match its size");
+    std::string raw;
+    raw.reserve((stride + 1) * static_cast<std::size_t>(image.height));
+    for (int y = 0; y < image.height; ++y) {
+        raw.push_back('\0');
+        raw.append(reinterpret_cast<const char*>(image.rgb.data()) + static_cast<std::size_t>(y) * stride, stride);
+    }
+    uLongf packed_size = compressBound(static_cast<uLong>(raw.size()));
+    std::string packed(packed_size, '\0');
+    if (compress2(reinterpret_cast<Bytef*>(packed.data()), &packed_size, reinterpret_cast<const Bytef*>(raw.data()),
+                  static_cast<uLong>(raw.size()), 9) != Z_OK)
+        throw Error(ExitCode::internal, "preview: encode_png: zlib could not compress the image");
+    packed.resize(packed_size);
+
+    std::string png("\x89PNG\r\n\x1a\n", 8);
+    const auto put32 = [](std::string& out, std::uint32_t v) {
+        for (int shift = 24; shift >= 0; shift -= 8) out.push_back(static_cast<char>((v >> shift) & 0xffu));
+    };
+    const auto chunk = [&](const char* type, const std::string& data) {
+        put32(png, static_cast<std::uint32_t>(data.size()));
+        const std::string body = std::string(type, 4) + data;
+        png += body;
+        put32(png, static_cast<std::uint32_t>(crc32(0L, reinterpret_cast<const Bytef*>(body.data()), static_cast<uInt>(body.size()))));
+    };
+    std::string header;
+    put32(header, static_cast<std::uint32_t>(image.width));
+    put32(header, static_cast<std::uint32_t>(image.height));
+    header += std::string("\x08\x02\x00\x00\x00", 5);  // 8 bits, RGB, deflate, filter 0, no interlace
+    chunk("IHDR", header);
+    chunk("IDAT", packed);
+    chunk("IEND", "");
+    return png;
 }
 
 }  // namespace shprobe

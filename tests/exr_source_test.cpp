@@ -366,7 +366,7 @@ TEST(ExrSource, ATruncatedFileNamesTheRowsItCannotDecode) {
 }
 
 // OpenEXR files are read without OpenImageIO: with the module made unfindable, an OpenEXR map bakes
-// as before, and a Radiance map (or a PNG preview) fails in one line that names the module and where
+// as before (a PNG preview too), and a Radiance map fails in one line that names the module and where
 // it was looked for, with the internal exit code, and writes nothing.
 TEST(OiioModule, OpenExrNeedsNoModuleAndOtherFormatsSayWhenItIsMissing) {
     test::TempDir dir;
@@ -389,12 +389,10 @@ TEST(OiioModule, OpenExrNeedsNoModuleAndOtherFormatsSayWhenItIsMissing) {
                            quote(nowhere) + ")\n");
     EXPECT_FALSE(std::filesystem::exists(dir.file("hdr.json")));
 
+    // A PNG preview is written with zlib, without the module.
     const test::ProcessResult png = test::run_shprobe({"bake", dir.file("sky.exr"), "-o", dir.file("p.json"), "--preview", dir.file("p.png")}, missing);
-    EXPECT_EQ(png.exit_code, static_cast<int>(ExitCode::internal)) << png.err;
-    EXPECT_NE(png.err.find("preview: needs shprobe's OpenImageIO module"), std::string::npos) << png.err;
-    EXPECT_EQ(std::count(png.err.begin(), png.err.end(), '\n'), 1) << png.err;
-    EXPECT_FALSE(std::filesystem::exists(dir.file("p.json")));
-    EXPECT_FALSE(std::filesystem::exists(dir.file("p.png")));
+    EXPECT_EQ(png.exit_code, 0) << png.err;
+    EXPECT_TRUE(std::filesystem::exists(dir.file("p.png")));
 
     // A file that is not the module is refused as such.
     std::ofstream(dir.file("bogus.so")) << "not a shared object\n";

@@ -192,7 +192,8 @@ TEST(MaxError, NegativeTexelsKeepTheAreaBoundHonest) {
         EXPECT_GE(m.data, m.actual) << "x" << k;
     }
     // The box bound cannot be computed from a level with a negative texel: it says so.
-    BoxLevelBound bound(CoarseGeometry(CellGrid{false, W, H, 0}, 2), order, float_rounding());
+    const CoarseGeometry geometry(CellGrid{false, W, H, 0}, 2);  // outlives the bound, which keeps a reference
+    BoxLevelBound bound(geometry, order, float_rounding());
     Image coarse = box_downsample(map, 2);
     coarse.at(0, 0, 0) = -1;
     bound.add_latlong_band(whole(coarse));

@@ -106,7 +106,9 @@ double a_priori_bound(const CoarseGeometry& g, CoarseFilter filter, int order, c
 // makes relative() infinite.
 class BoxLevelBound {
 public:
+    // Keeps a reference to g, which must outlive the bound (a temporary is refused).
     BoxLevelBound(const CoarseGeometry& g, int order, StorageRounding rounding);
+    BoxLevelBound(CoarseGeometry&&, int, StorageRounding) = delete;
     // Rows of the coarse lat-long map / rows of one coarse face (face-local, as CubeProjector takes).
     void add_latlong_band(const RowBand& band);
     void add_face_rows(int face, const RowBand& band);
@@ -130,7 +132,9 @@ class AreaDownsampler {
 public:
     using LatLongSink = std::function<void(const RowBand&)>;
     using FaceSink = std::function<void(int face, const RowBand&)>;
+    // Keeps a reference to g, which must outlive the downsampler (a temporary is refused).
     AreaDownsampler(const CoarseGeometry& g, int order, NonFiniteOptions nonfinite, LatLongSink latlong_sink, FaceSink face_sink);
+    AreaDownsampler(CoarseGeometry&&, int, NonFiniteOptions, LatLongSink, FaceSink) = delete;
     ~AreaDownsampler();
     AreaDownsampler(const AreaDownsampler&) = delete;
     AreaDownsampler& operator=(const AreaDownsampler&) = delete;
