@@ -8,7 +8,15 @@
 
 namespace shprobe {
 
-std::pair<double, double> cos_sin_pi_ratio(long long p, long long q) {
+namespace {
+
+// π·p/q reduced to π·r/q with r ∈ [0, q/2] and the signs that cos and sin take on the way.
+struct FoldedAngle {
+    long long r;
+    double sign_c, sign_s;
+};
+
+FoldedAngle fold_pi_ratio(long long p, long long q) {
     // Reduce p/q to [0, 2), then fold by symmetry onto [0, ½] so the argument handed to the libm
     // functions is small and sin π, cos π/2 come out exactly 0.
     long long r = p % (2 * q);
@@ -23,10 +31,41 @@ std::pair<double, double> cos_sin_pi_ratio(long long p, long long q) {
         r = q - r;
         sign_c = -sign_c;
     }
-    if (r == 0) return {sign_c, 0.0};
-    if (2 * r == q) return {0.0, sign_s};
+    return {r, sign_c, sign_s};
+}
+
+// cos and sin of π·r/q for a folded r (no signs applied).
+std::pair<double, double> cos_sin_folded(long long r, long long q) {
+    if (r == 0) return {1.0, 0.0};
+    if (2 * r == q) return {0.0, 1.0};
     const double angle = std::numbers::pi * static_cast<double>(r) / static_cast<double>(q);
-    return {sign_c * std::cos(angle), sign_s * std::sin(angle)};
+    return {std::cos(angle), std::sin(angle)};
+}
+
+// cos_sin_pi_ratio(p, q) for many p and one q: the folded angles r = 0 … q/2 evaluated once, so that
+// the column factors of every m cost W/2 calls to cos and sin in all, with the same bits.
+class CosSinPiTable {
+public:
+    explicit CosSinPiTable(long long q) : q_(q), cs_(static_cast<std::size_t>(q / 2 + 1)) {
+        for (long long r = 0; r <= q / 2; ++r) cs_[static_cast<std::size_t>(r)] = cos_sin_folded(r, q);
+    }
+    std::pair<double, double> operator()(long long p) const {
+        const FoldedAngle f = fold_pi_ratio(p, q_);
+        const auto [c, s] = cs_[static_cast<std::size_t>(f.r)];
+        return {f.sign_c * c, f.sign_s * s};
+    }
+
+private:
+    long long q_;
+    std::vector<std::pair<double, double>> cs_;
+};
+
+}  // namespace
+
+std::pair<double, double> cos_sin_pi_ratio(long long p, long long q) {
+    const FoldedAngle f = fold_pi_ratio(p, q);
+    const auto [c, s] = cos_sin_folded(f.r, q);
+    return {f.sign_c * c, f.sign_s * s};
 }
 
 Vec3 latlong_direction(double u, double v) {
@@ -42,10 +81,6 @@ double latlong_texel_solid_angle(int width, int height, int row) {
 }
 
 Mat3 latlong_pole_from_canonical() { return Mat3{{{0, 0, 1}, {1, 0, 0}, {0, 1, 0}}}; }
-
-namespace {
-
-}  // namespace
 
 namespace {
 
@@ -86,9 +121,10 @@ LatLongGeometry::LatLongGeometry(int width, int height, int order, LatLongConven
     columns_.assign(static_cast<std::size_t>(2 * order + 1) * column_stride_, 0.0);
     {
         std::vector<double> c(static_cast<std::size_t>(width) + 1), s(c.size());
+        const CosSinPiTable cos_sin(order >= 1 ? cq : 1);  // m = 0 needs none
         for (int m = 0; m <= order; ++m) {
             for (int e = 0; e <= width; ++e) {
-                const auto [ce, se] = cos_sin_pi_ratio(m * column_numerator(convention, width, e), cq);
+                const auto [ce, se] = cos_sin(m * column_numerator(convention, width, e));
                 c[static_cast<std::size_t>(e)] = ce;
                 s[static_cast<std::size_t>(e)] = se;
             }

@@ -46,6 +46,11 @@ namespace {
 
 constexpr int block = 256;  // columns converted to double at a time: 3 planes × 2 KiB stay in L1
 constexpr int lanes = 4;
+// Texels ahead that the AVX2 path prefetches into L1 while it converts a block: the next block. The
+// kernel alternates between reading a block and summing it from L1, and the hardware prefetcher alone
+// does not run far enough ahead during the sums: one thread projected a 4096×2048 map in main memory
+// at order 2 in 18.4 ms without this and in 10.6 ms with it (456 and 791 Mtexel/s, side by side).
+constexpr int prefetch_ahead = block;
 constexpr int m_chunk = 3;  // m values summed per pass: 9 accumulators + 4 operands fit 16 registers
 
 // The two stages of a row's sum, in two implementations that do the same arithmetic in the same
@@ -97,6 +102,7 @@ __attribute__((target("avx2"))) float deinterleave_avx2(const float* src, int n,
     int i = 0;
     if (channels == 3) {
         for (; i + 4 <= n; i += 4) {
+            _mm_prefetch(reinterpret_cast<const char*>(src + 3 * (i + prefetch_ahead)), _MM_HINT_T0);  // never faults
             // a = r0 g0 b0 r1 | b = g1 b1 r2 g2 | c = b2 r3 g3 b3
             const __m256d a = _mm256_cvtps_pd(_mm_loadu_ps(src + 3 * i));
             const __m256d bb = _mm256_cvtps_pd(_mm_loadu_ps(src + 3 * i + 4));
@@ -111,6 +117,7 @@ __attribute__((target("avx2"))) float deinterleave_avx2(const float* src, int n,
         }
     } else {
         for (; i + 4 <= n; i += 4) {
+            _mm_prefetch(reinterpret_cast<const char*>(src + i + prefetch_ahead), _MM_HINT_T0);
             const __m256d v = _mm256_cvtps_pd(_mm_loadu_ps(src + i));
             _mm256_storeu_pd(r + i, v);
             low = _mm256_min_pd(low, v);
@@ -123,40 +130,58 @@ __attribute__((target("avx2"))) float deinterleave_avx2(const float* src, int n,
     return std::min(lowest, tail);
 }
 
+// One pass over `count` = C consecutive m values and NP planes, with every accumulator in a register
+// (C·NP ≤ 9, plus NP plane operands and one factor operand, fit the 16 ymm registers). C and NP are
+// template parameters so that the arrays below are registers, never memory: with a run-time count
+// the compiler kept them on the stack and copied them in and out with memcpy on every block.
+template <int NP, int C>
+__attribute__((target("avx2"))) inline void accumulate_chunk_avx2(const double* const* planes, int n, const double* p0,
+                                                                 std::size_t phi_stride, double* acc) {
+    __m256d a[C][NP];
+    const double* p[C];
+    #pragma GCC unroll 4
+    for (int j = 0; j < C; ++j) {
+        p[j] = p0 + static_cast<std::size_t>(j) * phi_stride;
+        #pragma GCC unroll 4
+        for (int c = 0; c < NP; ++c) a[j][c] = _mm256_loadu_pd(acc + (static_cast<std::size_t>(j) * 3 + c) * lanes);
+    }
+    for (int i = 0; i < n; i += lanes) {
+        __m256d v[NP];
+        #pragma GCC unroll 4
+        for (int c = 0; c < NP; ++c) v[c] = _mm256_loadu_pd(planes[c] + i);
+        #pragma GCC unroll 4
+        for (int j = 0; j < C; ++j) {
+            const __m256d f = _mm256_loadu_pd(p[j] + i);
+            #pragma GCC unroll 4
+            for (int c = 0; c < NP; ++c) a[j][c] = _mm256_add_pd(a[j][c], _mm256_mul_pd(v[c], f));
+        }
+    }
+    #pragma GCC unroll 4
+    for (int j = 0; j < C; ++j)
+        #pragma GCC unroll 4
+        for (int c = 0; c < NP; ++c) _mm256_storeu_pd(acc + (static_cast<std::size_t>(j) * 3 + c) * lanes, a[j][c]);
+}
+
+template <int NP>
+__attribute__((target("avx2"))) void accumulate_planes_avx2(const double* const* planes, int n, const double* phi,
+                                                           std::size_t phi_stride, int nm, double* acc) {
+    for (int m0 = 0; m0 < nm; m0 += m_chunk) {
+        const double* p0 = phi + static_cast<std::size_t>(m0) * phi_stride;
+        double* a0 = acc + static_cast<std::size_t>(m0) * 3 * lanes;
+        switch (std::min(m_chunk, nm - m0)) {
+            case 3: accumulate_chunk_avx2<NP, 3>(planes, n, p0, phi_stride, a0); break;
+            case 2: accumulate_chunk_avx2<NP, 2>(planes, n, p0, phi_stride, a0); break;
+            default: accumulate_chunk_avx2<NP, 1>(planes, n, p0, phi_stride, a0); break;
+        }
+    }
+}
+
 __attribute__((target("avx2"))) void accumulate_avx2(const double* const* planes, int nplanes, int n, const double* phi,
                                                     std::size_t phi_stride, int nm, double* acc) {
-    for (int m0 = 0; m0 < nm; m0 += m_chunk) {
-        const int count = std::min(m_chunk, nm - m0);
-        __m256d a[m_chunk][3];
-        for (int j = 0; j < count; ++j)
-            for (int c = 0; c < nplanes; ++c) a[j][c] = _mm256_loadu_pd(acc + (static_cast<std::size_t>(m0 + j) * 3 + c) * lanes);
-        const double* p0 = phi + static_cast<std::size_t>(m0) * phi_stride;
-        if (nplanes == 3 && count == m_chunk) {
-            const double* p1 = p0 + phi_stride;
-            const double* p2 = p1 + phi_stride;
-            for (int i = 0; i < n; i += lanes) {
-                const __m256d vr = _mm256_loadu_pd(planes[0] + i), vg = _mm256_loadu_pd(planes[1] + i), vb = _mm256_loadu_pd(planes[2] + i);
-                const __m256d f0 = _mm256_loadu_pd(p0 + i), f1 = _mm256_loadu_pd(p1 + i), f2 = _mm256_loadu_pd(p2 + i);
-                a[0][0] = _mm256_add_pd(a[0][0], _mm256_mul_pd(vr, f0));
-                a[0][1] = _mm256_add_pd(a[0][1], _mm256_mul_pd(vg, f0));
-                a[0][2] = _mm256_add_pd(a[0][2], _mm256_mul_pd(vb, f0));
-                a[1][0] = _mm256_add_pd(a[1][0], _mm256_mul_pd(vr, f1));
-                a[1][1] = _mm256_add_pd(a[1][1], _mm256_mul_pd(vg, f1));
-                a[1][2] = _mm256_add_pd(a[1][2], _mm256_mul_pd(vb, f1));
-                a[2][0] = _mm256_add_pd(a[2][0], _mm256_mul_pd(vr, f2));
-                a[2][1] = _mm256_add_pd(a[2][1], _mm256_mul_pd(vg, f2));
-                a[2][2] = _mm256_add_pd(a[2][2], _mm256_mul_pd(vb, f2));
-            }
-        } else {
-            for (int i = 0; i < n; i += lanes)
-                for (int j = 0; j < count; ++j) {
-                    const __m256d f = _mm256_loadu_pd(p0 + static_cast<std::size_t>(j) * phi_stride + i);
-                    for (int c = 0; c < nplanes; ++c) a[j][c] = _mm256_add_pd(a[j][c], _mm256_mul_pd(_mm256_loadu_pd(planes[c] + i), f));
-                }
-        }
-        for (int j = 0; j < count; ++j)
-            for (int c = 0; c < nplanes; ++c) _mm256_storeu_pd(acc + (static_cast<std::size_t>(m0 + j) * 3 + c) * lanes, a[j][c]);
-    }
+    if (nplanes == 3)
+        accumulate_planes_avx2<3>(planes, n, phi, phi_stride, nm, acc);
+    else
+        accumulate_planes_avx2<1>(planes, n, phi, phi_stride, nm, acc);
 }
 
 std::atomic<bool> use_avx2{__builtin_cpu_supports("avx2") != 0};
@@ -198,17 +223,25 @@ bool set_portable_kernel(bool portable) {
     return use_avx2;
 }
 
-struct RowScratch {
-    std::vector<double> r, g, b;
-    std::vector<double> acc;
+// A kernel's working memory, in one block of whole cache lines of its own: the planes and the
+// accumulators are written on every block of every row, and kernels on other threads must not share
+// a line with them (their heap neighbours would if each were a vector of its own).
+struct alignas(64) RowScratch {
+    struct alignas(64) Plane {
+        double v[block + lanes];
+        double* data() { return v; }
+    };
+    Plane r, g, b;
+    struct alignas(64) Accumulators {
+        double v[(2 * max_order + 1) * 3 * lanes];
+        double* data() { return v; }
+    } acc;
+    std::size_t acc_size = 0;
     std::vector<float> cleaned;
 };
 
 RowKernel::RowKernel(const LatLongGeometry& g) : geometry_(&g), scratch_(std::make_unique<RowScratch>()) {
-    scratch_->r.resize(block + lanes);
-    scratch_->g.resize(block + lanes);
-    scratch_->b.resize(block + lanes);
-    scratch_->acc.resize(static_cast<std::size_t>(2 * g.order() + 1) * 3 * lanes);
+    scratch_->acc_size = static_cast<std::size_t>(2 * g.order() + 1) * 3 * lanes;
 }
 RowKernel::~RowKernel() = default;
 RowKernel::RowKernel(RowKernel&&) noexcept = default;
@@ -225,7 +258,7 @@ TexelCensus RowKernel::project_row(const RowBand& band, int row, const NonFinite
     census.texels = static_cast<std::uint64_t>(std::max(ncols, 0));
     bool lowest_negative = false;
     auto sum_row = [&](const float* src) {
-        std::fill(s.acc.begin(), s.acc.end(), 0.0);
+        std::fill_n(s.acc.data(), s.acc_size, 0.0);
         const double* phi = geo.column_factors(-order) + band.first_column;
         for (int x = 0; x < ncols; x += block) {
             const int n = std::min(block, ncols - x);

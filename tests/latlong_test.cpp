@@ -296,6 +296,66 @@ TEST(Determinism, Avx2AndPortableKernelsAgreeBitForBit) {
     }
 }
 
+// The same for single rows of every order 0 … 9 (the AVX2 kernel sums 3, 2 or 1 m values per pass,
+// and every mix of them occurs) on RGB and grey rows, with row widths that leave 0 … 3 texels past the
+// last whole vector.
+TEST(Determinism, Avx2AndPortableRowKernelsAgreeBitForBitAtEveryOrder) {
+    std::mt19937_64 rng(77);
+    std::uniform_real_distribution<float> u(-1, 10);
+    for (int channels : {1, 3})
+        for (int w : {1, 7, 258, 515})
+            for (int order = 0; order <= 9; ++order) {
+                const int h = 4;
+                std::vector<float> px(static_cast<std::size_t>(w) * h * channels);
+                for (float& v : px) v = u(rng);
+                const LatLongGeometry geo(w, h, order);
+                RowBand band;
+                band.first_row = 0;
+                band.rows = h;
+                band.end_column = w;
+                band.channels = channels;
+                band.row_stride = static_cast<std::size_t>(w) * channels;
+                band.data = px.data();
+                const std::size_t n = static_cast<std::size_t>(coefficient_count(order)) * 3;
+                std::vector<double> portable(n), fast(n);
+                for (int row = 0; row < h; ++row) {
+                    set_portable_kernel(true);
+                    RowKernel(geo).project_row(band, row, {}, portable.data());
+                    const bool avx2 = set_portable_kernel(false);
+                    RowKernel(geo).project_row(band, row, {}, fast.data());
+                    if (!avx2) GTEST_SKIP() << "no AVX2 on this machine";
+                    EXPECT_EQ(std::memcmp(portable.data(), fast.data(), n * sizeof(double)), 0)
+                        << channels << " channels, width " << w << ", order " << order << ", row " << row;
+                }
+            }
+}
+
+// The column factors come from one table of cos and sin per map width; they have the bits of
+// cos_sin_pi_ratio called for every edge and m, for both conventions.
+TEST(Determinism, ColumnFactorsEqualCosSinPiRatioAtEveryEdge) {
+    for (int w : {2, 3, 8, 1000, 4096})
+        for (LatLongConvention c : {LatLongConvention::cells, LatLongConvention::openexr}) {
+            const int order = 8;
+            const LatLongGeometry geo(w, 2, order, c);
+            const long long q = c == LatLongConvention::cells ? w : w - 1LL;
+            auto numerator = [&](int e) -> long long {  // edge e as φ_e = π·p/q (DESIGN.md, Imf::LatLongMap)
+                if (c == LatLongConvention::openexr && e == 0) return -(w - 1LL);
+                if (c == LatLongConvention::openexr && e == w) return w - 1LL;
+                return 2LL * e - w;
+            };
+            for (int m = 1; m <= order; ++m)
+                for (int cell = 0; cell < w; ++cell) {
+                    const auto [c0, s0] = cos_sin_pi_ratio(m * numerator(cell), q);
+                    const auto [c1, s1] = cos_sin_pi_ratio(m * numerator(cell + 1), q);
+                    const int i = c == LatLongConvention::cells ? cell : w - 1 - cell;
+                    const double plus = std::numbers::sqrt2 * (s1 - s0) / m, minus = std::numbers::sqrt2 * (c0 - c1) / m;
+                    const double got_plus = geo.column_factors(m)[i], got_minus = geo.column_factors(-m)[i];
+                    ASSERT_EQ(std::memcmp(&plus, &got_plus, sizeof plus), 0) << w << " m " << m << " column " << i;
+                    ASSERT_EQ(std::memcmp(&minus, &got_minus, sizeof minus), 0) << w << " m " << -m << " column " << i;
+                }
+        }
+}
+
 TEST(SolidAngle, RowsSumToTheSphere) {
     for (int h : {1, 3, 64, 999}) {
         double total = 0;
