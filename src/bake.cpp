@@ -223,6 +223,8 @@ public:
         if (!downsampler_) return full_->result();
         downsampler_->finish();
         Projection p = coarse_->result();
+        // Counts only, as CubeProjector::result() gives them: a first non-finite texel is face-local,
+        // and the bake names it from face_census().
         p.census = {};
         for (int f = 0; f < 6; ++f) {
             const TexelCensus& c = downsampler_->face_census(f);
