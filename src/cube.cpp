@@ -5,6 +5,7 @@
 #include "row_pool.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <numbers>
 
@@ -13,6 +14,8 @@ namespace shprobe {
 const std::array<const char*, 6> cube_face_names = {"+X", "-X", "+Y", "-Y", "+Z", "-Z"};
 
 namespace {
+
+std::atomic<std::size_t> geometry_table_limit{cube_geometry_table_bytes};
 
 Mat3 from_columns(const Vec3& eu, const Vec3& ev, const Vec3& en) {
     return Mat3{{{eu.x, ev.x, en.x}, {eu.y, ev.y, en.y}, {eu.z, ev.z, en.z}}};
@@ -151,6 +154,7 @@ struct CubeProjector::Impl {
         row_moments.assign(3 * static_cast<std::size_t>(nmom), 0.0);
         for (auto* v : {&corner, &cosa, &sina, &alpha, &cosb, &sinb, &beta}) v->assign(nv, 0.0);
         trig.assign(2 * static_cast<std::size_t>(std::max(order, 1)), 0.0);
+        use_tables = 3 * nv * nv * sizeof(double) <= geometry_table_limit.load();
     }
 
     // The great circle d(α) = cos α p + sin α q, with unit normal `normal` (toward growing u or v):
@@ -225,7 +229,9 @@ struct CubeProjector::Impl {
     int geometry_row = -1;
     void compute_geometry(int j) {
         geometry_row = j;
-        const double v = lines[static_cast<std::size_t>(j)];
+        if (use_tables && !alpha_table) fill_tables();
+        const std::size_t nv1 = static_cast<std::size_t>(size) + 1, jj = static_cast<std::size_t>(j);
+        const double v = lines[jj];
         for (int i = 0; i <= size; ++i) {
             const double u = lines[static_cast<std::size_t>(i)];
             const double r = std::sqrt(1 + u * u + v * v);
@@ -233,12 +239,48 @@ struct CubeProjector::Impl {
             const std::size_t ii = static_cast<std::size_t>(i);
             cosa[ii] = nu / r;
             sina[ii] = v / r;
-            alpha[ii] = std::atan2(v, nu);
             cosb[ii] = nv / r;
             sinb[ii] = u / r;
-            beta[ii] = std::atan2(u, nv);
-            corner[ii] = std::atan(u * v / r);
+            if (use_tables) {
+                alpha[ii] = alpha_table[jj * nv1 + ii];
+                beta[ii] = beta_table[jj * nv1 + ii];
+                corner[ii] = corner_table[jj * nv1 + ii];
+            } else {
+                alpha[ii] = std::atan2(v, nu);
+                beta[ii] = std::atan2(u, nv);
+                corner[ii] = std::atan(u * v / r);
+            }
         }
+    }
+
+    // The arc angles and corner function of every vertex, for all six faces at once: the same
+    // expressions as compute_geometry's, evaluated once instead of once per face and vertex row (they
+    // were more than 40 % of a cube's projection, faces read one after another).
+    // Row j of each table holds vertex row j: alpha_table[j (F+1) + i] = atan2(u_j, √(1 + u_i²)), and
+    // beta(i, j) = atan2(u_i, √(1 + u_j²)) is alpha's (i, j), copied to row-major order so that a row
+    // is read in sequence; corner_table holds the corner function at (u_i, u_j). 24 (F+1)² bytes.
+    bool use_tables = false;
+    std::unique_ptr<double[]> alpha_table, beta_table, corner_table;
+    void fill_tables() {
+        const std::size_t nv1 = static_cast<std::size_t>(size) + 1;
+        alpha_table.reset(new double[nv1 * nv1]);
+        beta_table.reset(new double[nv1 * nv1]);
+        corner_table.reset(new double[nv1 * nv1]);
+        for (std::size_t j = 0; j < nv1; ++j) {
+            const double v = lines[j];
+            for (std::size_t i = 0; i < nv1; ++i) {
+                const double u = lines[i];
+                const double r = std::sqrt(1 + u * u + v * v);
+                const double nu = std::sqrt(1 + u * u);
+                alpha_table[j * nv1 + i] = std::atan2(v, nu);
+                corner_table[j * nv1 + i] = std::atan(u * v / r);
+            }
+        }
+        constexpr std::size_t tile = 32;  // transposed in tiles: both sides stay in cache
+        for (std::size_t j0 = 0; j0 < nv1; j0 += tile)
+            for (std::size_t i0 = 0; i0 < nv1; i0 += tile)
+                for (std::size_t j = j0; j < std::min(j0 + tile, nv1); ++j)
+                    for (std::size_t i = i0; i < std::min(i0 + tile, nv1); ++i) beta_table[j * nv1 + i] = alpha_table[i * nv1 + j];
     }
 
     void vertex_row_values(Face& face, int j, const double* above, const double* below) {
@@ -303,6 +345,8 @@ struct CubeProjector::Impl {
         }
     }
 };
+
+std::size_t set_cube_geometry_table_limit(std::size_t bytes) { return geometry_table_limit.exchange(bytes); }
 
 CubeProjector::CubeProjector(int face_size, int order, const std::array<Mat3, 6>& frames, CubeGrid grid, NonFiniteOptions nonfinite) {
     if (face_size < 1 || order < 0) throw Error(ExitCode::internal, "CubeProjector: bad size or order");

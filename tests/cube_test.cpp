@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <numbers>
 #include <random>
@@ -55,6 +56,52 @@ SHCoefficients project_faces(const FaceImages& faces, int size, int order, const
 }
 
 using test::max_abs_difference;
+
+// The projector keeps the face grid's geometry for all six faces when it fits the limit, and computes
+// it for every face and vertex row when it does not: the same bits either way, for both grids, at
+// orders 2 and 8, with the faces fed one after another and row by row in turn.
+TEST(CubeGeometryTable, SameBitsWithAndWithoutTheTable) {
+    const std::array<Mat3, 6> frames = standard_frames();
+    std::mt19937_64 rng(5);
+    std::uniform_real_distribution<float> u(-0.5f, 8.0f);
+    for (CubeGrid grid : {CubeGrid::cells, CubeGrid::points})
+        for (int size : {1, 2, 37})
+            for (int order : {2, 8}) {
+                FaceImages faces;
+                for (auto& px : faces) {
+                    px.resize(static_cast<std::size_t>(size) * size * 3);
+                    for (float& v : px) v = u(rng);
+                }
+                auto project = [&](bool interleaved) {
+                    CubeProjector p(size, order, frames, grid);
+                    auto row = [&](int f, int y) {
+                        RowBand b;
+                        b.first_row = y;
+                        b.rows = 1;
+                        b.end_column = size;
+                        b.channels = 3;
+                        b.row_stride = static_cast<std::size_t>(size) * 3;
+                        b.data = faces[static_cast<std::size_t>(f)].data() + static_cast<std::size_t>(y) * b.row_stride;
+                        p.add_face_rows(f, b);
+                    };
+                    if (interleaved)
+                        for (int y = 0; y < size; ++y)
+                            for (int f = 0; f < 6; ++f) row(f, y);
+                    else
+                        for (int f = 0; f < 6; ++f)
+                            for (int y = 0; y < size; ++y) row(f, y);
+                    return p.result().pole_frame;
+                };
+                const SHCoefficients kept = project(false), kept_interleaved = project(true);
+                const std::size_t limit = set_cube_geometry_table_limit(0);
+                const SHCoefficients computed = project(false), computed_interleaved = project(true);
+                set_cube_geometry_table_limit(limit);
+                const std::size_t bytes = kept.values.size() * sizeof(RGB);
+                EXPECT_EQ(std::memcmp(kept.values.data(), computed.values.data(), bytes), 0) << size << " order " << order;
+                EXPECT_EQ(std::memcmp(kept.values.data(), kept_interleaved.values.data(), bytes), 0) << size << " order " << order;
+                EXPECT_EQ(std::memcmp(kept.values.data(), computed_interleaved.values.data(), bytes), 0) << size << " order " << order;
+            }
+}
 
 // The furnace: L00 = 2√π, the rest 0, at every face size (1×1 included) and for both grids.
 TEST(CubeFurnace, ExactAtEverySize) {

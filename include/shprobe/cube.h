@@ -65,6 +65,11 @@ std::vector<double> cube_grid_lines(int size, CubeGrid grid);
 
 // Projects the six faces. Rows of each face arrive in order (any band height, faces interleaved in
 // any way); the result is the same for any arrival pattern. Not thread-safe: one caller at a time.
+// The arc angles and corner function of the face grid's vertices are the same on every face: the
+// projector computes them once for all six and keeps them, 24 (F+1)² bytes for faces of F texels,
+// when that is at most cube_geometry_table_bytes (faces up to 1181 texels); larger faces compute
+// them again for each face and vertex row. Either way the result has the same bits.
+inline constexpr std::size_t cube_geometry_table_bytes = std::size_t{32} << 20;
 class CubeProjector {
 public:
     CubeProjector(int face_size, int order, const std::array<Mat3, 6>& frames, CubeGrid grid, NonFiniteOptions nonfinite = {});
@@ -87,5 +92,9 @@ private:
     struct Impl;
     std::unique_ptr<Impl> impl_;
 };
+
+// Sets the largest geometry kept by projectors constructed afterwards (for tests: both ways must
+// give the same bits); returns the previous limit.
+std::size_t set_cube_geometry_table_limit(std::size_t bytes);
 
 }  // namespace shprobe
