@@ -154,7 +154,7 @@ struct CubeProjector::Impl {
         row_moments.assign(3 * static_cast<std::size_t>(nmom), 0.0);
         for (auto* v : {&corner, &cosa, &sina, &alpha, &cosb, &sinb, &beta}) v->assign(nv, 0.0);
         trig.assign(2 * static_cast<std::size_t>(std::max(order, 1)), 0.0);
-        use_tables = 3 * nv * nv * sizeof(double) <= geometry_table_limit.load();
+        use_tables = nv <= geometry_table_limit.load() / (3 * sizeof(double)) / nv;  // 24 nv² bytes, no overflow
     }
 
     // The great circle d(α) = cos α p + sin α q, with unit normal `normal` (toward growing u or v):
@@ -228,8 +228,8 @@ struct CubeProjector::Impl {
 
     int geometry_row = -1;
     void compute_geometry(int j) {
-        geometry_row = j;
         if (use_tables && !alpha_table) fill_tables();
+        geometry_row = j;  // last: a throw above leaves nothing half computed
         const std::size_t nv1 = static_cast<std::size_t>(size) + 1, jj = static_cast<std::size_t>(j);
         const double v = lines[jj];
         for (int i = 0; i <= size; ++i) {
@@ -263,24 +263,29 @@ struct CubeProjector::Impl {
     std::unique_ptr<double[]> alpha_table, beta_table, corner_table;
     void fill_tables() {
         const std::size_t nv1 = static_cast<std::size_t>(size) + 1;
-        alpha_table.reset(new double[nv1 * nv1]);
-        beta_table.reset(new double[nv1 * nv1]);
-        corner_table.reset(new double[nv1 * nv1]);
+        // Filled in locals and kept only when complete (an allocation that throws leaves none).
+        std::unique_ptr<double[]> alpha_t(new double[nv1 * nv1]), beta_t(new double[nv1 * nv1]), corner_t(new double[nv1 * nv1]);
+        double* const at = alpha_t.get();
+        double* const bt = beta_t.get();
+        double* const ct = corner_t.get();
         for (std::size_t j = 0; j < nv1; ++j) {
             const double v = lines[j];
             for (std::size_t i = 0; i < nv1; ++i) {
                 const double u = lines[i];
                 const double r = std::sqrt(1 + u * u + v * v);
                 const double nu = std::sqrt(1 + u * u);
-                alpha_table[j * nv1 + i] = std::atan2(v, nu);
-                corner_table[j * nv1 + i] = std::atan(u * v / r);
+                at[j * nv1 + i] = std::atan2(v, nu);
+                ct[j * nv1 + i] = std::atan(u * v / r);
             }
         }
         constexpr std::size_t tile = 32;  // transposed in tiles: both sides stay in cache
         for (std::size_t j0 = 0; j0 < nv1; j0 += tile)
             for (std::size_t i0 = 0; i0 < nv1; i0 += tile)
                 for (std::size_t j = j0; j < std::min(j0 + tile, nv1); ++j)
-                    for (std::size_t i = i0; i < std::min(i0 + tile, nv1); ++i) beta_table[j * nv1 + i] = alpha_table[i * nv1 + j];
+                    for (std::size_t i = i0; i < std::min(i0 + tile, nv1); ++i) bt[j * nv1 + i] = at[i * nv1 + j];
+        alpha_table = std::move(alpha_t);
+        beta_table = std::move(beta_t);
+        corner_table = std::move(corner_t);
     }
 
     void vertex_row_values(Face& face, int j, const double* above, const double* below) {

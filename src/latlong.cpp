@@ -42,6 +42,11 @@ std::pair<double, double> cos_sin_folded(long long r, long long q) {
     return {std::cos(angle), std::sin(angle)};
 }
 
+// The folded values with their signs; an exact zero stays +0 (a sign times 0 would give −0).
+std::pair<double, double> apply_signs(const FoldedAngle& f, std::pair<double, double> cs) {
+    return {cs.first == 0 ? 0.0 : f.sign_c * cs.first, cs.second == 0 ? 0.0 : f.sign_s * cs.second};
+}
+
 // cos_sin_pi_ratio(p, q) for many p and one q: the folded angles r = 0 … q/2 evaluated once, so that
 // the column factors of every m cost W/2 calls to cos and sin in all, with the same bits.
 class CosSinPiTable {
@@ -51,8 +56,7 @@ public:
     }
     std::pair<double, double> operator()(long long p) const {
         const FoldedAngle f = fold_pi_ratio(p, q_);
-        const auto [c, s] = cs_[static_cast<std::size_t>(f.r)];
-        return {f.sign_c * c, f.sign_s * s};
+        return apply_signs(f, cs_[static_cast<std::size_t>(f.r)]);
     }
 
 private:
@@ -64,8 +68,7 @@ private:
 
 std::pair<double, double> cos_sin_pi_ratio(long long p, long long q) {
     const FoldedAngle f = fold_pi_ratio(p, q);
-    const auto [c, s] = cos_sin_folded(f.r, q);
-    return {f.sign_c * c, f.sign_s * s};
+    return apply_signs(f, cos_sin_folded(f.r, q));
 }
 
 Vec3 latlong_direction(double u, double v) {

@@ -12,6 +12,7 @@
 #include <atomic>
 #include <cmath>
 #include <condition_variable>
+#include <cstdint>
 #include <cstring>
 #include <mutex>
 #include <utility>
@@ -97,12 +98,18 @@ void accumulate_portable(const double* const* planes, int nplanes, int n, const 
 }
 
 #if defined(__x86_64__)
+// The address `floats` floats past p, for a prefetch: it may lie past the end of the row's memory
+// (a prefetch never faults), so it is computed as an integer, not by pointer arithmetic.
+const char* ahead(const float* p, int floats) {
+    return reinterpret_cast<const char*>(reinterpret_cast<std::uintptr_t>(p) + static_cast<std::uintptr_t>(floats) * sizeof(float));
+}
+
 __attribute__((target("avx2"))) float deinterleave_avx2(const float* src, int n, int channels, double* r, double* g, double* b) {
     __m256d low = _mm256_setzero_pd();
     int i = 0;
     if (channels == 3) {
         for (; i + 4 <= n; i += 4) {
-            _mm_prefetch(reinterpret_cast<const char*>(src + 3 * (i + prefetch_ahead)), _MM_HINT_T0);  // never faults
+            _mm_prefetch(ahead(src, 3 * (i + prefetch_ahead)), _MM_HINT_T0);
             // a = r0 g0 b0 r1 | b = g1 b1 r2 g2 | c = b2 r3 g3 b3
             const __m256d a = _mm256_cvtps_pd(_mm_loadu_ps(src + 3 * i));
             const __m256d bb = _mm256_cvtps_pd(_mm_loadu_ps(src + 3 * i + 4));
@@ -117,7 +124,7 @@ __attribute__((target("avx2"))) float deinterleave_avx2(const float* src, int n,
         }
     } else {
         for (; i + 4 <= n; i += 4) {
-            _mm_prefetch(reinterpret_cast<const char*>(src + i + prefetch_ahead), _MM_HINT_T0);
+            _mm_prefetch(ahead(src, i + prefetch_ahead), _MM_HINT_T0);
             const __m256d v = _mm256_cvtps_pd(_mm_loadu_ps(src + i));
             _mm256_storeu_pd(r + i, v);
             low = _mm256_min_pd(low, v);
@@ -130,7 +137,7 @@ __attribute__((target("avx2"))) float deinterleave_avx2(const float* src, int n,
     return std::min(lowest, tail);
 }
 
-// One pass over `count` = C consecutive m values and NP planes, with every accumulator in a register
+// One pass over C consecutive m values and NP planes, with every accumulator in a register
 // (C·NP ≤ 9, plus NP plane operands and one factor operand, fit the 16 ymm registers). C and NP are
 // template parameters so that the arrays below are registers, never memory: with a run-time count
 // the compiler kept them on the stack and copied them in and out with memcpy on every block.

@@ -35,10 +35,10 @@ struct CompensatedSum {
 
 // Runs `row(worker, i, out)` for i = 0 … rows−1 of a band on `workers` threads and on the caller, each
 // row writing `values_per_row` doubles; wait() hands the rows to `consume` in row order. At most one
-// band is in flight. The caller is never idle while a band it waits for has rows left: wait() takes
-// rows from the same counter as the workers (with 0 workers, submit() runs them all), so T threads
-// in all means T − 1 workers. Rows are claimed in runs from an atomic counter (guided: see
-// run_rows), whoever claims them; a row's result never depends on who computed it. A worker joins a band only while it is
+// band is in flight. The caller is never idle while a band it waits for has rows not yet claimed:
+// wait() takes rows from the same counter as the workers (with 0 workers, submit() runs them all), so
+// T threads in all means T − 1 workers. Rows are claimed in runs from an atomic counter (guided: see
+// run_rows); a row's result never depends on who computed it. A worker joins a band only while it is
 // accepting; wait() closes it once every row is done and no worker is inside it, and the destructor
 // drains a band still in flight (an exception unwinding the caller), so no worker ever touches memory
 // the caller has released.
@@ -112,7 +112,7 @@ private:
                 // Guided claims: a run of consecutive rows, a share of what is left that shrinks to
                 // one row as the band empties. Each thread reads the map in long runs (rows dealt
                 // out one by one alternate between the threads, and that alone cost 15 % of the
-                // two-thread time), and the band still ends within a row of balanced.
+                // two-thread time), and the band still ends nearly balanced: the last runs are single rows.
                 int first = next_.load(std::memory_order_relaxed), count = 0;
                 do {
                     if (first >= rows_) return done;

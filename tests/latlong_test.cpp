@@ -298,13 +298,15 @@ TEST(Determinism, Avx2AndPortableKernelsAgreeBitForBit) {
 
 // The same for single rows of every order 0 … 9 (the AVX2 kernel sums 3, 2 or 1 m values per pass,
 // and every mix of them occurs) on RGB and grey rows, with row widths that leave 0 … 3 texels past the
-// last whole vector.
+// last whole vector, one and two whole blocks of 256, and bands that start at a column other than 0.
 TEST(Determinism, Avx2AndPortableRowKernelsAgreeBitForBitAtEveryOrder) {
     std::mt19937_64 rng(77);
     std::uniform_real_distribution<float> u(-1, 10);
     for (int channels : {1, 3})
-        for (int w : {1, 7, 258, 515})
+        for (int w : {1, 7, 256, 258, 512, 515})
+            for (int first_column : {0, 3})
             for (int order = 0; order <= 9; ++order) {
+                if (first_column >= w) continue;
                 const int h = 4;
                 std::vector<float> px(static_cast<std::size_t>(w) * h * channels);
                 for (float& v : px) v = u(rng);
@@ -312,10 +314,11 @@ TEST(Determinism, Avx2AndPortableRowKernelsAgreeBitForBitAtEveryOrder) {
                 RowBand band;
                 band.first_row = 0;
                 band.rows = h;
+                band.first_column = first_column;  // the band holds columns first_column … w−1
                 band.end_column = w;
                 band.channels = channels;
                 band.row_stride = static_cast<std::size_t>(w) * channels;
-                band.data = px.data();
+                band.data = px.data() + static_cast<std::size_t>(band.first_column) * channels;
                 const std::size_t n = static_cast<std::size_t>(coefficient_count(order)) * 3;
                 std::vector<double> portable(n), fast(n);
                 for (int row = 0; row < h; ++row) {
@@ -325,9 +328,29 @@ TEST(Determinism, Avx2AndPortableRowKernelsAgreeBitForBitAtEveryOrder) {
                     RowKernel(geo).project_row(band, row, {}, fast.data());
                     if (!avx2) GTEST_SKIP() << "no AVX2 on this machine";
                     EXPECT_EQ(std::memcmp(portable.data(), fast.data(), n * sizeof(double)), 0)
-                        << channels << " channels, width " << w << ", order " << order << ", row " << row;
+                        << channels << " channels, width " << w << " from column " << first_column << ", order " << order << ", row " << row;
                 }
             }
+}
+
+// Exact zeros are +0 at every multiple of π/2 (a sign folded in must not make them −0), and the
+// nonzero values carry the quadrant's sign.
+TEST(CosSinPiRatio, ExactZerosArePositiveAndSignsFollowTheQuadrant) {
+    for (long long q : {1LL, 2LL, 3LL, 4096LL})
+        for (long long k = -8; k <= 8; ++k) {
+            const auto [c, s] = cos_sin_pi_ratio(k * q, q);  // kπ: sin is 0
+            EXPECT_FALSE(std::signbit(s)) << k << "π, q " << q;
+            EXPECT_EQ(c, k % 2 == 0 ? 1.0 : -1.0);
+            if (q % 2 == 0) {
+                const auto [c2, s2] = cos_sin_pi_ratio(k * q + q / 2, q);  // kπ + π/2: cos is 0
+                EXPECT_FALSE(std::signbit(c2)) << k << "π + π/2, q " << q;
+                EXPECT_EQ(s2, ((k % 2) + 2) % 2 == 0 ? 1.0 : -1.0);
+            }
+        }
+    const auto [c, s] = cos_sin_pi_ratio(5, 4);  // 5π/4: third quadrant
+    EXPECT_LT(c, 0.0);
+    EXPECT_LT(s, 0.0);
+    EXPECT_NEAR(c, -std::sqrt(0.5), 1e-16);
 }
 
 // The column factors come from one table of cos and sin per map width; they have the bits of
