@@ -1,4 +1,19 @@
-# Shared by bench/skip_work.sh and bench/mip_levels.sh (sourced; expects `runs` and `shprobe`).
+# Shared by bench/skip_work.sh and bench/mip_levels.sh (sourced from the repository's root).
+
+# need COMMAND PACKAGE: installs the Debian package when the command is missing
+need() { command -v "$1" >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q "$2" >&2; }; }
+
+# bench_start WORK RUNS: the scripts' common start. Sets `runs`, `shprobe` (the Release CLI), `maps`
+# (bench_bake's maps, ${BENCH_MAPS:-build/bench-maps}, made if missing) and `work`; needs jq.
+bench_start() {
+  work=$1
+  runs=$2
+  shprobe=./build/shprobe
+  maps=${BENCH_MAPS:-build/bench-maps}
+  need jq jq
+  mkdir -p "$maps" "$work" bench/results
+  ./build/bench/bench_bake --dir "$maps" --generate
+}
 
 # median SECONDS of `runs` runs of a command (stdout and stderr dropped; a failure stops the script)
 median() {

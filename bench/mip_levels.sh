@@ -6,20 +6,14 @@
 # box-filtered MIP pyramid with maketx; the plain file is the same map without MIP levels.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-runs=${1:-3}
-shprobe=./build/shprobe
-maps=${BENCH_MAPS:-build/bench-maps}
-work=build/bench-mip
+. bench/common.sh
+bench_start build/bench-mip "${1:-3}"
+need maketx openimageio-tools
 out=bench/results/mip_levels.md
-command -v jq >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q jq >&2; }
-command -v maketx >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q openimageio-tools >&2; }
-mkdir -p "$maps" "$work" bench/results
-./build/bench/bench_bake --dir "$maps" --generate
 sky=$maps/sky_4096x2048_float_piz.exr
 mip=$work/sky_4096x2048_mip.exr
 [ -f "$mip" ] || maketx --filter box -d float --tile 64 64 --compression zip "$sky" -o "$mip" >/dev/null
 
-. bench/common.sh
 # MiB of float texels shprobe decoded (its -v notes, summed over every level it read)
 decoded() {
   "$shprobe" bake "$@" -o /dev/null -v 2>&1 | sed -n 's/.*: \([0-9.]*\) MiB of float texels decoded/\1/p' |

@@ -5,18 +5,12 @@
 # taken side by side in one run of this script. Maps come from bench_bake (build/bench-maps).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-runs=${1:-3}
-shprobe=./build/shprobe
-maps=${BENCH_MAPS:-build/bench-maps}
-work=build/bench-skip
+. bench/common.sh
+bench_start build/bench-skip "${1:-3}"
 out=bench/results/skip_work.md
-command -v jq >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q jq >&2; }
-mkdir -p "$maps" "$work" bench/results
-./build/bench/bench_bake --dir "$maps" --generate
 sky=$maps/sky_4096x2048_float_piz.exr
 half=$maps/sky_4096x2048_half_zip.exr
 
-. bench/common.sh
 mib() { awk -v b="$(stat -c %s "$1")" 'BEGIN { printf "%.1f", b / 1048576 }'; }
 decoded() { "$shprobe" bake "$1" -o /dev/null -v 2>&1 | sed -n 's/.*: \([0-9.]* MiB\) of float texels decoded/\1/p' | head -1; }
 
