@@ -963,6 +963,18 @@ int main(int argc, char** argv) {
                 const Coef& ref = scene == "sky" ? sky_ref : scene == "band-limited" ? band : cap;
                 const bool time_it = scene == "sky";
                 const int n = runs_for(m.texels(), runs);
+                // Runs one strategy (timed over `nr` runs on the sky; once on the closed-form
+                // scenes), measures its error against the scene's reference and records the row.
+                auto measure = [&](Row r, int nr, const std::function<Coef()>& f) {
+                    Coef c;
+                    if (time_it) {
+                        r.seconds = timed(nr, [&] { c = f(); });
+                        r.runs = nr;
+                    } else
+                        c = f();
+                    r.error = error_of(c, ref);
+                    rows.push_back(r);
+                };
                 struct S {
                     const char* key;
                     std::function<Coef()> f;
@@ -972,46 +984,19 @@ int main(int argc, char** argv) {
                                         {"b", [&] { return time_it ? centre_rule(m, true) : centre_rule(m, true, &probe_table); }},
                                         {"c", [&] { return exact_projection(m); }}};
                 for (const S& s : strategies) {
-                    Row r{family_name(fam), scene, s.key, size_label(fam, size), "", m.texels(), 0, 0, {}};
                     // The probe's exact-Ω table is expensive to build; time it on fewer runs.
                     const int nr = (fam == Family::probe && std::string(s.key) == "b") ? std::min(n, 3) : n;
-                    Coef c;
-                    if (time_it) {
-                        r.seconds = timed(nr, [&] { c = s.f(); });
-                        r.runs = nr;
-                    } else
-                        c = s.f();
-                    r.error = error_of(c, ref);
-                    rows.push_back(r);
+                    measure(Row{family_name(fam), scene, s.key, size_label(fam, size), "", m.texels(), 0, 0, {}}, nr, s.f);
                 }
                 // (d) and (f) on the full map only.
                 if (size == full) {
-                    for (int k = 2; k <= 64; k *= 2) {
-                        Row r{family_name(fam), scene, "d", size_label(fam, size / k), "x" + std::to_string(k), m.texels() / (k * k), 0, 0, {}};
-                        Coef c;
-                        auto f = [&] { c = exact_projection(downsample(m, k)); };
-                        if (time_it) {
-                            r.seconds = timed(n, f);
-                            r.runs = n;
-                        } else
-                            f();
-                        r.error = error_of(c, ref);
-                        rows.push_back(r);
-                    }
+                    for (int k = 2; k <= 64; k *= 2)
+                        measure(Row{family_name(fam), scene, "d", size_label(fam, size / k), "x" + std::to_string(k), m.texels() / (k * k), 0, 0, {}},
+                                n, [&] { return exact_projection(downsample(m, k)); });
                     // Monte Carlo's error hardly depends on the scene's resolution; N = 1e7 on the sky only.
-                    for (long long ns = 1000; ns <= (time_it ? 10'000'000 : 1'000'000); ns *= 10) {
-                        Row r{family_name(fam), scene, "f", size_label(fam, size), "N=" + number(static_cast<double>(ns), "%.0e"), m.texels(), 0, 0, {}};
-                        Coef c;
-                        const int nr = ns >= 1'000'000 ? 1 : 3;
-                        auto f = [&] { c = monte_carlo(m, ns, 12345); };
-                        if (time_it) {
-                            r.seconds = timed(nr, f);
-                            r.runs = nr;
-                        } else
-                            f();
-                        r.error = error_of(c, ref);
-                        rows.push_back(r);
-                    }
+                    for (long long ns = 1000; ns <= (time_it ? 10'000'000 : 1'000'000); ns *= 10)
+                        measure(Row{family_name(fam), scene, "f", size_label(fam, size), "N=" + number(static_cast<double>(ns), "%.0e"), m.texels(), 0, 0, {}},
+                                ns >= 1'000'000 ? 1 : 3, [&] { return monte_carlo(m, ns, 12345); });
                 }
             }
             std::fprintf(stderr, "%s: %s done (%.0f s so far)\n", family_name(fam), size_label(fam, size).c_str(), seconds_since(start));
