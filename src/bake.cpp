@@ -5,6 +5,8 @@
 #include <shprobe/error.h>
 #include <shprobe/sha256.h>
 
+#include "row_pool.h"
+
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
@@ -223,15 +225,8 @@ public:
         if (!downsampler_) return full_->result();
         downsampler_->finish();
         Projection p = coarse_->result();
-        // Counts only, as CubeProjector::result() gives them: a first non-finite texel is face-local,
-        // and the bake names it from face_census().
-        p.census = {};
-        for (int f = 0; f < 6; ++f) {
-            const TexelCensus& c = downsampler_->face_census(f);
-            p.census.texels += c.texels;
-            p.census.nonfinite += c.nonfinite;
-            p.census.negative += c.negative;
-        }
+        p.census = {};  // counts only, as CubeProjector::result() gives them
+        for (int f = 0; f < 6; ++f) detail::add_census_counts(p.census, downsampler_->face_census(f));
         coarsening_->area_bound = downsampler_->relative();
         return p;
     }

@@ -387,9 +387,7 @@ Projection CubeProjector::result() {
         const SHCoefficients world = s.rotations[static_cast<std::size_t>(f)].apply(local);
         for (std::size_t i = 0; i < world.values.size(); ++i)
             for (std::size_t c = 0; c < 3; ++c) total[i * 3 + c].add(world.values[i][c]);
-        p.census.texels += face.census.texels;
-        p.census.nonfinite += face.census.nonfinite;
-        p.census.negative += face.census.negative;
+        detail::add_census_counts(p.census, face.census);
     }
     for (std::size_t i = 0; i < p.pole_frame.values.size(); ++i)
         for (std::size_t c = 0; c < 3; ++c) p.pole_frame.values[i][c] = total[i * 3 + c].value();

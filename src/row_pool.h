@@ -171,11 +171,17 @@ private:
     bool stopping_ = false;
 };
 
+// Adds the counts of one census to a total, and nothing else (a cube's faces: a face-local first
+// non-finite texel means nothing in the total; the bake names it from the face's census).
+inline void add_census_counts(TexelCensus& total, const TexelCensus& part) {
+    total.texels += part.texels;
+    total.nonfinite += part.nonfinite;
+    total.negative += part.negative;
+}
+
 // Adds one row's census to a band's or a map's total (the first non-finite texel in row order wins).
 inline void add_census(TexelCensus& total, const TexelCensus& row) {
-    total.texels += row.texels;
-    total.nonfinite += row.nonfinite;
-    total.negative += row.negative;
+    add_census_counts(total, row);
     if (!total.first_nonfinite && row.first_nonfinite) total.first_nonfinite = row.first_nonfinite;
 }
 
