@@ -73,19 +73,9 @@ Image noise(unsigned seed) {
     return im;
 }
 
-RowBand whole(const Image& im) {
-    RowBand b;
-    b.rows = im.height;
-    b.end_column = im.width;
-    b.channels = 3;
-    b.row_stride = static_cast<std::size_t>(im.width) * 3;
-    b.data = im.texels.data();
-    return b;
-}
-
 SHCoefficients project(const Image& im) {
     LatLongProjector p(im.width, im.height, order, 0);
-    p.project(whole(im));
+    p.project(test::whole_band(im));
     return p.result().pole_frame;
 }
 
@@ -127,7 +117,7 @@ Measured area_latlong(const Image& map, int k) {
     AreaDownsampler ds(g, order, {}, [&](const RowBand& b) { coarse.project(b); }, nullptr);
     // Bands of 5 rows: blocks of k rows span bands.
     for (int y0 = 0; y0 < H; y0 += 5) {
-        RowBand b = whole(map);
+        RowBand b = test::whole_band(map);
         b.first_row = y0;
         b.rows = std::min(5, H - y0);
         b.data = map.texels.data() + static_cast<std::size_t>(y0) * b.row_stride;
@@ -141,7 +131,7 @@ Measured box_latlong(const Image& map, int k) {
     const CoarseGeometry g(CellGrid{false, W, H, 0}, k);
     const Image coarse = box_downsample(map, k);
     BoxLevelBound bound(g, order, float_rounding());
-    bound.add_latlong_band(whole(coarse));
+    bound.add_latlong_band(test::whole_band(coarse));
     return {actual_error(project(coarse), project(map)), bound.relative(), a_priori_bound(g, CoarseFilter::box, order, float_rounding())};
 }
 
@@ -196,7 +186,7 @@ TEST(MaxError, NegativeTexelsKeepTheAreaBoundHonest) {
     BoxLevelBound bound(geometry, order, float_rounding());
     Image coarse = box_downsample(map, 2);
     coarse.at(0, 0, 0) = -1;
-    bound.add_latlong_band(whole(coarse));
+    bound.add_latlong_band(test::whole_band(coarse));
     EXPECT_TRUE(bound.saw_negative());
     EXPECT_TRUE(std::isinf(bound.relative()));
 }
@@ -238,7 +228,7 @@ Faces cube_sun(int face, int a, int b) {
 
 SHCoefficients project_faces(const Faces& faces) {
     CubeProjector p(faces[0].width, order, standard_frames(), CubeGrid::cells);
-    for (int f = 0; f < 6; ++f) p.add_face_rows(f, whole(faces[static_cast<std::size_t>(f)]));
+    for (int f = 0; f < 6; ++f) p.add_face_rows(f, test::whole_band(faces[static_cast<std::size_t>(f)]));
     return p.result().pole_frame;
 }
 
@@ -261,7 +251,7 @@ TEST(MaxError, BoundsHoldOnCubeFaces) {
             AreaDownsampler ds(g, order, {}, nullptr, [&](int f, const RowBand& b) { coarse.add_face_rows(f, b); });
             for (int f = 0; f < 6; ++f)
                 for (int y = 0; y < F; ++y) {
-                    RowBand b = whole(faces[static_cast<std::size_t>(f)]);
+                    RowBand b = test::whole_band(faces[static_cast<std::size_t>(f)]);
                     b.first_row = y;
                     b.rows = 1;
                     b.data += static_cast<std::size_t>(y) * b.row_stride;
@@ -276,7 +266,7 @@ TEST(MaxError, BoundsHoldOnCubeFaces) {
             BoxLevelBound bound(g, order, float_rounding());
             for (int f = 0; f < 6; ++f) {
                 box[static_cast<std::size_t>(f)] = box_downsample(faces[static_cast<std::size_t>(f)], k);
-                bound.add_face_rows(f, whole(box[static_cast<std::size_t>(f)]));
+                bound.add_face_rows(f, test::whole_band(box[static_cast<std::size_t>(f)]));
             }
             const double box_actual = actual_error(project_faces(box), full);
             EXPECT_GE(bound.relative(), box_actual);

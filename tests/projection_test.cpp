@@ -11,19 +11,9 @@
 namespace shprobe {
 namespace {
 
-RowBand whole(const test::Image& im) {
-    RowBand b;
-    b.rows = im.height;
-    b.end_column = im.width;
-    b.channels = im.channels;
-    b.row_stride = static_cast<std::size_t>(im.width) * im.channels;
-    b.data = im.texels.data();
-    return b;
-}
-
 Projection run(const test::Image& im, NonFiniteOptions nf, int order = 2) {
     LatLongProjector p(im.width, im.height, order, 0, nf);
-    p.project(whole(im));
+    p.project(test::whole_band(im));
     return p.result();
 }
 
@@ -85,7 +75,7 @@ TEST(DataWindow, ColumnsOutsideAreZero) {
     for (int y = 0; y < 16; ++y)
         for (int x = 0; x < 10; ++x)
             for (int c = 0; c < 3; ++c) full.at(x + 7, y, c) = inner.at(x, y, c) = float(x + y + c);
-    RowBand b = whole(inner);
+    RowBand b = test::whole_band(inner);
     b.first_column = 7;
     b.end_column = 17;
     LatLongProjector p(32, 16, 4, 0);

@@ -99,13 +99,7 @@ void expect_matches_reference(const SHCoefficients& got, const SHCoefficients& w
 // The pole-frame sum alone, without the rotation: LatLongProjector against the reference.
 SHCoefficients project_pole_frame(const Image& im, int order, NonFiniteOptions nonfinite = {}, TexelCensus* census = nullptr) {
     LatLongProjector projector(im.width, im.height, order, 0, nonfinite);
-    RowBand band;
-    band.rows = im.height;
-    band.end_column = im.width;
-    band.channels = 3;
-    band.row_stride = static_cast<std::size_t>(im.width) * 3;
-    band.data = im.texels.data();
-    projector.project(band);
+    projector.project(test::whole_band(im));
     const Projection p = projector.result();
     if (census) *census = p.census;
     return p.pole_frame;

@@ -166,6 +166,16 @@ Image constant_image(int width, int height, float value, int channels) {
     return im;
 }
 
+RowBand whole_band(const Image& image) {
+    RowBand b;
+    b.rows = image.height;
+    b.end_column = image.width;
+    b.channels = image.channels;
+    b.row_stride = static_cast<std::size_t>(image.width) * image.channels;
+    b.data = image.texels.data();
+    return b;
+}
+
 void write_image(const std::string& path, const Image& image, const WriteOptions& o) {
     auto out = OIIO::ImageOutput::create(path);
     if (!out) throw std::runtime_error("no writer for " + path + ": " + OIIO::geterror());

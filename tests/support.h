@@ -1,6 +1,7 @@
 // Test support: running the CLI, temporary directories, writing generated images with OpenImageIO.
 #pragma once
 
+#include <shprobe/projection.h>
 #include <shprobe/sh.h>
 
 #include <nlohmann/json.hpp>
@@ -64,6 +65,8 @@ struct Image {
 // A map with every texel's value a function of the direction through its centre.
 Image latlong_image(int width, int height, const std::function<RGB(const Vec3&)>& radiance);
 Image constant_image(int width, int height, float value, int channels = 3);
+// The whole image as one band of rows, for a projector.
+RowBand whole_band(const Image& image);
 // A bluish sky brighter above, with a soft warm sun toward (0.3, 0.8, 0.52).
 Image sky(int width, int height);
 
