@@ -575,21 +575,29 @@ bool downsample_kept(const Context& ctx, const Coarsening& c) {
     return false;
 }
 
+// --max-error by downsampling while streaming: `bake(context, first)` bakes with the plan's
+// coarsening in `context` (or at full resolution without a plan), and again at full resolution when
+// the downsample's data bound fails (first = false: the input has been read once already).
+Projection bake_downsampled(const Context& ctx, const CellGrid& grid, SourceDescription& desc,
+                            const std::function<Projection(const Context&, bool first)>& bake) {
+    std::optional<Coarsening> plan = plan_downsample(ctx, grid);
+    if (!plan) return bake(ctx, true);
+    Context local = ctx;
+    local.coarsening = &*plan;
+    const SourceDescription before = desc;
+    Projection p = bake(local, true);
+    if (downsample_kept(ctx, *plan)) return p;
+    desc = before;
+    return bake(ctx, false);
+}
+
 // Six face files, one after the other.
 Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>& paths, SourceDescription& desc);
 
 Projection bake_face_files_within_error(const Context& ctx, const std::array<std::string, 6>& paths, SourceDescription& desc) {
     // The face size, from the first face's header (bake_face_files checks the six agree).
     const int size = ImageSource::open(paths[0], ctx.read)->info().width;
-    std::optional<Coarsening> plan = plan_downsample(ctx, CellGrid{true, 0, 0, size});
-    if (!plan) return bake_face_files(ctx, paths, desc);
-    Context local = ctx;
-    local.coarsening = &*plan;
-    const SourceDescription before = desc;
-    Projection p = bake_face_files(local, paths, desc);
-    if (downsample_kept(ctx, *plan)) return p;
-    desc = before;
-    return bake_face_files(ctx, paths, desc);
+    return bake_downsampled(ctx, CellGrid{true, 0, 0, size}, desc, [&](const Context& c, bool) { return bake_face_files(c, paths, desc); });
 }
 
 Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>& paths, SourceDescription& desc) {
@@ -762,16 +770,11 @@ Projection bake_within_error(const Context& ctx, ImageSource& source, const File
     }
     if (info.mip_levels > 1)
         rep.notes.push_back("the file's MIP levels are not exact halvings of a float or half map: downsampled while streaming instead");
-    std::optional<Coarsening> plan = plan_downsample(ctx, *grid);
-    if (!plan) return bake_at_full_resolution(ctx, source, fc, desc);
-    Context local = ctx;
-    local.coarsening = &*plan;
-    const SourceDescription before = desc;
-    Projection p = bake_at_full_resolution(local, source, fc, desc);
-    if (downsample_kept(ctx, *plan)) return p;
-    desc = before;
-    std::unique_ptr<ImageSource> again = ImageSource::open(info.path, ctx.read);
-    return bake_at_full_resolution(ctx, *again, fc, desc);
+    return bake_downsampled(ctx, *grid, desc, [&](const Context& c, bool first) {
+        if (first) return bake_at_full_resolution(c, source, fc, desc);
+        std::unique_ptr<ImageSource> again = ImageSource::open(info.path, ctx.read);  // the source was read to its end
+        return bake_at_full_resolution(c, *again, fc, desc);
+    });
 }
 
 // The content hash, computed beside the decoding: stopped as soon as `stop` is set (the bake failed),
