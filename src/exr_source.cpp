@@ -278,7 +278,7 @@ public:
         }
         refuse_implausibly_large_file(path, file_bytes, static_cast<int>(top_width), static_cast<int>(top_height));
 
-        choose_channels(channels, nchannels);
+        choose_channels(channels);
         info_.pixel_type = pixel_type_name(channels.findChannel(picked_.front())->type);
 
         const int align = info_.tiled ? info_.tile_height : exr_chunk_rows(info_.compression);
@@ -329,15 +329,8 @@ public:
     }
 
 private:
-    void choose_channels(const Imf::ChannelList& channels, int nchannels) {
-        if (channels.findChannel("R") && channels.findChannel("G") && channels.findChannel("B")) {
-            picked_ = {"R", "G", "B"};
-        } else if (nchannels == 1 && !is_not_colour(channels.begin().name())) {
-            picked_ = {channels.begin().name()};
-        } else {
-            throw_bad_input("read: " + quote(info_.path) + ": has " + std::to_string(nchannels) + " channels (" + join(info_.file_channels) +
-                            "); shprobe reads channels named R, G and B, or a single grey channel");
-        }
+    void choose_channels(const Imf::ChannelList& channels) {
+        picked_ = colour_channels(info_);
         for (const std::string& name : picked_) {
             const Imf::Channel& ch = *channels.findChannel(name);
             if (ch.xSampling != 1 || ch.ySampling != 1)

@@ -69,9 +69,20 @@ void refuse_implausibly_large_file(const std::string& path, std::uintmax_t file_
                         " texels could fill (a sparse file, or data appended to an image?)");
 }
 
+namespace {
 bool is_not_colour(std::string name) {
     std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
     return name == "a" || name == "alpha" || name == "z" || name == "depth";
+}
+}  // namespace
+
+std::vector<std::string> colour_channels(const ImageInfo& info) {
+    const std::vector<std::string>& names = info.file_channels;
+    auto has = [&](const char* n) { return std::find(names.begin(), names.end(), n) != names.end(); };
+    if (has("R") && has("G") && has("B")) return {"R", "G", "B"};
+    if (names.size() == 1 && !is_not_colour(names.front())) return {names.front()};
+    throw_bad_input("read: " + quote(info.path) + ": has " + std::to_string(names.size()) + " channels (" + join(names) +
+                    "); shprobe reads channels named R, G and B, or a single grey channel");
 }
 
 int band_rows_for(const std::string& path, int width, int height, int align, std::size_t bytes_per_texel, int scratch_factor,

@@ -40,8 +40,10 @@ void check_display_size(const std::string& path, int width, int height);
 // minutes; refused before it is hashed. `values` counts channel values over every part and level.
 void refuse_implausibly_large_file(const std::string& path, std::uintmax_t file_bytes, double values, int width, int height);
 
-// Alpha and depth are not colour: a file holding only one of them is not a grey map.
-bool is_not_colour(std::string name);
+// The channels shprobe reads from a file whose channels are info.file_channels: R, G and B by name,
+// or the one channel of a single-channel file unless it is alpha or depth (not colour: such a file
+// is not a grey map). Anything else: Error(bad_input) naming the file and its channels.
+std::vector<std::string> colour_channels(const ImageInfo& info);
 
 // Rows per band for a map of `width` texels whose rows are read `align` at a time (tile height or
 // compression chunk), each texel `bytes_per_texel` bytes in the band (and `scratch_factor` times that

@@ -224,18 +224,9 @@ private:
                 if (spec.channel_name(c) == name) return c;
             return -1;
         };
-        const int r = find("R"), g = find("G"), b = find("B");
-        if (r >= 0 && g >= 0 && b >= 0) {
-            picked_ = {r, g, b};
-            info_.channels_used = {"R", "G", "B"};
-        } else if (spec.nchannels == 1 && !is_not_colour(spec.channel_name(0))) {
-            picked_ = {0};
-            info_.channels_used = {spec.channel_name(0)};
-        } else {
-            throw_bad_input("read: " + quote(info_.path) + ": has " + std::to_string(spec.nchannels) + " channels (" +
-                            join(info_.file_channels) +
-                            "); shprobe reads channels named R, G and B, or a single grey channel");
-        }
+        info_.channels_used = colour_channels(info_);
+        picked_.clear();
+        for (const std::string& name : info_.channels_used) picked_.push_back(find(name.c_str()));
         read_begin_ = *std::min_element(picked_.begin(), picked_.end());
         read_end_ = *std::max_element(picked_.begin(), picked_.end()) + 1;
     }
