@@ -21,14 +21,7 @@ Mat3 from_columns(const Vec3& eu, const Vec3& ev, const Vec3& en) {
     return Mat3{{{eu.x, ev.x, en.x}, {eu.y, ev.y, en.y}, {eu.z, ev.z, en.z}}};
 }
 
-
 double corner_solid_angle(double u, double v) { return std::atan(u * v / std::sqrt(1 + u * u + v * v)); }
-
-float replace_nonfinite(float v, const NonFiniteOptions& o) {
-    if (std::isnan(v) || o.policy == NonFinitePolicy::zero) return 0.0f;
-    const float c = static_cast<float>(o.clamp_value);
-    return v > 0 ? c : -c;
-}
 
 }  // namespace
 
@@ -329,12 +322,12 @@ struct CubeProjector::Impl {
                     if (!std::isfinite(v)) {
                         if (!face.census.first_nonfinite) face.census.first_nonfinite = TexelPosition{i, j, src};
                         ++face.census.nonfinite;
-                        v = nonfinite.policy == NonFinitePolicy::error ? 0.0f : replace_nonfinite(v, nonfinite);
+                        v = detail::nonfinite_replacement(v, nonfinite);
                     } else if (v < 0) {
                         ++face.census.negative;
                     }
                 } else if (!std::isfinite(v)) {
-                    v = nonfinite.policy == NonFinitePolicy::error ? 0.0f : replace_nonfinite(v, nonfinite);
+                    v = detail::nonfinite_replacement(v, nonfinite);
                 }
                 current[static_cast<std::size_t>(i) * 3 + static_cast<std::size_t>(c)] = v;
             }

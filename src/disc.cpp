@@ -651,7 +651,6 @@ void green_cell(const GreenContext& ctx, long long U, long long V, double* out) 
     green_edge(ctx, U, true, V + 2, V, out);           // left, downward
 }
 
-
 // ---------------------------------------------------------------------------------------------------
 // One texel row: the texel integrals T[c · stride + i] of every texel i of row j.
 
@@ -814,14 +813,6 @@ private:
 // ---------------------------------------------------------------------------------------------------
 // The radiance side of a row: census, non-finite handling, and Σ_i T[c][i] · L(i) in a fixed order.
 
-float replace_nonfinite(float v, const NonFiniteOptions& o) {
-    if (std::isnan(v)) return 0.0f;
-    if (o.policy == NonFinitePolicy::zero) return 0.0f;
-    const float c = static_cast<float>(o.clamp_value);
-    return v > 0 ? c : -c;
-}
-
-
 // acc[(c·planes + p)·4 + k] = Σ T[c][i] · plane_p[i] over i = k (mod 4), n a multiple of 4: in blocks of 64
 // columns, each summed in increasing i and then added to the lane's total, so that a long row of
 // near-equal terms does not drift (a 4096-wide furnace row would otherwise lose ~1e-14).
@@ -879,7 +870,7 @@ public:
                 if (!std::isfinite(v)) {
                     if (!census.first_nonfinite) census.first_nonfinite = TexelPosition{x, row, ch};
                     ++census.nonfinite;
-                    if (nonfinite.policy != NonFinitePolicy::error) v = replace_nonfinite(v, nonfinite);
+                    if (nonfinite.policy != NonFinitePolicy::error) v = detail::nonfinite_replacement(v, nonfinite);
                 } else if (v < 0.0f) {
                     ++census.negative;
                 }

@@ -3,6 +3,8 @@
 #include <shprobe/cube.h>
 #include <shprobe/latlong.h>
 
+#include "row_pool.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -57,12 +59,6 @@ void face_row_solid_angles(const std::vector<double>& lines, int row0, int rows,
             out[static_cast<std::size_t>(r) * static_cast<std::size_t>(f) + static_cast<std::size_t>(a)] =
                 above[static_cast<std::size_t>(a) + 1] - above[static_cast<std::size_t>(a)] - below[static_cast<std::size_t>(a) + 1] + below[static_cast<std::size_t>(a)];
     }
-}
-
-float policy_value(float v, const NonFiniteOptions& o) {
-    if (std::isfinite(v)) return v;
-    if (o.policy != NonFinitePolicy::clamp || std::isnan(v)) return 0.0f;
-    return static_cast<float>(v > 0 ? o.clamp_value : -o.clamp_value);
 }
 
 // Σ_l Â_l y_l (y_l·spread + G_l·width) over l ≤ order.
@@ -255,7 +251,7 @@ void AreaDownsampler::add_rows(Block& b, int face, const RowBand& band, int fine
                 } else if (v < 0) {
                     ++census.negative;
                 }
-                const float value = policy_value(v, nonfinite_);
+                const float value = std::isfinite(v) ? v : detail::nonfinite_replacement(v, nonfinite_);
                 if (band.channels == 3)
                     dst[static_cast<std::size_t>(x) * 3 + static_cast<std::size_t>(c)] = value;
                 else

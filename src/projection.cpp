@@ -211,14 +211,6 @@ void accumulate_block(const double* const* planes, int nplanes, int n, const dou
     accumulate_portable(planes, nplanes, n, phi, phi_stride, nm, acc);
 }
 
-float replace_nonfinite(float v, const NonFiniteOptions& o) {
-    if (std::isnan(v)) return 0.0f;
-    if (o.policy == NonFinitePolicy::zero) return 0.0f;
-    const float c = static_cast<float>(o.clamp_value);
-    return v > 0 ? c : -c;
-}
-
-
 }  // namespace
 
 bool set_portable_kernel(bool portable) {
@@ -301,7 +293,7 @@ TexelCensus RowKernel::project_row(const RowBand& band, int row, const NonFinite
                     census.first_nonfinite = TexelPosition{band.first_column + static_cast<int>(i / band.channels), row,
                                                            static_cast<int>(i % band.channels)};
                 ++census.nonfinite;
-                s.cleaned[i] = replace_nonfinite(v, nonfinite);
+                s.cleaned[i] = detail::nonfinite_replacement(v, nonfinite);
             } else if (v < 0.0f) {
                 ++census.negative;
             }

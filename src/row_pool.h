@@ -3,6 +3,7 @@
 // a row, and when, never changes what is summed: results are bit-identical for any worker count.
 #pragma once
 
+#include <shprobe/error.h>
 #include <shprobe/projection.h>
 
 #include <algorithm>
@@ -170,6 +171,14 @@ private:
     int busy_ = 0;
     bool stopping_ = false;
 };
+
+// The value a non-finite texel takes: 0 for NaN, and under the zero and error policies (an error
+// bake fails anyway); ±clamp_value for an infinity under clamp.
+inline float nonfinite_replacement(float v, const NonFiniteOptions& o) {
+    if (std::isnan(v) || o.policy != NonFinitePolicy::clamp) return 0.0f;
+    const float c = static_cast<float>(o.clamp_value);
+    return v > 0 ? c : -c;
+}
 
 // Adds the counts of one census to a total, and nothing else (a cube's faces: a face-local first
 // non-finite texel means nothing in the total; the bake names it from the face's census).
