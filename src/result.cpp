@@ -337,13 +337,18 @@ bool is_flat(const json& j) {
     return true;
 }
 
+// One scalar or key as JSON text. Strings come from files too (channel names, attributes): bytes that
+// are not UTF-8 become U+FFFD, so that the result is valid JSON (nlohmann's default throws); valid
+// text is written as it is.
+std::string scalar_text(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
+
 // Like json::dump(2), but an array of scalars stays on one line: a coefficient row reads [r, g, b].
 void write_pretty(const json& j, int indent, std::string& out) {
     const std::string pad(static_cast<std::size_t>(indent), ' ');
     const std::string inner(static_cast<std::size_t>(indent + 2), ' ');
     if (is_flat(j)) {
         out += '[';
-        for (std::size_t i = 0; i < j.size(); ++i) out += (i ? ", " : "") + j[i].dump();
+        for (std::size_t i = 0; i < j.size(); ++i) out += (i ? ", " : "") + scalar_text(j[i]);
         out += ']';
     } else if (j.is_array()) {
         out += "[\n";
@@ -361,13 +366,13 @@ void write_pretty(const json& j, int indent, std::string& out) {
         out += "{\n";
         std::size_t i = 0;
         for (auto it = j.begin(); it != j.end(); ++it, ++i) {
-            out += inner + json(it.key()).dump() + ": ";
+            out += inner + scalar_text(json(it.key())) + ": ";
             write_pretty(it.value(), indent + 2, out);
             out += i + 1 < j.size() ? ",\n" : "\n";
         }
         out += pad + '}';
     } else {
-        out += j.dump();
+        out += scalar_text(j);
     }
 }
 

@@ -1,5 +1,6 @@
 // Reading shprobe.sh/1 documents back: exact round trips, and every malformed input refused with a
 // message naming the file, the JSON pointer (or line and column) and what was expected.
+#include <shprobe/bake.h>
 #include <shprobe/error.h>
 #include <shprobe/result.h>
 #include <shprobe/result_reader.h>
@@ -324,6 +325,29 @@ TEST(ResultReader, ReadsFilesAndRefusesWhatIsNotOne) {
 
 // An unreadable result (permissions) is tested through the CLI, as an unprivileged user:
 // Pipeline.CompareRefusesWhatIsNotAResult.
+
+}  // namespace
+}  // namespace shprobe
+
+namespace shprobe {
+namespace {
+
+// A file's strings reach the result (here a channel name that is the lone byte 0xC9, not UTF-8):
+// the result is still valid JSON, with U+FFFD for the bad byte, and reads back (found by the image
+// fuzzer: the writer threw "incomplete UTF-8 string" and the bake failed as an internal error).
+TEST(ResultWriter, BytesThatAreNotUtf8BecomeReplacementCharacters) {
+    test::TempDir tmp;
+    const std::string map = (tmp.path() / "odd_channel.exr").string();
+    test::WriteOptions w;
+    w.channel_names = {"R", "G", "B", "\xC9"};
+    test::write_image(map, test::constant_image(8, 4, 1.0f, 4), w);
+    BakeOptions o;
+    o.inputs = {map};
+    const std::string text = to_text(bake(o));
+    EXPECT_NE(text.find("\"\xEF\xBF\xBD\""), std::string::npos) << text;
+    EXPECT_EQ(text.find('\xC9'), std::string::npos);
+    EXPECT_NO_THROW(parse_result(text, "odd_channel.json"));
+}
 
 }  // namespace
 }  // namespace shprobe
