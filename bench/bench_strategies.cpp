@@ -581,11 +581,11 @@ Coef exact_projection(const Map& m) {
             b.first_row = 0;
             p.add_face_rows(f, b);
         }
-        return from_sh(p.result().pole_frame);
+        return from_sh(p.result().coefficients);
     }
     shprobe::DiscProjector p(m.size, 2, shprobe::DiscMapping::angular, 0);
     p.project(band_of(m, 0, m.height));
-    return from_sh(p.result().pole_frame);
+    return from_sh(p.result().coefficients);
 }
 
 // The cube corner function: the solid angle of [0, u] × [0, v] on a face.

@@ -84,7 +84,7 @@ SHCoefficients project_latlong(const float* rgb, int width, int height, int orde
     band.row_stride = static_cast<std::size_t>(width) * 3;
     band.data = rgb;
     projector.project(band);
-    return to_output_frame(projector.result().pole_frame, frame);
+    return to_output_frame(projector.result().coefficients, frame);
 }
 
 namespace {
@@ -417,7 +417,7 @@ Projection bake_latlong(const Context& ctx, ImageSource& source, const FileColou
         to_grid = [&](const RowBand& band) { grid_latlong_band(**ctx.grid, band, *solid_angles, ctx.options.nonfinite); };
     }
     Projection p = stream_bands(ctx, source, fc, projector, buffers, to_grid);
-    p.pole_frame = to_output_frame(p.pole_frame, ctx.options.frame);
+    p.coefficients = to_output_frame(p.coefficients, ctx.options.frame);
     return p;
 }
 
@@ -508,7 +508,7 @@ Projection bake_cube_image(const Context& ctx, ImageSource& source, const FileCo
         if (b.nonzero_texels > 0 && ctx.options.warning)
             ctx.options.warning(quote(info.path) + ": the " + b.region + " of the " + to_string(desc.layout) + " holds " +
                              std::to_string(b.nonzero_texels) + " non-zero texel(s); they are not part of any face and were ignored");
-    p.pole_frame = canonical_to_output_frame(p.pole_frame, ctx.options.frame);
+    p.coefficients = canonical_to_output_frame(p.coefficients, ctx.options.frame);
     return p;
 }
 
@@ -528,7 +528,7 @@ Projection bake_disc(const Context& ctx, ImageSource& source, const FileColour& 
         to_grid = [&](const RowBand& band) { grid_disc_band(**ctx.grid, band, info.width, mapping, ctx.options.nonfinite); };
     }
     Projection p = stream_bands(ctx, source, fc, projector, buffers, to_grid);
-    p.pole_frame = canonical_to_output_frame(p.pole_frame, ctx.options.frame);
+    p.coefficients = canonical_to_output_frame(p.coefficients, ctx.options.frame);
     return p;
 }
 
@@ -665,7 +665,7 @@ Projection bake_face_files(const Context& ctx, const std::array<std::string, 6>&
             if (const auto& first = projector.face_census(f).first_nonfinite)
                 fail_nonfinite(paths[static_cast<std::size_t>(f)], p.census.nonfinite,
                                texel_name(*first, sources[static_cast<std::size_t>(f)]->info().channels_used));
-    p.pole_frame = canonical_to_output_frame(p.pole_frame, ctx.options.frame);
+    p.coefficients = canonical_to_output_frame(p.coefficients, ctx.options.frame);
     return p;
 }
 
@@ -895,7 +895,7 @@ BakeResult bake(const BakeOptions& options) {
     if (options.inputs.empty()) {
         desc.layout = Layout::none;
         desc.layout_reason = "no map: lights only";
-        projection.pole_frame = SHCoefficients(ctx.internal_order);
+        projection.coefficients = SHCoefficients(ctx.internal_order);
     } else if (options.inputs.size() == 6 || has_face_placeholder(options.inputs[0])) {
         desc.layout = Layout::faces;
         std::array<std::string, 6> paths;
@@ -968,11 +968,11 @@ BakeResult bake(const BakeOptions& options) {
     // Exposure and scale: the projection is linear, so scaling the map's coefficients (before the
     // lights are added) is scaling every texel, and exact in double.
     if (colour.factor != 1)
-        for (RGB& v : projection.pole_frame.values)
+        for (RGB& v : projection.coefficients.values)
             for (double& x : v) x *= colour.factor;
     result.census = projection.census;
     result.frame_matrix = frame_matrix(options.frame);
-    SHCoefficients& full = projection.pole_frame;
+    SHCoefficients& full = projection.coefficients;
     if (scene) {
         LightsReport report;
         FoldedLights folded = fold_lights(*scene, std::move(full), options.importance_c1, options.importance_c2, options.keep);

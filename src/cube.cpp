@@ -368,7 +368,7 @@ const TexelCensus& CubeProjector::face_census(int face) const { return impl_->fa
 Projection CubeProjector::result() {
     Impl& s = *impl_;
     Projection p;
-    p.pole_frame = SHCoefficients(s.order);
+    p.coefficients = SHCoefficients(s.order);
     // Faces are rotated into the canonical frame and added in face order, with compensation.
     std::vector<detail::CompensatedSum> total(static_cast<std::size_t>(s.ncoef) * 3);
     for (int f = 0; f < 6; ++f) {
@@ -382,8 +382,8 @@ Projection CubeProjector::result() {
             for (std::size_t c = 0; c < 3; ++c) total[i * 3 + c].add(world.values[i][c]);
         detail::add_census_counts(p.census, face.census);
     }
-    for (std::size_t i = 0; i < p.pole_frame.values.size(); ++i)
-        for (std::size_t c = 0; c < 3; ++c) p.pole_frame.values[i][c] = total[i * 3 + c].value();
+    for (std::size_t i = 0; i < p.coefficients.values.size(); ++i)
+        for (std::size_t c = 0; c < 3; ++c) p.coefficients.values[i][c] = total[i * 3 + c].value();
     return p;
 }
 

@@ -983,9 +983,9 @@ DiscMapping DiscProjector::mapping() const { return impl_->geometry.mapping; }
 Projection DiscProjector::result() {
     impl_->wait();
     Projection p;
-    p.pole_frame = SHCoefficients(impl_->geometry.order);
-    for (std::size_t i = 0; i < p.pole_frame.values.size(); ++i)
-        for (std::size_t c = 0; c < 3; ++c) p.pole_frame.values[i][c] = impl_->sums[i * 3 + c].value();
+    p.coefficients = SHCoefficients(impl_->geometry.order);
+    for (std::size_t i = 0; i < p.coefficients.values.size(); ++i)
+        for (std::size_t c = 0; c < 3; ++c) p.coefficients.values[i][c] = impl_->sums[i * 3 + c].value();
     p.census = impl_->census;
     return p;
 }

@@ -52,7 +52,7 @@ SHCoefficients project_faces(const FaceImages& faces, int size, int order, const
             b.data = faces[static_cast<std::size_t>(f)].data() + static_cast<std::size_t>(y) * b.row_stride;
             p.add_face_rows(f, b);
         }
-    return p.result().pole_frame;
+    return p.result().coefficients;
 }
 
 using test::max_abs_difference;
@@ -90,7 +90,7 @@ TEST(CubeGeometryTable, SameBitsWithAndWithoutTheTable) {
                     else
                         for (int f = 0; f < 6; ++f)
                             for (int y = 0; y < size; ++y) row(f, y);
-                    return p.result().pole_frame;
+                    return p.result().coefficients;
                 };
                 const SHCoefficients kept = project(false), kept_interleaved = project(true);
                 const std::size_t limit = set_cube_geometry_table_limit(0);

@@ -270,9 +270,9 @@ TEST(DiscWhiteFurnace, ExactAtEverySize) {
             const std::vector<float> px(static_cast<std::size_t>(c.n) * c.n * 3, 1.0f);
             const Projection p = project_disc(px, c.n, c.order, mp, 2, 64);
             for (int ch = 0; ch < 3; ++ch)
-                EXPECT_NEAR(p.pole_frame.values[0][static_cast<std::size_t>(ch)], l00, tolerance * l00) << to_string(mp) << " N=" << c.n << " order " << c.order;
-            for (std::size_t i = 1; i < p.pole_frame.values.size(); ++i)
-                EXPECT_NEAR(p.pole_frame.values[i][0], 0.0, tolerance * l00) << to_string(mp) << " N=" << c.n << " order " << c.order << " index " << i;
+                EXPECT_NEAR(p.coefficients.values[0][static_cast<std::size_t>(ch)], l00, tolerance * l00) << to_string(mp) << " N=" << c.n << " order " << c.order;
+            for (std::size_t i = 1; i < p.coefficients.values.size(); ++i)
+                EXPECT_NEAR(p.coefficients.values[i][0], 0.0, tolerance * l00) << to_string(mp) << " N=" << c.n << " order " << c.order << " index " << i;
         }
 }
 
@@ -368,12 +368,12 @@ TEST(DiscHotTexel, MatchesIndependentQuadrature) {
             double worst = 0;
             for (std::size_t k = 0; k < ref.size(); ++k)
                 for (int c = 0; c < 3; ++c)
-                    worst = std::max(worst, std::abs(p.pole_frame.values[k][static_cast<std::size_t>(c)] - value[c] * static_cast<double>(ref[k])) / scale);
+                    worst = std::max(worst, std::abs(p.coefficients.values[k][static_cast<std::size_t>(c)] - value[c] * static_cast<double>(ref[k])) / scale);
             EXPECT_LT(worst, tolerance) << to_string(mp) << " N=" << h.n << " texel (" << h.i << ", " << h.j << ") " << h.what;
             // disc_texel_integrals gives the projector's numbers bit for bit.
             std::vector<double> t(ref.size());
             disc_texel_integrals(mp, h.n, order, h.i, h.j, t.data());
-            for (std::size_t k = 0; k < ref.size(); ++k) EXPECT_EQ(p.pole_frame.values[k][0], t[k]) << k;
+            for (std::size_t k = 0; k < ref.size(); ++k) EXPECT_EQ(p.coefficients.values[k][0], t[k]) << k;
         }
 }
 
@@ -405,7 +405,7 @@ TEST(DiscOrientation, BrightPatchesLandInTheRightCoefficients) {
                 const double c = d.x * axis.x + d.y * axis.y + d.z * axis.z;
                 return c > 0.995 ? RGB{1, 1, 1} : RGB{0, 0, 0};
             });
-            const SHCoefficients c = project_disc(px, n, 1, mp).pole_frame;
+            const SHCoefficients c = project_disc(px, n, 1, mp).coefficients;
             const double ly = c.at(1, -1)[0], lz = c.at(1, 0)[0], lx = c.at(1, 1)[0];
             const double norm = std::sqrt(lx * lx + ly * ly + lz * lz);
             ASSERT_GT(norm, 0.0);
@@ -441,7 +441,7 @@ TEST(DiscAgreesWithLatLong, ToleranceShrinksWithSize) {
         const double C = mp == DiscMapping::angular ? c_angular : c_mirrorball;
         double previous = 0;
         for (int n : {16, 64, 256, 1024}) {
-            const SHCoefficients disc = project_disc(disc_image(n, mp, smooth_environment), n, order, mp, 2).pole_frame;
+            const SHCoefficients disc = project_disc(disc_image(n, mp, smooth_environment), n, order, mp, 2).coefficients;
             const double d = max_abs_difference(disc, latlong);
             EXPECT_LT(d, C / (static_cast<double>(n) * n) + latlong_error) << to_string(mp) << " N=" << n;
             if (n <= 256 && previous > 0) {
@@ -471,7 +471,7 @@ TEST(DiscProjector, BitIdenticalForAnyWorkersAndBands) {
         for (int workers : {0, 1, 2, 5})
             for (int band : {1, 3, 64, n}) {
                 const Projection p = project_disc(px, n, 6, mp, workers, band);
-                EXPECT_EQ(p.pole_frame, reference.pole_frame) << to_string(mp) << " workers " << workers << " band " << band;
+                EXPECT_EQ(p.coefficients, reference.coefficients) << to_string(mp) << " workers " << workers << " band " << band;
                 EXPECT_EQ(p.census.texels, reference.census.texels);
             }
     }
@@ -507,7 +507,7 @@ TEST(DiscProjector, CensusCountsOnlyTexelsInsideTheDisc) {
         EXPECT_EQ(zeroed.census.first_nonfinite->x, 0);  // row 7 comes before row 8
         EXPECT_EQ(zeroed.census.first_nonfinite->y, 7);
         EXPECT_EQ(zeroed.census.first_nonfinite->channel, 0);
-        for (const RGB& v : zeroed.pole_frame.values)
+        for (const RGB& v : zeroed.coefficients.values)
             for (double c : v) EXPECT_TRUE(std::isfinite(c));
 
         // `zero` equals projecting the image with those channels set to 0; `clamp` with ±V and NaN → 0.
@@ -516,11 +516,11 @@ TEST(DiscProjector, CensusCountsOnlyTexelsInsideTheDisc) {
         cat(8, 8, 1) = 0;
         cat(3, 8, 0) = 0;
         cat(0, 7, 0) = 0;
-        EXPECT_EQ(project_disc(cleaned, n, 2, mp).pole_frame, zeroed.pole_frame);
+        EXPECT_EQ(project_disc(cleaned, n, 2, mp).coefficients, zeroed.coefficients);
         const Projection clamped = project_disc(px, n, 2, mp, 0, n, {NonFinitePolicy::clamp, 10.0});
         cat(3, 8, 0) = 10;
         cat(0, 7, 0) = -10;
-        EXPECT_EQ(project_disc(cleaned, n, 2, mp).pole_frame, clamped.pole_frame);
+        EXPECT_EQ(project_disc(cleaned, n, 2, mp).coefficients, clamped.coefficients);
 
         // Under `error` the census still reports them (the caller fails).
         const Projection strict = project_disc(px, n, 2, mp);
@@ -554,7 +554,7 @@ TEST(DiscProjector, DataWindowAndGreyBands) {
         }
         const Projection w = p.result();
         const Projection full = project_disc(windowed, n, 4, mp);
-        EXPECT_EQ(w.pole_frame, full.pole_frame);
+        EXPECT_EQ(w.coefficients, full.coefficients);
         EXPECT_LT(w.census.texels, full.census.texels);
 
         // One grey channel equals three equal channels.
@@ -562,7 +562,7 @@ TEST(DiscProjector, DataWindowAndGreyBands) {
         for (std::size_t k = 0; k < grey.size(); ++k) grey[k] = rgb[3 * k] = rgb[3 * k + 1] = rgb[3 * k + 2] = px[k];
         DiscProjector g(n, 4, mp, 0);
         g.project(band_of(grey, n, 0, n, 1));
-        EXPECT_EQ(g.result().pole_frame, project_disc(rgb, n, 4, mp).pole_frame);
+        EXPECT_EQ(g.result().coefficients, project_disc(rgb, n, 4, mp).coefficients);
     }
 }
 

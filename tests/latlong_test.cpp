@@ -272,7 +272,7 @@ TEST(Determinism, BitIdenticalForAnyThreadCountAndBandHeight) {
             b.data = im.texels.data() + static_cast<std::size_t>(y) * b.row_stride;
             p.submit(b);
         }
-        return p.result().pole_frame;
+        return p.result().coefficients;
     };
     const SHCoefficients reference = run(0, h);
     for (auto [workers, band] : {std::pair{1, 1}, {2, 7}, {3, 16}, {5, 128}, {8, 3}}) {

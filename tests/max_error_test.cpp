@@ -76,7 +76,7 @@ Image noise(unsigned seed) {
 SHCoefficients project(const Image& im) {
     LatLongProjector p(im.width, im.height, order, 0);
     p.project(test::whole_band(im));
-    return p.result().pole_frame;
+    return p.result().coefficients;
 }
 
 Image box_downsample(const Image& im, int k) {
@@ -124,7 +124,7 @@ Measured area_latlong(const Image& map, int k) {
         ds.add_latlong_band(b);
     }
     ds.finish();
-    return {actual_error(coarse.result().pole_frame, project(map)), ds.relative(), a_priori_bound(g, CoarseFilter::area, order, float_rounding())};
+    return {actual_error(coarse.result().coefficients, project(map)), ds.relative(), a_priori_bound(g, CoarseFilter::area, order, float_rounding())};
 }
 
 Measured box_latlong(const Image& map, int k) {
@@ -229,7 +229,7 @@ Faces cube_sun(int face, int a, int b) {
 SHCoefficients project_faces(const Faces& faces) {
     CubeProjector p(faces[0].width, order, standard_frames(), CubeGrid::cells);
     for (int f = 0; f < 6; ++f) p.add_face_rows(f, test::whole_band(faces[static_cast<std::size_t>(f)]));
-    return p.result().pole_frame;
+    return p.result().coefficients;
 }
 
 std::vector<std::pair<std::string, Faces>> cube_cases() {
@@ -258,7 +258,7 @@ TEST(MaxError, BoundsHoldOnCubeFaces) {
                     ds.add_face_rows(f, b);
                 }
             ds.finish();
-            const double area_actual = actual_error(coarse.result().pole_frame, full);
+            const double area_actual = actual_error(coarse.result().coefficients, full);
             EXPECT_GE(ds.relative(), area_actual);
             EXPECT_GE(a_priori_bound(g, CoarseFilter::area, order, float_rounding()), area_actual);
             // Box-filtered (a MIP level).

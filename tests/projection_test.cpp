@@ -39,7 +39,7 @@ TEST(NonFinite, ZeroPolicyEqualsZeroedMap) {
     zeroed.at(9, 3, 2) = 0;
     zeroed.at(2, 5, 0) = 0;
     const Projection a = run(im, {NonFinitePolicy::zero, 0}), b = run(zeroed, {NonFinitePolicy::error, 0});
-    EXPECT_EQ(a.pole_frame, b.pole_frame);
+    EXPECT_EQ(a.coefficients, b.coefficients);
     EXPECT_EQ(a.census.nonfinite, 2u);
 }
 
@@ -54,7 +54,7 @@ TEST(NonFinite, ClampPolicyEqualsClampedMap) {
     clamped.at(2, 2, 1) = -50;
     clamped.at(3, 3, 2) = 0;
     const Projection a = run(im, {NonFinitePolicy::clamp, 50}), b = run(clamped, {NonFinitePolicy::error, 0});
-    EXPECT_EQ(a.pole_frame, b.pole_frame);
+    EXPECT_EQ(a.coefficients, b.coefficients);
 }
 
 TEST(Census, NegativeTexelsCounted) {
@@ -81,7 +81,7 @@ TEST(DataWindow, ColumnsOutsideAreZero) {
     LatLongProjector p(32, 16, 4, 0);
     p.project(b);
     // The column sums start at a different lane, so the rounding differs in the last bits only.
-    const SHCoefficients got = p.result().pole_frame, want = run(full, {}, 4).pole_frame;
+    const SHCoefficients got = p.result().coefficients, want = run(full, {}, 4).coefficients;
     for (std::size_t i = 0; i < want.values.size(); ++i)
         for (int c = 0; c < 3; ++c) EXPECT_NEAR(got.values[i][c], want.values[i][c], 1e-13);
 }
@@ -95,7 +95,7 @@ TEST(Channels, GreyEqualsThreeEqualChannels) {
             grey.at(x, y, 0) = float(x * y);
             for (int c = 0; c < 3; ++c) rgb.at(x, y, c) = float(x * y);
         }
-    EXPECT_EQ(run(grey, {}).pole_frame, run(rgb, {}).pole_frame);
+    EXPECT_EQ(run(grey, {}).coefficients, run(rgb, {}).coefficients);
 }
 
 }  // namespace

@@ -102,7 +102,7 @@ SHCoefficients project_pole_frame(const Image& im, int order, NonFiniteOptions n
     projector.project(test::whole_band(im));
     const Projection p = projector.result();
     if (census) *census = p.census;
-    return p.pole_frame;
+    return p.coefficients;
 }
 
 // Bakes `map` through the CLI and returns the parsed result.

@@ -82,7 +82,7 @@ public:
     // face-local; callers translate it.
     void add_face_rows(int face, const RowBand& band);
 
-    // Every face must be complete. Coefficients are in the canonical frame (Projection::pole_frame).
+    // Every face must be complete. Coefficients are in the canonical frame.
     Projection result();
 
     // The census of each face so far (first non-finite texel in face-local coordinates).

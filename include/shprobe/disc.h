@@ -104,8 +104,7 @@ public:
     // Convenience: submit() and wait().
     void project(const RowBand& band);
 
-    // Waits, then returns the sum so far. Projection::pole_frame holds coefficients already in the
-    // canonical frame (no pole-frame rotation applies to disc layouts).
+    // Waits, then returns the sum so far, in the canonical frame.
     Projection result();
 
     int size() const;

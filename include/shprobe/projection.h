@@ -56,8 +56,14 @@ struct TexelCensus {
 };
 std::ostream& operator<<(std::ostream& os, const TexelCensus& c);
 
+// The frame a projection's coefficients are in: a lat-long map's pole frame (latlong.h), whose polar
+// axis is the map's up, or the canonical frame of DESIGN.md (cube and disc layouts). A bake turns
+// either into the output frame with one exact rotation.
+enum class CoefficientFrame { latlong_pole, canonical };
+
 struct Projection {
-    SHCoefficients pole_frame;  // coefficients in the lat-long map's pole frame (latlong.h)
+    SHCoefficients coefficients;
+    CoefficientFrame frame = CoefficientFrame::canonical;
     TexelCensus census;
 };
 
@@ -81,7 +87,7 @@ public:
     // Convenience: submit() and wait().
     void project(const RowBand& band);
 
-    // Waits, then returns the sum so far. Rows never submitted contribute zero.
+    // Waits, then returns the sum so far, in the pole frame. Rows never submitted contribute zero.
     Projection result();
 
     // The geometry: its column factors, and the row factors of the rows projected so far.
