@@ -13,6 +13,7 @@
 
 #include <atomic>
 #include <cctype>
+#include <chrono>
 #include <csignal>
 #include <fcntl.h>
 #include <filesystem>
@@ -129,24 +130,29 @@ public:
             sigaddset(&pipe, SIGPIPE);
             pthread_sigmask(SIG_BLOCK, &pipe, nullptr);
             const int fd = ::open(path_.c_str(), O_WRONLY);  // blocks until the reader opens it
-            if (fd < 0) return;
+            if (fd < 0) return done_.store(true);
             const std::string chunk(fifo_chunk, ' ');
             while (!stop_.load() && ::write(fd, chunk.data(), chunk.size()) > 0) {
             }
             ::close(fd);
+            done_.store(true);
         });
     }
     ~FifoFeeder() {
         stop_.store(true);
-        // Unblock an open() still waiting for a reader that never came.
+        // Unblock an open() still waiting for a reader that never came, and a write() blocked on a full
+        // pipe (the reader that opens it here must read, or the writer waits for ever).
         const int fd = ::open(path_.c_str(), O_RDONLY | O_NONBLOCK);
+        std::vector<char> sink(1 << 16);
+        while (fd >= 0 && !done_.load())
+            if (::read(fd, sink.data(), sink.size()) <= 0) std::this_thread::sleep_for(std::chrono::milliseconds(1));
         thread_.join();
         if (fd >= 0) ::close(fd);
     }
 
 private:
     std::string path_;
-    std::atomic<bool> stop_{false};
+    std::atomic<bool> stop_{false}, done_{false};
     std::thread thread_;
 };
 
