@@ -18,3 +18,6 @@ target_link_libraries(bench_lights PRIVATE shprobe::shprobe benchmark::benchmark
 # The maps of bench/memory.sh, written a band at a time with OpenEXR (any size, little memory).
 add_executable(make_sky_exr make_sky_exr.cpp)
 target_link_libraries(make_sky_exr PRIVATE shprobe::shprobe OpenEXR::OpenEXR Imath::Imath)
+# One environment in every layout (bench/layouts.sh, scripts/compare-builds.sh).
+add_executable(make_layouts make_layouts.cpp)
+target_link_libraries(make_layouts PRIVATE shprobe::shprobe OpenEXR::OpenEXR Imath::Imath OpenImageIO::OpenImageIO)
