@@ -117,6 +117,14 @@ set(SHPROBE_SRCS
   src/result.cpp
   src/result_reader.cpp
   src/compare.cpp
+  src/band_stream.h
+  src/band_stream.cpp
+  src/layout_plan.h
+  src/layout_plan.cpp
+  src/layout_sinks.h
+  src/layout_sinks.cpp
+  src/band_observers.h
+  src/band_observers.cpp
   src/bake.cpp
   src/max_error.cpp
   src/sha256.cpp

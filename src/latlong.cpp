@@ -77,6 +77,13 @@ Vec3 latlong_direction(double u, double v) {
     return {std::sin(phi) * std::sin(theta), std::cos(theta), std::cos(phi) * std::sin(theta)};
 }
 
+Vec3 latlong_texel_direction(LatLongConvention convention, int width, int height, int x, int y) {
+    if (convention == LatLongConvention::cells) return latlong_direction((x + 0.5) / width, (y + 0.5) / height);
+    // Imf::LatLongMap: centres on a grid through the seam and the poles, longitude falling with x.
+    const double phi = std::numbers::pi * (1 - 2.0 * x / (width - 1)), lat = std::numbers::pi * (0.5 - static_cast<double>(y) / (height - 1));
+    return {std::sin(phi) * std::cos(lat), std::sin(lat), std::cos(phi) * std::cos(lat)};
+}
+
 double latlong_texel_solid_angle(int width, int height, int row) {
     const double c0 = cos_sin_pi_ratio(row, height).first;
     const double c1 = cos_sin_pi_ratio(row + 1LL, height).first;

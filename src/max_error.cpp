@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numbers>
 
@@ -350,6 +351,149 @@ int choose_downsample_factor(const CellGrid& fine, int order, double max_error) 
     for (int k = 64; k >= 2; k /= 2)
         if (coarsening_nests(fine, k) && a_priori_bound(CoarseGeometry(fine, k), CoarseFilter::area, order, float_rounding()) <= max_error) return k;
     return 1;
+}
+
+namespace {
+
+std::string format_number(double x) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.3g", x);
+    return b;
+}
+
+// The MIP levels that may be exact 2^l-fold box coarsenings of level 0 in the bound's sense: half or
+// float data, and the coarsening nests (face size divisible). Each level's size is checked when it is
+// opened (each must be exactly 2^-l of level 0, with a whole data window).
+int candidate_mip_levels(const MaxErrorMap& map) {
+    if (map.mip_levels < 2 || (map.pixel_type != "half" && map.pixel_type != "float")) return 0;
+    int levels = 0;
+    while (levels + 1 < map.mip_levels && levels + 1 <= 30 && coarsening_nests(*map.grid, 1 << (levels + 1))) ++levels;
+    return levels;
+}
+
+bool exact_level(const ImageInfo& level, const MaxErrorMap& map, int k) {
+    return level.width * k == map.image_width && level.height * k == map.image_height && level.data_x == 0 && level.data_y == 0 &&
+           level.data_width == level.width && level.data_height == level.height;
+}
+
+// The MIP levels, coarsest first (step 2); false when none was accepted and the caller is to
+// project the full resolution.
+bool project_mip_level(double limit, int order, int levels, const MaxErrorMap& map, MaxErrorPasses& passes, MaxErrorReport& rep,
+                       const std::function<void(const std::string&)>& warning) {
+    const CellGrid& grid = *map.grid;
+    const StorageRounding rounding = map.pixel_type == "half" ? half_rounding() : float_rounding();
+    int a_priori_level = 0;
+    std::vector<double> a_priori(static_cast<std::size_t>(levels) + 1, 0.0);
+    for (int level = 1; level <= levels; ++level) {
+        a_priori[static_cast<std::size_t>(level)] = a_priori_bound(CoarseGeometry(grid, 1 << level), CoarseFilter::box, order, rounding);
+        if (a_priori[static_cast<std::size_t>(level)] <= limit) a_priori_level = level;
+    }
+    for (int level = levels; level >= std::max(a_priori_level, 1); --level) {
+        const ImageInfo info = passes.level(level);
+        if (!exact_level(info, map, 1 << level)) {
+            rep.notes.push_back("MIP level " + std::to_string(level) + " is " + std::to_string(info.width) + "x" + std::to_string(info.height) +
+                                ", not an exact 1/" + std::to_string(1 << level) + " of the map: not used");
+            continue;
+        }
+        Coarsening c;
+        c.kind = Coarsening::Kind::mip;
+        c.factor = 1 << level;
+        c.mip_level = level;
+        c.geometry.emplace(grid, 1 << level);
+        c.rounding = rounding;
+        const PassBound bound = passes.project(c);
+        MaxErrorAttempt tried{level, 1 << level, bound.data_bound, false};
+        if (bound.saw_negative) {
+            rep.levels_tried.push_back(tried);
+            const std::string why = "MIP level " + std::to_string(level) +
+                                    " has negative (or non-finite) texels, so the map has some: no bound from its levels; full resolution";
+            if (warning) warning(quote(map.path) + ": " + why);
+            rep.notes.push_back(why);
+            return false;
+        }
+        tried.accepted = tried.data_bound <= limit || level == a_priori_level;
+        rep.levels_tried.push_back(tried);
+        if (!tried.accepted) continue;
+        rep.strategy = "mip";
+        rep.mip_level = level;
+        rep.factor = 1 << level;
+        rep.filter = "box mean (the file's MIP level)";
+        rep.projected_width = grid.cube ? grid.face_size >> level : info.width;
+        rep.projected_height = grid.cube ? grid.face_size >> level : info.height;
+        rep.a_priori_bound = a_priori[static_cast<std::size_t>(level)];
+        rep.data_bound = tried.data_bound;
+        rep.bound = std::min(tried.data_bound, *rep.a_priori_bound);
+        return true;
+    }
+    rep.notes.push_back("no MIP level has a bound <= " + format_number(limit) + ": full resolution (level 0)");
+    return false;
+}
+
+// Shprobe's own downsample (step 3); false when the caller is to project the full resolution.
+bool project_downsampled(double limit, int order, const MaxErrorMap& map, MaxErrorPasses& passes, MaxErrorReport& rep,
+                         const std::function<void(const std::string&)>& warning) {
+    const CellGrid& grid = *map.grid;
+    const int k = choose_downsample_factor(grid, order, limit);
+    if (k == 1) {
+        rep.notes.push_back("no downsample factor (2 ... 64) has an a priori bound <= " + format_number(limit) + " at this resolution: full resolution");
+        return false;
+    }
+    Coarsening c;
+    c.kind = Coarsening::Kind::downsample;
+    c.factor = k;
+    c.geometry.emplace(grid, k);
+    rep.strategy = "downsample";
+    rep.factor = k;
+    rep.filter = "area-weighted mean";
+    rep.a_priori_bound = a_priori_bound(*c.geometry, CoarseFilter::area, order, float_rounding());
+    const CellGrid coarse = coarsened(grid, k);
+    rep.projected_width = grid.cube ? coarse.face_size : coarse.width;
+    rep.projected_height = grid.cube ? coarse.face_size : coarse.height;
+    // The data bound holds for any texels; above E (only possible with negative texels, which the a
+    // priori bound excludes) the map is projected again at full resolution.
+    const PassBound bound = passes.project(c);
+    rep.data_bound = bound.data_bound;
+    if (bound.data_bound <= limit) {
+        rep.bound = bound.data_bound;
+        return true;
+    }
+    const std::string why = "the data bound of the x" + std::to_string(k) + " downsample is " + format_number(bound.data_bound) +
+                            " > --max-error " + format_number(limit) + " (negative texels: the a priori bound assumes none); baked again at full resolution";
+    if (warning) warning(why);
+    rep = MaxErrorReport{};
+    rep.requested = limit;
+    rep.notes.push_back(why);
+    return false;
+}
+
+}  // namespace
+
+MaxErrorReport project_within_error(double limit, int order, const MaxErrorMap& map, MaxErrorPasses& passes,
+                                    const std::function<void(const std::string&)>& warning) {
+    MaxErrorReport rep;
+    rep.requested = limit;
+    bool done = false;
+    if (!map.grid) {
+        rep.notes.push_back("no error bound for the " + map.layout + " layout: full resolution");
+    } else if (const int levels = candidate_mip_levels(map); levels > 0) {
+        done = project_mip_level(limit, order, levels, map, passes, rep, warning);
+    } else {
+        if (map.mip_levels > 1)
+            rep.notes.push_back("the file's MIP levels are not exact halvings of a float or half map: downsampled while streaming instead");
+        done = project_downsampled(limit, order, map, passes, rep, warning);
+    }
+    if (!done) {
+        passes.project(Coarsening{});
+        rep.projected_width = map.width;
+        rep.projected_height = map.height;
+    }
+    return rep;
+}
+
+std::string summary(const MaxErrorReport& rep) {
+    return rep.strategy + (rep.strategy == "mip" ? " level " + std::to_string(rep.mip_level) : "") + (rep.factor > 1 ? " x" + std::to_string(rep.factor) : "") +
+           ", " + std::to_string(rep.projected_width) + "x" + std::to_string(rep.projected_height) + " projected, bound " + format_number(rep.bound) +
+           " <= " + format_number(rep.requested);
 }
 
 }  // namespace shprobe

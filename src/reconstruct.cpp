@@ -4,6 +4,8 @@
 #include <shprobe/error.h>
 #include <shprobe/latlong.h>
 
+#include "row_pool.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
@@ -230,6 +232,55 @@ RadianceGrid RadianceGridBuilder::finish() const {
         complete[static_cast<std::size_t>(j)] = 1;
     }
     return g;
+}
+
+namespace {
+
+// A texel of a band as the projector sees it (see add_latlong_band).
+RGB band_texel(const RowBand& band, int x, int y, const NonFiniteOptions& o) {
+    if (x < band.first_column || x >= band.end_column) return {0, 0, 0};
+    const float* p = band.data + static_cast<std::size_t>(y - band.first_row) * band.row_stride +
+                     static_cast<std::size_t>(x - band.first_column) * static_cast<std::size_t>(band.channels);
+    auto value = [&](float v) -> double { return std::isfinite(v) ? v : detail::nonfinite_replacement(v, o); };
+    if (band.channels == 1) {
+        const double g = value(p[0]);
+        return {g, g, g};
+    }
+    return {value(p[0]), value(p[1]), value(p[2])};
+}
+
+}  // namespace
+
+void add_latlong_band(RadianceGridBuilder& grid, const RowBand& band, const LatLongGeometry& g, const NonFiniteOptions& o) {
+    const int w = g.width(), h = g.height();
+    const double y00_inverse = 2 * std::sqrt(pi);  // Ω = ∫_texel 1 = ∫_texel Y00 / Y00
+    for (int y = band.first_row; y < band.first_row + band.rows; ++y)
+        for (int x = 0; x < w; ++x)
+            grid.add(latlong_texel_direction(g.convention(), w, h, x, y), g.texel_integral(x, y, 0, 0) * y00_inverse, band_texel(band, x, y, o));
+}
+
+void add_disc_band(RadianceGridBuilder& grid, const RowBand& band, int size, DiscMapping mapping, const NonFiniteOptions& o) {
+    for (int j = band.first_row; j < band.first_row + band.rows; ++j)
+        for (int i = 0; i < size; ++i) {
+            const double omega = disc_texel_solid_angle(mapping, size, i, j);
+            if (omega <= 0) continue;
+            const double u = -1 + (2.0 * i + 1) / size, v = 1 - (2.0 * j + 1) / size;
+            grid.add(disc_direction(mapping, u, v), omega, band_texel(band, i, j, o));
+        }
+}
+
+void add_face_band(RadianceGridBuilder& grid, const RowBand& band, const Mat3& frame, CubeGrid kind, const std::vector<double>& lines,
+                   const NonFiniteOptions& o) {
+    const int size = static_cast<int>(lines.size()) - 1;
+    auto corner = [](double u, double v) { return std::atan2(u * v, std::sqrt(1 + u * u + v * v)); };
+    for (int row = band.first_row; row < band.first_row + band.rows; ++row) {
+        const double v0 = lines[static_cast<std::size_t>(row)], v1 = lines[static_cast<std::size_t>(row) + 1];
+        for (int a = 0; a < size; ++a) {
+            const double u0 = lines[static_cast<std::size_t>(a)], u1 = lines[static_cast<std::size_t>(a) + 1];
+            const double omega = corner(u1, v1) - corner(u0, v1) - corner(u1, v0) + corner(u0, v0);
+            grid.add(cube_texel_direction(frame, size, kind, a, row), omega, band_texel(band, a, row, o));
+        }
+    }
 }
 
 namespace {

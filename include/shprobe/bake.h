@@ -157,4 +157,7 @@ SHCoefficients to_output_frame(const SHCoefficients& pole_frame, const FrameOpti
 // Canonical-frame coefficients → output-frame coefficients.
 SHCoefficients canonical_to_output_frame(const SHCoefficients& canonical, const FrameOptions& frame);
 
+// A projection's coefficients (in the frame it names) → output-frame coefficients, in one rotation.
+SHCoefficients to_output_frame(const Projection& projection, const FrameOptions& frame);
+
 }  // namespace shprobe

@@ -58,6 +58,11 @@ enum class LatLongConvention {
     openexr,
 };
 
+// The canonical direction through the centre of texel (x, y) of a W×H map: latlong_direction at
+// ((x + ½)/W, (y + ½)/H) for cells; for OpenEXR's grid, longitude π(1 − 2x/(W−1)) and latitude
+// π(½ − y/(H−1)).
+Vec3 latlong_texel_direction(LatLongConvention convention, int width, int height, int x, int y);
+
 // When a LatLongGeometry computes its row factors: in the constructor, or row by row when asked
 // (fill_rows), so that a projector computes each band's rows on the threads that project them.
 enum class RowFactors { now, on_demand };

@@ -36,6 +36,7 @@
 // else at most twice the largest centre-to-vertex angle.
 #pragma once
 
+#include <shprobe/image_source.h>
 #include <shprobe/projection.h>
 #include <shprobe/sh.h>
 
@@ -192,5 +193,63 @@ struct MaxErrorReport {
 
 // The largest k ∈ {1, 2, 4, … 64} whose a priori bound (area mean) is ≤ max_error and that nests.
 int choose_downsample_factor(const CellGrid& fine, int order, double max_error);
+
+// ---------------------------------------------------------------------------------------------
+// The strategy of `bake --max-error E`: plan what to project, project it, accept or try again.
+//
+//   1. A layout the bound does not cover (no CellGrid): the full resolution.
+//   2. A mip-mapped half or float file whose levels nest: its levels from the coarsest down to the
+//      one whose a priori bound is ≤ E, each read and accepted when its data bound is ≤ E (the
+//      a priori level always is); a negative texel in a level means the map has some, and no level's
+//      bound holds: the full resolution. No level accepted: the full resolution.
+//   3. Otherwise the coarsest downsample factor whose a priori bound is ≤ E, downsampled while the
+//      map streams; its data bound (which holds for texels of any sign) must be ≤ E too, else the
+//      map is projected again at full resolution.
+
+// How one pass over the map projects it.
+struct Coarsening {
+    enum class Kind { full, downsample, mip };
+    Kind kind = Kind::full;
+    int factor = 1;                          // linear, against the full resolution
+    int mip_level = 0;                       // mip: the file's level read
+    std::optional<CoarseGeometry> geometry;  // downsample, mip
+    StorageRounding rounding;                // mip: of the level's stored texels
+};
+
+// What the strategy knows of a map before any pass.
+struct MaxErrorMap {
+    std::string path;              // for messages
+    std::optional<CellGrid> grid;  // the fine grid the bound covers; none: the layout has no bound
+    std::string layout;            // named in the note when there is no bound, e.g. "angular"
+    int width = 0, height = 0;     // what a full-resolution pass projects: the map, or one cube face
+    int image_width = 0, image_height = 0;  // of the file (its MIP levels are fractions of it)
+    int mip_levels = 1;            // in the file (1 for face files)
+    std::string pixel_type;        // of the file's texels: "half", "float", …
+};
+
+// A pass's data bound: a MIP level's box bound (saw_negative: a coarse texel was negative or not
+// finite, the bound is +inf), a downsample's area bound, 0 at full resolution.
+struct PassBound {
+    double data_bound = 0;
+    bool saw_negative = false;
+};
+
+// The passes the bake runs for the strategy.
+class MaxErrorPasses {
+public:
+    virtual ~MaxErrorPasses() = default;
+    // The header of MIP level `level` (a pass at that level may follow).
+    virtual ImageInfo level(int level) = 0;
+    // Projects the whole map once with `coarsening`.
+    virtual PassBound project(const Coarsening& coarsening) = 0;
+};
+
+// Runs the strategy above for `limit` and returns what it chose; the last pass it ran is the one the
+// report describes. `warning` hears what the user should (a bound that failed, one line each).
+MaxErrorReport project_within_error(double limit, int order, const MaxErrorMap& map, MaxErrorPasses& passes,
+                                    const std::function<void(const std::string&)>& warning);
+
+// One line: what was projected and the bound, e.g. "downsample x4, 256x128 projected, bound 0.0123 <= 0.02".
+std::string summary(const MaxErrorReport& report);
 
 }  // namespace shprobe

@@ -38,6 +38,9 @@
 // comparison_directions() (compare.h), in the output frame.
 #pragma once
 
+#include <shprobe/cube.h>
+#include <shprobe/disc.h>
+#include <shprobe/latlong.h>
 #include <shprobe/layout.h>
 #include <shprobe/projection.h>
 #include <shprobe/radiance_grid.h>
@@ -153,6 +156,17 @@ private:
     std::vector<double> weighted_;  // ΣLΩ, 3 a cell
     std::vector<double> weight_;    // ΣΩ
 };
+
+// The texels of a source band into the grid, each at its centre direction (canonical frame) with its
+// exact solid angle, its radiance as the projector sees it: non-finite values replaced as `nonfinite`
+// says (under the error policy a bake fails anyway), grey as R = G = B, 0 outside the band's columns.
+//   lat-long  rows of the map; `geometry` gives the solid angles (any order) and the convention
+//   disc      rows of an N×N angular probe or mirror ball (texels outside the disc add nothing)
+//   face      rows of one cube face (face-local), `frame` its R_f, `lines` cube_grid_lines(F, kind)
+void add_latlong_band(RadianceGridBuilder& grid, const RowBand& band, const LatLongGeometry& geometry, const NonFiniteOptions& nonfinite);
+void add_disc_band(RadianceGridBuilder& grid, const RowBand& band, int size, DiscMapping mapping, const NonFiniteOptions& nonfinite);
+void add_face_band(RadianceGridBuilder& grid, const RowBand& band, const Mat3& frame, CubeGrid kind, const std::vector<double>& lines,
+                   const NonFiniteOptions& nonfinite);
 
 // E_ref(n) for canonical normals n: the grid's cell geometry precomputed once.
 class ReferenceIrradiance {
