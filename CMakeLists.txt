@@ -67,6 +67,7 @@ set(SHPROBE_PUBLIC_HDRS
   include/shprobe/error.h
   include/shprobe/colour.h
   include/shprobe/sh.h
+  include/shprobe/directions.h
   include/shprobe/frame.h
   include/shprobe/latlong.h
   include/shprobe/cube.h
@@ -95,6 +96,7 @@ set(SHPROBE_SRCS
   src/error.cpp
   src/colour.cpp
   src/sh.cpp
+  src/directions.cpp
   src/frame.cpp
   src/latlong.cpp
   src/cube.cpp

@@ -7,7 +7,6 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
-#include <numbers>
 #include <ostream>
 
 namespace shprobe {
@@ -239,17 +238,7 @@ bool valid_tolerance(double t) { return std::isfinite(t) && t >= 0; }
 
 std::string to_string(CompareMetric m) { return m == CompareMetric::irradiance ? "irradiance" : "coefficients"; }
 
-std::vector<Vec3> comparison_directions() {
-    constexpr int n = comparison_direction_count;
-    const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
-    std::vector<Vec3> dirs(static_cast<std::size_t>(n));
-    for (int i = 0; i < n; ++i) {
-        const double z = 1.0 - (2.0 * i + 1.0) / n;
-        const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
-        dirs[static_cast<std::size_t>(i)] = {r * std::cos(golden * i), r * std::sin(golden * i), z};
-    }
-    return dirs;
-}
+std::vector<Vec3> comparison_directions() { return fibonacci_directions(comparison_direction_count); }
 
 Comparison compare(const ResultDocument& expected, const ResultDocument& actual, const CompareOptions& options) {
     for (const std::string& f : options.ignore)

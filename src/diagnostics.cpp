@@ -1,5 +1,7 @@
 #include <shprobe/diagnostics.h>
 
+#include <shprobe/directions.h>
+
 #include <algorithm>
 #include <cmath>
 #include <numbers>
@@ -36,18 +38,12 @@ constexpr int max_search_moves = 1000;
 }  // namespace
 
 std::array<ChannelMinimum, 3> minimum_irradiance(const SHCoefficients& irradiance) {
-    constexpr int lattice = 4096;
+    constexpr int lattice = measurement_direction_count;
     constexpr int candidates = 4;
     std::vector<double> y(static_cast<std::size_t>(coefficient_count(irradiance.order)));
     std::array<ChannelMinimum, 3> out{};
-    const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
     std::vector<std::pair<double, int>> scan(lattice);
-    std::vector<Vec3> dirs(lattice);
-    for (int i = 0; i < lattice; ++i) {
-        const double z = 1.0 - (2.0 * i + 1.0) / lattice;
-        const double r = std::sqrt(std::max(0.0, 1.0 - z * z));
-        dirs[static_cast<std::size_t>(i)] = {r * std::cos(golden * i), r * std::sin(golden * i), z};
-    }
+    const std::vector<Vec3> dirs = fibonacci_directions(lattice);
     for (int c = 0; c < 3; ++c) {
         for (int i = 0; i < lattice; ++i) scan[static_cast<std::size_t>(i)] = {channel_value(irradiance, y, dirs[static_cast<std::size_t>(i)], c), i};
         std::partial_sort(scan.begin(), scan.begin() + candidates, scan.end());

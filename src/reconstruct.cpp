@@ -1,6 +1,6 @@
 #include <shprobe/reconstruct.h>
 
-#include <shprobe/compare.h>
+#include <shprobe/directions.h>
 #include <shprobe/error.h>
 #include <shprobe/latlong.h>
 
@@ -320,7 +320,7 @@ RGB relative_error(const RGB& sh, const RGB& reference, const RGB& floor) {
 
 ReconstructionError measure_reconstruction_error(const SHCoefficients& irradiance, const Mat3& frame, const ReferenceIrradiance& reference,
                                                  int threads) {
-    const std::vector<Vec3> dirs = comparison_directions();
+    const std::vector<Vec3> dirs = fibonacci_directions(measurement_direction_count);
     const Mat3 inverse = transpose(frame);
     std::vector<RGB> ref(dirs.size()), sh(dirs.size());
     parallel_for(static_cast<int>(dirs.size()), threads, [&](int i) {

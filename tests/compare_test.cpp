@@ -1,6 +1,7 @@
 // Comparing two results: tolerances at their edges, metadata, the irradiance metric against a
 // brute-force reconstruction written here, and deterministic output.
 #include <shprobe/compare.h>
+#include <shprobe/directions.h>
 #include <shprobe/error.h>
 #include <shprobe/result.h>
 #include <shprobe/result_reader.h>
@@ -410,6 +411,17 @@ TEST(CompareDirections, AFibonacciSpiralOfUnitVectors) {
     const std::vector<Vec3> again = comparison_directions();
     for (std::size_t i = 0; i < d.size(); ++i)
         EXPECT_EQ(std::bit_cast<std::uint64_t>(d[i].y), std::bit_cast<std::uint64_t>(again[i].y));
+}
+
+// compare, the ringing diagnostic and the reconstruction error sample one lattice (directions.h).
+TEST(CompareDirections, AreTheSharedFibonacciLattice) {
+    const std::vector<Vec3> c = comparison_directions(), f = fibonacci_directions(measurement_direction_count);
+    ASSERT_EQ(c.size(), f.size());
+    for (std::size_t i = 0; i < c.size(); ++i) {
+        EXPECT_EQ(std::bit_cast<std::uint64_t>(c[i].x), std::bit_cast<std::uint64_t>(f[i].x)) << i;
+        EXPECT_EQ(std::bit_cast<std::uint64_t>(c[i].y), std::bit_cast<std::uint64_t>(f[i].y)) << i;
+        EXPECT_EQ(std::bit_cast<std::uint64_t>(c[i].z), std::bit_cast<std::uint64_t>(f[i].z)) << i;
+    }
 }
 
 Comparison mixed_comparison() {

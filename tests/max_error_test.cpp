@@ -5,6 +5,7 @@
 
 #include <shprobe/bake.h>
 #include <shprobe/cube.h>
+#include <shprobe/directions.h>
 #include <shprobe/error.h>
 #include <shprobe/image_source.h>
 #include <shprobe/max_error.h>
@@ -25,18 +26,8 @@ namespace {
 using test::Image;
 
 constexpr int order = 2;
-// Directions on which the actual error is measured (a Fibonacci lattice).
+// Directions on which the actual error is measured (the Fibonacci lattice of directions.h).
 constexpr int directions = 4096;
-
-std::vector<Vec3> fibonacci_directions(int n) {
-    std::vector<Vec3> d;
-    const double golden = std::numbers::pi * (3 - std::sqrt(5.0));
-    for (int i = 0; i < n; ++i) {
-        const double z = 1 - (2 * i + 1.0) / n, r = std::sqrt(1 - z * z);
-        d.push_back({r * std::cos(golden * i), r * std::sin(golden * i), z});
-    }
-    return d;
-}
 
 // max_n max_c |E(n) − E_full(n)| / Ē_full,c over the lattice (both in the same frame).
 double actual_error(const SHCoefficients& estimate, const SHCoefficients& full) {

@@ -1,4 +1,5 @@
-// The SH basis against closed forms and independent quadrature.
+// The SH basis against closed forms and independent quadrature; the Fibonacci direction lattice.
+#include <shprobe/directions.h>
 #include <shprobe/sh.h>
 
 #include <gtest/gtest.h>
@@ -134,6 +135,43 @@ TEST(Rotation, IdentityIsExactToRounding) {
         for (int i = 0; i < n; ++i)
             for (int j = 0; j < n; ++j) EXPECT_NEAR(r.band(l)[i * n + j], i == j ? 1.0 : 0.0, rounding);
     }
+}
+
+// directions.h's formula, point by point: z_i = 1 − (2i + 1)/n exactly, unit vectors, and successive
+// points a golden angle apart in azimuth.
+TEST(FibonacciDirections, FollowTheLatticeFormula) {
+    constexpr int n = 97;
+    constexpr double rounding = 1e-15;
+    // φ_i = i · golden angle is rounded at up to 235 rad, where a double's spacing is 2.8e-14.
+    constexpr double azimuth_rounding = 1e-12;
+    const double golden_angle = pi * (3 - std::sqrt(5.0));
+    const std::vector<Vec3> d = fibonacci_directions(n);
+    ASSERT_EQ(d.size(), static_cast<std::size_t>(n));
+    for (int i = 0; i < n; ++i) {
+        const Vec3& p = d[static_cast<std::size_t>(i)];
+        EXPECT_EQ(p.z, 1.0 - (2.0 * i + 1.0) / n) << i;
+        EXPECT_NEAR(p.x * p.x + p.y * p.y + p.z * p.z, 1.0, rounding) << i;
+        if (i == 0) continue;
+        const Vec3& q = d[static_cast<std::size_t>(i - 1)];
+        const double turn = std::remainder(std::atan2(p.y, p.x) - std::atan2(q.y, q.x) - golden_angle, 2 * pi);
+        EXPECT_NEAR(turn, 0.0, azimuth_rounding) << i;
+    }
+    EXPECT_TRUE(fibonacci_directions(0).empty());
+    EXPECT_TRUE(fibonacci_directions(-1).empty());
+}
+
+// Equal-area slices: the z_i are the midpoints of n equal intervals of [−1, 1], so the lattice's mean
+// of z² is the midpoint rule's 1/3 − 1/(3n²) (the sphere's mean is 1/3), and the mean of z is 0.
+TEST(FibonacciDirections, SampleEqualAreas) {
+    constexpr int n = measurement_direction_count;
+    constexpr double rounding = 1e-14;
+    double z1 = 0, z2 = 0;
+    for (const Vec3& p : fibonacci_directions(n)) {
+        z1 += p.z;
+        z2 += p.z * p.z;
+    }
+    EXPECT_NEAR(z1 / n, 0.0, rounding);
+    EXPECT_NEAR(z2 / n, 1.0 / 3 - 1.0 / (3.0 * n * n), rounding);
 }
 
 }  // namespace

@@ -46,6 +46,7 @@
 // `match` = no metadata difference outside `ignore`, and no failing value.
 #pragma once
 
+#include <shprobe/directions.h>
 #include <shprobe/result_reader.h>
 #include <shprobe/sh.h>
 
@@ -71,7 +72,7 @@ inline constexpr const char* compare_ignorable[] = {"order", "frame", "colorspac
 inline constexpr std::size_t max_direction_rows = 20;
 
 // The number of directions in comparison_directions().
-inline constexpr int comparison_direction_count = 4096;
+inline constexpr int comparison_direction_count = measurement_direction_count;
 
 struct CompareOptions {
     CompareMetric metric = CompareMetric::coefficients;
@@ -134,11 +135,9 @@ std::string to_table(const Comparison& c);
 // same comparison gives the same bytes. Channels are written "r", "g", "b".
 nlohmann::ordered_json to_json(const Comparison& c);
 
-// The fixed directions of the irradiance metric: a 4096-point Fibonacci spiral on the unit sphere,
-//     z_i = 1 − (2i + 1)/4096,  φ_i = i · π(3 − √5),  n_i = (√(1 − z_i²) cos φ_i, √(1 − z_i²) sin φ_i, z_i),
-// nearly uniform (each point stands for 4π/4096 sr; neighbours ≈ 0.055 rad apart: several samples per
-// lobe up to order ~16, about two at order 32, where Â_l < 1e-3 leaves little irradiance), deterministic,
-// and the same lattice the ringing diagnostic (minimum_irradiance) scans.
+// The fixed directions of the irradiance metric: fibonacci_directions(comparison_direction_count)
+// (directions.h, where the lattice and the choice of 4096 points are explained), the same lattice the
+// ringing diagnostic (minimum_irradiance) scans and the reconstruction error is measured on.
 std::vector<Vec3> comparison_directions();
 
 std::ostream& operator<<(std::ostream& os, const Comparison& c);

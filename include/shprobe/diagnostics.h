@@ -15,10 +15,10 @@ struct ChannelMinimum {
 };
 
 // The minimum over the sphere of E_c(n) = Σ_lm E_lm,c Y_lm(n), per channel, for irradiance
-// coefficients E. Found by a real minimisation: a dense deterministic scan (a Fibonacci lattice of
-// 4096 directions), then a shrinking pattern search in the tangent plane from the best few candidates
-// down to a step of 1e-9 rad, or at most 1000 moves from each (a diagnostic: along a long flat valley the
-// search stops at the bound instead of crawling). Deterministic.
+// coefficients E. Found by a real minimisation: a dense deterministic scan (the 4096-point Fibonacci
+// lattice of directions.h), then a shrinking pattern search in the tangent plane from the best few
+// candidates down to a step of 1e-9 rad, or at most 1000 moves from each (a diagnostic: along a long flat
+// valley the search stops at the bound instead of crawling). Deterministic.
 std::array<ChannelMinimum, 3> minimum_irradiance(const SHCoefficients& irradiance);
 
 // The order-N truncation of irradiance, estimated from the radiance bands N+1 … K that were projected

@@ -34,8 +34,9 @@
 //
 // Reconstruction error. Relative error, per channel, r(n) = (E_sh(n) − E_ref(n)) / max(E_ref(n), f),
 // with the floor f = 1e-3 × the mean of E_ref over the directions (so that a direction the map barely
-// lights does not divide by ~0). Measured on the 4096 fixed Fibonacci directions of
-// comparison_directions() (compare.h), in the output frame.
+// lights does not divide by ~0). Measured on the 4096 fixed Fibonacci directions
+// fibonacci_directions(measurement_direction_count) (directions.h; compare's irradiance metric uses the
+// same lattice), in the output frame.
 #pragma once
 
 #include <shprobe/layout.h>
@@ -189,7 +190,7 @@ struct ReconstructionError {
 std::ostream& operator<<(std::ostream& os, const ReconstructionError& e);
 
 // The relative error of `irradiance` (output frame, `frame` the bake's frame matrix) against `reference`
-// on comparison_directions(). Deterministic for any `threads`.
+// on fibonacci_directions(measurement_direction_count). Deterministic for any `threads`.
 ReconstructionError measure_reconstruction_error(const SHCoefficients& irradiance, const Mat3& frame, const ReferenceIrradiance& reference,
                                                  int threads);
 
