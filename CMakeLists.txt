@@ -108,6 +108,7 @@ set(SHPROBE_SRCS
   src/manifest.cpp
   src/disc.cpp
   src/projection.cpp
+  src/testing.h
   src/image_source.cpp
   src/image_reading.h
   src/image_reading.cpp

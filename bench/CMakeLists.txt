@@ -2,6 +2,8 @@ find_package(benchmark REQUIRED)
 
 add_executable(bench_projection bench_projection.cpp)
 target_link_libraries(bench_projection PRIVATE shprobe::shprobe benchmark::benchmark)
+# src/testing.h: the switch that turns the cube geometry table off.
+target_include_directories(bench_projection PRIVATE ${PROJECT_SOURCE_DIR}/src)
 
 add_executable(bench_bake bench_bake.cpp)
 target_link_libraries(bench_bake PRIVATE shprobe::shprobe OpenImageIO::OpenImageIO)

@@ -35,6 +35,8 @@
 #include <utility>
 #include <vector>
 
+#include "testing.h"  // src/: the cube geometry-table switch
+
 namespace {
 
 constexpr int map_width = 4096, map_height = 2048;
@@ -142,7 +144,7 @@ BENCHMARK(ProjectorHot)->Apply(orders_then_threads)->Unit(benchmark::kMillisecon
 // 64 rows as a face-per-file or OpenEXR cube input arrives.
 void CubeProjector(benchmark::State& state) {
     const int f = static_cast<int>(state.range(0)), order = static_cast<int>(state.range(1));
-    const std::size_t limit = shprobe::set_cube_geometry_table_limit(state.range(2) ? shprobe::cube_geometry_table_bytes : 0);
+    const std::size_t limit = shprobe::detail::set_cube_geometry_table_limit(state.range(2) ? shprobe::cube_geometry_table_bytes : 0);
     const std::vector<float> px = random_map(f, f);
     std::array<shprobe::Mat3, 6> frames;
     for (int i = 0; i < 6; ++i) frames[static_cast<std::size_t>(i)] = shprobe::standard_face_frame(i);
@@ -152,7 +154,7 @@ void CubeProjector(benchmark::State& state) {
             for (int y = 0; y < f; y += 64) p.add_face_rows(face, band_of(px, f, y, std::min(64, f - y)));
         benchmark::DoNotOptimize(p.result());
     }
-    shprobe::set_cube_geometry_table_limit(limit);
+    shprobe::detail::set_cube_geometry_table_limit(limit);
     state.counters["Mtexel/s"] = benchmark::Counter(6.0 * f * f * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(CubeProjector)->ArgsProduct({{256, 1024}, {2, 8}, {0, 1}})->Unit(benchmark::kMillisecond);

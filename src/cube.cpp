@@ -3,6 +3,7 @@
 #include <shprobe/error.h>
 
 #include "row_pool.h"
+#include "testing.h"
 
 #include <algorithm>
 #include <atomic>
@@ -344,7 +345,7 @@ struct CubeProjector::Impl {
     }
 };
 
-std::size_t set_cube_geometry_table_limit(std::size_t bytes) { return geometry_table_limit.exchange(bytes); }
+std::size_t detail::set_cube_geometry_table_limit(std::size_t bytes) { return geometry_table_limit.exchange(bytes); }
 
 CubeProjector::CubeProjector(int face_size, int order, const std::array<Mat3, 6>& frames, CubeGrid grid, NonFiniteOptions nonfinite) {
     if (face_size < 1 || order < 0) throw Error(ExitCode::internal, "CubeProjector: bad size or order");

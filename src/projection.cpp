@@ -3,6 +3,7 @@
 #include <shprobe/error.h>
 
 #include "row_pool.h"
+#include "testing.h"
 
 #include <algorithm>
 
@@ -213,7 +214,7 @@ void accumulate_block(const double* const* planes, int nplanes, int n, const dou
 
 }  // namespace
 
-bool set_portable_kernel(bool portable) {
+bool detail::set_portable_kernel(bool portable) {
 #if defined(__x86_64__)
     use_avx2 = !portable && __builtin_cpu_supports("avx2");
 #else

@@ -2,6 +2,8 @@
 
 #include <shprobe/error.h>
 
+#include "testing.h"
+
 #if defined(__x86_64__)
 #include <cpuid.h>
 #include <immintrin.h>
@@ -78,7 +80,7 @@ std::atomic<bool> use_sha_extensions{cpu_has_sha_extensions()};
 
 }  // namespace
 
-bool set_portable_sha256(bool portable) {
+bool detail::set_portable_sha256(bool portable) {
 #if defined(__x86_64__)
     use_sha_extensions = !portable && cpu_has_sha_extensions();
     return use_sha_extensions;

@@ -34,6 +34,8 @@ add_executable(shprobe_tests
   support.h
 )
 target_compile_options(shprobe_tests PRIVATE ${SHPROBE_WARNINGS} -Wno-conversion)
+# src/testing.h: the switches that select the portable kernels and turn the cube geometry table off.
+target_include_directories(shprobe_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(shprobe_tests PRIVATE shprobe::shprobe GTest::gtest_main
   OpenImageIO::OpenImageIO OpenEXR::OpenEXR Imath::Imath)
 target_compile_definitions(shprobe_tests PRIVATE

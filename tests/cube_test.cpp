@@ -10,6 +10,7 @@
 #include <random>
 
 #include "support.h"
+#include "testing.h"  // src/: the library's test switches
 
 namespace shprobe {
 namespace {
@@ -93,9 +94,9 @@ TEST(CubeGeometryTable, SameBitsWithAndWithoutTheTable) {
                     return p.result().coefficients;
                 };
                 const SHCoefficients kept = project(false), kept_interleaved = project(true);
-                const std::size_t limit = set_cube_geometry_table_limit(0);
+                const std::size_t limit = detail::set_cube_geometry_table_limit(0);
                 const SHCoefficients computed = project(false), computed_interleaved = project(true);
-                set_cube_geometry_table_limit(limit);
+                detail::set_cube_geometry_table_limit(limit);
                 const std::size_t bytes = kept.values.size() * sizeof(RGB);
                 EXPECT_EQ(std::memcmp(kept.values.data(), computed.values.data(), bytes), 0) << size << " order " << order;
                 EXPECT_EQ(std::memcmp(kept.values.data(), kept_interleaved.values.data(), bytes), 0) << size << " order " << order;

@@ -15,6 +15,7 @@
 #include <random>
 
 #include "support.h"
+#include "testing.h"  // src/: the library's test switches
 
 namespace shprobe {
 namespace {
@@ -287,9 +288,9 @@ TEST(Determinism, BitIdenticalForAnyThreadCountAndBandHeight) {
 TEST(Determinism, Avx2AndPortableKernelsAgreeBitForBit) {
     for (int w : {2, 6, 50, 514}) {
         const Image im = random_image(w, w / 2, 10 + w, -1, 10);
-        set_portable_kernel(true);
+        detail::set_portable_kernel(true);
         const SHCoefficients portable = project(im, 9);
-        const bool avx2 = set_portable_kernel(false);
+        const bool avx2 = detail::set_portable_kernel(false);
         const SHCoefficients fast = project(im, 9);
         if (!avx2) GTEST_SKIP() << "no AVX2 on this machine";
         EXPECT_EQ(std::memcmp(portable.values.data(), fast.values.data(), fast.values.size() * sizeof(RGB)), 0) << "width " << w;
@@ -322,9 +323,9 @@ TEST(Determinism, Avx2AndPortableRowKernelsAgreeBitForBitAtEveryOrder) {
                 const std::size_t n = static_cast<std::size_t>(coefficient_count(order)) * 3;
                 std::vector<double> portable(n), fast(n);
                 for (int row = 0; row < h; ++row) {
-                    set_portable_kernel(true);
+                    detail::set_portable_kernel(true);
                     RowKernel(geo).project_row(band, row, {}, portable.data());
-                    const bool avx2 = set_portable_kernel(false);
+                    const bool avx2 = detail::set_portable_kernel(false);
                     RowKernel(geo).project_row(band, row, {}, fast.data());
                     if (!avx2) GTEST_SKIP() << "no AVX2 on this machine";
                     EXPECT_EQ(std::memcmp(portable.data(), fast.data(), n * sizeof(double)), 0)

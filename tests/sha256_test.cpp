@@ -7,6 +7,7 @@
 #include <string>
 
 #include "support.h"
+#include "testing.h"  // src/: the library's test switches
 
 namespace shprobe {
 namespace {
@@ -43,9 +44,9 @@ TEST(Sha256, ShaExtensionsAgreeWithThePortableRounds) {
     std::string data;
     for (int i = 0; i < 5000; ++i) data += static_cast<char>((i * 2654435761u) >> 13);
     for (std::size_t n : {0u, 1u, 55u, 56u, 63u, 64u, 65u, 119u, 120u, 128u, 1000u, 4999u, 5000u}) {
-        set_portable_sha256(true);
+        detail::set_portable_sha256(true);
         const std::string portable = digest(data.substr(0, n));
-        const bool extensions = set_portable_sha256(false);
+        const bool extensions = detail::set_portable_sha256(false);
         const std::string fast = digest(data.substr(0, n));
         if (!extensions) GTEST_SKIP() << "no SHA extensions on this machine";
         EXPECT_EQ(fast, portable) << n << " bytes";

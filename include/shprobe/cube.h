@@ -93,8 +93,4 @@ private:
     std::unique_ptr<Impl> impl_;
 };
 
-// Sets the largest geometry kept by projectors constructed afterwards (for tests: both ways must
-// give the same bits); returns the previous limit.
-std::size_t set_cube_geometry_table_limit(std::size_t bytes);
-
 }  // namespace shprobe

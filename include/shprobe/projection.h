@@ -98,10 +98,6 @@ private:
     std::unique_ptr<Impl> impl_;
 };
 
-// Selects the portable row kernel instead of the AVX2 one (for tests: the two must agree bit for bit).
-// Returns whether the AVX2 kernel is in use afterwards.
-bool set_portable_kernel(bool portable);
-
 // Projects one row: out[(l(l+1)+m)·3 + c] = Σ over the row's texels of texel · pole-frame Y_lm integral.
 // Exposed for benchmarks and tests; the projector calls it for every row.
 struct RowScratch;

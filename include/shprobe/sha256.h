@@ -25,10 +25,6 @@ private:
     std::uint64_t length_ = 0;
 };
 
-// Selects the portable compression instead of the x86 SHA extensions (for tests: the two must agree).
-// Returns whether the SHA extensions are in use afterwards.
-bool set_portable_sha256(bool portable);
-
 // The lowercase hex SHA-256 of a file's bytes. Throws Error(bad_input) naming the file on failure.
 std::string sha256_file(const std::string& path);
 
