@@ -21,6 +21,12 @@ struct ColourConfig::Impl {
     std::string path, sha256;
 };
 
+namespace detail {
+struct ColourConfigAccess {
+    static const OCIO::ConstConfigRcPtr& ocio(const ColourConfig& c) { return c.impl_->config; }
+};
+}  // namespace detail
+
 namespace {
 
 using M3 = std::array<double, 9>;  // row-major
@@ -328,7 +334,7 @@ ColourConfig ColourConfig::builtin() {
         ColourConfig c;
         auto impl = std::make_shared<Impl>();
         impl->config = make_builtin_config();
-        c.impl = impl;
+        c.impl_ = impl;
         return c;
     }();
     return config;
@@ -351,23 +357,23 @@ ColourConfig ColourConfig::load(const std::string& path, const std::string& orig
     }
     if (impl->config->getNumColorSpaces() == 0) throw_bad_input(origin + ": " + quote(path) + ": the OpenColorIO configuration has no colour spaces");
     ColourConfig c;
-    c.impl = impl;
+    c.impl_ = impl;
     return c;
 }
 
-bool ColourConfig::is_builtin() const { return impl->path.empty(); }
-std::string ColourConfig::path() const { return impl->path; }
-std::string ColourConfig::sha256() const { return impl->sha256; }
+bool ColourConfig::is_builtin() const { return impl_->path.empty(); }
+std::string ColourConfig::path() const { return impl_->path; }
+std::string ColourConfig::sha256() const { return impl_->sha256; }
 
 std::vector<std::string> ColourConfig::colour_space_names() const {
     std::vector<std::string> names;
-    for (int i = 0; i < impl->config->getNumColorSpaces(); ++i) names.emplace_back(impl->config->getColorSpaceNameByIndex(i));
+    for (int i = 0; i < impl_->config->getNumColorSpaces(); ++i) names.emplace_back(impl_->config->getColorSpaceNameByIndex(i));
     return names;
 }
 
 std::optional<std::string> ColourConfig::find(const std::string& name) const {
     if (name.empty()) return std::nullopt;
-    OCIO::ConstColorSpaceRcPtr cs = impl->config->getColorSpace(name.c_str());
+    OCIO::ConstColorSpaceRcPtr cs = impl_->config->getColorSpace(name.c_str());
     if (!cs) return std::nullopt;
     return std::string(cs->getName());
 }
@@ -433,7 +439,7 @@ InputColour input_colour(const ColourConfig& config, const ImageInfo& info, cons
 }
 
 ColourConversion::ColourConversion(const ColourConfig& config, const InputColour& input, const std::string& working) {
-    const OCIO::ConstConfigRcPtr& c = config.impl->config;
+    const OCIO::ConstConfigRcPtr& c = detail::ColourConfigAccess::ocio(config);
     OCIO::ConstTransformRcPtr transform;
     if (!input.primaries) {
         if (input.name == working) return;
@@ -488,7 +494,7 @@ void ColourConversion::apply(float* rgb, int width, int height, std::size_t row_
 
 DisplayProcessor::DisplayProcessor(const ColourConfig& config, const std::string& working_space, double exposure_ev, const std::string& display,
                                    const std::string& view) {
-    const OCIO::ConstConfigRcPtr& c = config.impl->config;
+    const OCIO::ConstConfigRcPtr& c = detail::ColourConfigAccess::ocio(config);
     const std::string src = config.resolve(working_space, "--colorspace");
     std::vector<std::string> displays;
     for (int i = 0; i < c->getNumDisplays(); ++i) displays.emplace_back(c->getDisplay(i));
@@ -553,6 +559,8 @@ std::string resolve_working_space(const ColourConfig& config, const std::string&
     return name;
 }
 
-bool working_space_is_linear(const ColourConfig& config, const std::string& name) { return is_linear(config.impl->config, name); }
+bool working_space_is_linear(const ColourConfig& config, const std::string& name) {
+    return is_linear(detail::ColourConfigAccess::ocio(config), name);
+}
 
 }  // namespace shprobe

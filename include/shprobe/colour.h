@@ -65,6 +65,10 @@ struct ColourOptions {
     double factor() const;
 };
 
+namespace detail {
+struct ColourConfigAccess;  // src/colour.cpp: the OCIO configuration, for the transforms built there
+}
+
 // An OCIO configuration, loaded once and shared (immutable; safe to use from any thread).
 class ColourConfig {
 public:
@@ -85,8 +89,10 @@ public:
     // find(), or Error(usage): `<flag>: unknown colour space "X" (known: A, B, …)`.
     std::string resolve(const std::string& name, const std::string& flag) const;
 
+private:
+    friend struct detail::ColourConfigAccess;
     struct Impl;
-    std::shared_ptr<const Impl> impl;
+    std::shared_ptr<const Impl> impl_;
 };
 
 // The colour space of one input file and why.
