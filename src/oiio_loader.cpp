@@ -75,7 +75,7 @@ Loaded load() {
         const auto entry = reinterpret_cast<EntryPoint>(dlsym(handle, entry_point));
         const Api* a = entry ? entry() : nullptr;
         if (a == nullptr || a->abi_version != abi_version || a->image_info_size != sizeof(ImageInfo) ||
-            a->read_options_size != sizeof(ReadOptions) || a->row_band_size != sizeof(RowBand) || a->preview_image_size != sizeof(PreviewImage)) {
+            a->read_options_size != sizeof(ReadOptions) || a->row_band_size != sizeof(RowBand)) {
             result.failure = quote(p.string()) + " is not the module of this shprobe (another build or version)";
             return result;  // the handle stays open: the module may not be unloadable, and it costs nothing now
         }

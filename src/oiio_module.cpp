@@ -8,7 +8,6 @@
 
 #include <shprobe/error.h>
 
-#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
 #include <algorithm>
@@ -276,31 +275,7 @@ oiio_module::Reader* open_image(const std::string& path, const ReadOptions& opti
     return nullptr;
 }
 
-bool encode_png(const PreviewImage& image, std::string& bytes, oiio_module::Failure& failure) {
-    try {
-        std::vector<unsigned char> data;
-        OIIO::Filesystem::IOVecOutput proxy(data);
-        auto out = OIIO::ImageOutput::create("preview.png", &proxy);
-        if (!out) {
-            failure = {ExitCode::internal, "preview: OpenImageIO has no PNG writer: " + OIIO::geterror()};
-            return false;
-        }
-        OIIO::ImageSpec spec(image.width, image.height, 3, OIIO::TypeDesc::UINT8);
-        spec.attribute("png:compressionLevel", 6);
-        if (!out->open("preview.png", spec) || !out->write_image(OIIO::TypeDesc::UINT8, image.rgb.data()) || !out->close()) {
-            failure = {ExitCode::internal, "preview: encoding the PNG failed: " + out->geterror()};
-            return false;
-        }
-        bytes.assign(data.begin(), data.end());
-        return true;
-    } catch (const std::exception& e) {
-        failure = {ExitCode::internal, std::string("preview: encoding the PNG failed: ") + e.what()};
-        return false;
-    }
-}
-
-const oiio_module::Api module_api{oiio_module::abi_version, sizeof(ImageInfo), sizeof(ReadOptions), sizeof(RowBand), sizeof(PreviewImage),
-                                  &open_image, &encode_png};
+const oiio_module::Api module_api{oiio_module::abi_version, sizeof(ImageInfo), sizeof(ReadOptions), sizeof(RowBand), &open_image};
 
 }  // namespace
 

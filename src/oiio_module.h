@@ -4,8 +4,8 @@
 // linking it costs every run of shprobe about 100 MiB of resident memory and half a second of dynamic
 // loading, even `shprobe --version`. So it lives in a module that libshprobe loads (dlopen) the first
 // time a file needs it — an image that is not OpenEXR (OpenEXR is read by OpenEXR itself,
-// exr_source.cpp) — and never otherwise. (It still exports a PNG encoder, which libshprobe no longer
-// calls: the preview's PNG is written with zlib in preview.cpp.)
+// exr_source.cpp) — and never otherwise. Reading is all it does: the preview's PNG is written with zlib
+// (preview.cpp), so a preview never loads it.
 //
 // The module is built from the same sources in the same build as libshprobe, and it is found beside
 // the program (oiio_loader.cpp). Nothing is thrown across the boundary: each call reports a failure as
@@ -15,7 +15,6 @@
 
 #include <shprobe/error.h>
 #include <shprobe/image_source.h>
-#include <shprobe/preview.h>
 
 #include <memory>
 #include <string>
@@ -23,8 +22,8 @@
 
 namespace shprobe::oiio_module {
 
-// Raised whenever a declaration below or a struct it uses changes meaning.
-inline constexpr int abi_version = 1;
+// Raised whenever a declaration below or a struct it uses changes meaning (2: the PNG encoder removed).
+inline constexpr int abi_version = 2;
 
 struct Failure {
     ExitCode code = ExitCode::success;
@@ -43,11 +42,9 @@ public:
 
 struct Api {
     int abi_version;
-    std::size_t image_info_size, read_options_size, row_band_size, preview_image_size;
+    std::size_t image_info_size, read_options_size, row_band_size;
     // nullptr and `failure` filled when the file cannot be opened.
     Reader* (*open)(const std::string& path, const ReadOptions& options, Failure& failure);
-    // False and `failure` filled when the PNG cannot be encoded.
-    bool (*encode_png)(const PreviewImage& image, std::string& bytes, Failure& failure);
 };
 
 // The module's one exported symbol.

@@ -132,8 +132,9 @@ double preview_scale(const SHCoefficients& irradiance, double exposure_ev);
 // does not match its data, naming the field.
 PreviewImage render_preview(const PreviewInputs& inputs, const PreviewOptions& options = {});
 
-// The picture as PNG file bytes (8-bit RGB, no time chunk), for write_files_atomically.
-// Throws Error(internal) if OpenImageIO cannot encode it or its module (src/oiio_module.h) cannot be loaded.
+// The picture as PNG file bytes (8-bit RGB, no time chunk), for write_files_atomically. Written with
+// zlib, so a preview never loads the OpenImageIO module. Throws Error(internal) when the image is empty,
+// its pixels do not match its size, or zlib cannot compress it.
 std::string encode_png(const PreviewImage& image);
 
 // A lat-long map of E(n) from the coefficients: width × height floats × 3, top row first, texel
