@@ -7,6 +7,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -397,20 +398,45 @@ TEST(Cli, HelpAndVersion) {
     EXPECT_NE(h.out.find("--order"), std::string::npos);
 }
 
-// Every long flag that --help shows is documented in the man page.
+// Whether `text` names `flag` as a whole flag: `flag` not followed by another flag character, so that
+// "--preview-exposure" does not document "--preview" (a roff font change such as \fR may follow).
+bool names_whole_flag(const std::string& text, const std::string& flag) {
+    const auto is_flag_character = [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_'; };
+    for (std::size_t at = text.find(flag); at != std::string::npos; at = text.find(flag, at + 1)) {
+        const std::size_t end = at + flag.size();
+        if (end == text.size() || !is_flag_character(text[end])) return true;
+    }
+    return false;
+}
+
+TEST(Cli, NamesWholeFlagMatchesWholeFlagsOnly) {
+    EXPECT_TRUE(names_whole_flag(".BI --preview \" FILE.png\"", "--preview"));
+    EXPECT_TRUE(names_whole_flag("\\fB--preview\\fR", "--preview"));
+    EXPECT_TRUE(names_whole_flag("at the end --preview", "--preview"));
+    EXPECT_TRUE(names_whole_flag("--preview-exposure, then --preview", "--preview"));
+    EXPECT_FALSE(names_whole_flag(".BI --preview-exposure \" EV\"", "--preview"));
+    EXPECT_FALSE(names_whole_flag("--previews --preview2 --preview_x", "--preview"));
+    EXPECT_FALSE(names_whole_flag("", "--preview"));
+}
+
+// Every long flag that --help shows is documented in the man page, as a whole flag.
 TEST(Cli, EveryLongFlagInHelpIsInTheManPage) {
     const std::string man = test::read_text_file(std::string(SHPROBE_SOURCE_DIR) + "/man/shprobe.1");
     ASSERT_FALSE(man.empty());
     // Roff escapes hyphens as \-; compare with them removed.
     const std::string plain = std::regex_replace(man, std::regex(R"(\\-)"), "-");
     std::set<std::string> flags;
-    for (const std::vector<std::string>& args : {std::vector<std::string>{"--help"}, {"bake", "--help"}, {"compare", "--help"}, {"render", "--help"}}) {
-        const std::string help = run_shprobe(args).out;
+    for (const std::vector<std::string>& args :
+         {std::vector<std::string>{"--help"}, {"bake", "--help"}, {"compare", "--help"}, {"render", "--help"}}) {
+        const test::ProcessResult help = run_shprobe(args);
+        ASSERT_EQ(help.exit_code, 0) << args.front() << ": " << help.err;
         const std::regex flag(R"(--[a-z][a-z0-9-]*)");
-        for (auto it = std::sregex_iterator(help.begin(), help.end(), flag); it != std::sregex_iterator(); ++it) flags.insert(it->str());
+        for (auto it = std::sregex_iterator(help.out.begin(), help.out.end(), flag); it != std::sregex_iterator(); ++it)
+            flags.insert(it->str());
     }
     EXPECT_GT(flags.size(), 8u);
-    for (const std::string& f : flags) EXPECT_NE(plain.find(f), std::string::npos) << f << " is not in man/shprobe.1";
+    for (const std::string& f : flags)
+        EXPECT_TRUE(names_whole_flag(plain, f)) << f << " is not in man/shprobe.1 (as a whole flag)";
 }
 
 // Peak memory does not grow with the image: a map 16× larger (in texels) costs a few MiB more at most.
