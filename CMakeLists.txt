@@ -93,6 +93,10 @@ set(SHPROBE_PUBLIC_HDRS
 )
 set(SHPROBE_SRCS
   src/error.cpp
+  src/parallel.h
+  src/parallel.cpp
+  src/row_pool.h
+  src/band_projector.h
   src/colour.cpp
   src/sh.cpp
   src/frame.cpp

@@ -2,18 +2,14 @@
 
 #include <shprobe/error.h>
 
+#include "band_projector.h"
 #include "row_pool.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
-#include <condition_variable>
 #include <cstdint>
 #include <cstring>
-#include <exception>
-#include <mutex>
 #include <numbers>
-#include <thread>
 #include <utility>
 #include <vector>
 
@@ -929,65 +925,31 @@ void disc_texel_integrals(DiscMapping mapping, int size, int order, int i, int j
 }
 
 // ---------------------------------------------------------------------------------------------------
-// The projector: a fixed pool of workers over the rows of one band at a time (as LatLongProjector).
+// The projector: the band projector (band_projector.h, as LatLongProjector) over the disc's row kernel.
 
 struct DiscProjector::Impl {
     Geometry geometry;
-    NonFiniteOptions nonfinite;
-    int ncoef3;
-    std::vector<detail::CompensatedSum> sums;
-    TexelCensus census;
-    std::vector<DiscRowKernel> kernels;  // one per worker, and one for the caller
-    detail::RowPool pool;                // last: destroyed (drained) before the kernels it calls
+    detail::BandProjector<DiscRowKernel> band;  // after the geometry its kernels use
 
-    Impl(int size, int order, DiscMapping mapping, int nworkers, NonFiniteOptions nf)
-        : geometry(make_geometry(size, order, mapping)), nonfinite(nf), ncoef3(3 * coefficient_count(order)),
-          sums(static_cast<std::size_t>(ncoef3)), pool(nworkers, static_cast<std::size_t>(ncoef3)) {
-        kernels.reserve(static_cast<std::size_t>(pool.kernel_count()));
-        for (int i = 0; i < pool.kernel_count(); ++i) kernels.emplace_back(geometry);
-    }
-
-    void submit(const RowBand& b) {
-        wait();
-        if (b.rows <= 0) return;
-        if (b.first_row < 0 || b.first_row + b.rows > geometry.size || b.first_column < 0 || b.end_column > geometry.size ||
-            b.first_column > b.end_column || (b.channels != 1 && b.channels != 3))
-            throw Error(ExitCode::internal, "DiscProjector: band outside the image");
-        pool.submit(b.rows, [this, b](int worker, int i, double* out) {
-            return kernels[static_cast<std::size_t>(worker)].project_row(b, b.first_row + i, nonfinite, out);
-        });
-    }
-
-    void wait() {
-        pool.wait([&](const double* r, const TexelCensus& c) {
-            for (int k = 0; k < ncoef3; ++k) sums[static_cast<std::size_t>(k)].add(r[k]);
-            detail::add_census(census, c);
-        });
-    }
+    Impl(int size, int order, DiscMapping mapping, int workers, NonFiniteOptions nf)
+        : geometry(make_geometry(size, order, mapping)),
+          band(size, size, order, workers, nf, "DiscProjector: band outside the image", [this] { return DiscRowKernel(geometry); }) {}
 };
 
 DiscProjector::DiscProjector(int size, int order, DiscMapping mapping, int workers, NonFiniteOptions nonfinite)
     : impl_(std::make_unique<Impl>(size, order, mapping, std::max(0, workers), nonfinite)) {}
 DiscProjector::~DiscProjector() = default;
 
-void DiscProjector::submit(const RowBand& band) { impl_->submit(band); }
-void DiscProjector::wait() { impl_->wait(); }
+void DiscProjector::submit(const RowBand& band) { impl_->band.submit(band); }
+void DiscProjector::wait() { impl_->band.wait(); }
 void DiscProjector::project(const RowBand& band) {
-    impl_->submit(band);
-    impl_->wait();
+    impl_->band.submit(band);
+    impl_->band.wait();
 }
 int DiscProjector::size() const { return impl_->geometry.size; }
 int DiscProjector::order() const { return impl_->geometry.order; }
 DiscMapping DiscProjector::mapping() const { return impl_->geometry.mapping; }
 
-Projection DiscProjector::result() {
-    impl_->wait();
-    Projection p;
-    p.coefficients = SHCoefficients(impl_->geometry.order);
-    for (std::size_t i = 0; i < p.coefficients.values.size(); ++i)
-        for (std::size_t c = 0; c < 3; ++c) p.coefficients.values[i][c] = impl_->sums[i * 3 + c].value();
-    p.census = impl_->census;
-    return p;
-}
+Projection DiscProjector::result() { return impl_->band.result(CoefficientFrame::canonical); }
 
 }  // namespace shprobe

@@ -5,6 +5,7 @@
 #include "exr_source.h"
 
 #include "image_reading.h"
+#include "parallel.h"
 
 #include <shprobe/error.h>
 
@@ -29,7 +30,6 @@
 #include <mutex>
 #include <new>
 #include <strings.h>
-#include <thread>
 
 namespace shprobe {
 
@@ -109,7 +109,7 @@ void check_openexr_attribute_sizes(const std::string& path, std::uintmax_t file_
 void set_openexr_threads(int threads) {
     static std::mutex mutex;
     static int current = -1;
-    if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+    threads = detail::resolve_threads(threads);
     std::lock_guard lock(mutex);
     if (threads == current) return;
     Imf::setGlobalThreadCount(threads);

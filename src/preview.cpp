@@ -3,6 +3,8 @@
 #include <shprobe/error.h>
 #include <shprobe/latlong.h>
 
+#include "parallel.h"
+
 #include <zlib.h>
 
 #include <algorithm>
@@ -11,7 +13,6 @@
 #include <cstdint>
 #include <cstdio>
 #include <numbers>
-#include <thread>
 
 namespace shprobe {
 
@@ -183,28 +184,6 @@ struct Canvas {
 
 // ---------------------------------------------------------------------------------------------------
 
-void parallel_rows(int rows, int threads, const std::function<void(int)>& row) {
-    const int workers = std::max(1, std::min(rows, threads == 0 ? static_cast<int>(std::max(1u, std::thread::hardware_concurrency())) : threads));
-    if (workers == 1) {
-        for (int y = 0; y < rows; ++y) row(y);
-        return;
-    }
-    // Contiguous blocks: every pixel is computed alone, so the partition cannot change a value.
-    std::vector<std::thread> pool;
-    std::vector<std::exception_ptr> errors(static_cast<std::size_t>(workers));
-    for (int w = 0; w < workers; ++w)
-        pool.emplace_back([&, w] {
-            try {
-                for (int y = rows * w / workers; y < rows * (w + 1) / workers; ++y) row(y);
-            } catch (...) {
-                errors[static_cast<std::size_t>(w)] = std::current_exception();
-            }
-        });
-    for (std::thread& t : pool) t.join();
-    for (const std::exception_ptr& e : errors)
-        if (e) std::rethrow_exception(e);
-}
-
 double luminance(const RGB& c) { return 0.2126 * c[0] + 0.7152 * c[1] + 0.0722 * c[2]; }
 
 // A panel of linear values (scaled by k) and, for spheres, the disc's coverage of each pixel.
@@ -231,7 +210,7 @@ std::pair<double, double> map_position(const Vec3& d, int w, int h) {
 
 Panel source_panel(const RadianceGrid& grid, double k, int threads) {
     Panel p{map_width, map_height, std::vector<float>(static_cast<std::size_t>(map_width) * map_height * 3), {}, {}};
-    parallel_rows(map_height, threads, [&](int y) {
+    detail::parallel_for(map_height, threads, [&](int y) {
         // The grid cell holding the pixel's centre: both grids share the lat-long cell convention.
         const int j = std::min(grid.height - 1, static_cast<int>((y + 0.5) * grid.height / map_height));
         for (int x = 0; x < map_width; ++x) {
@@ -250,7 +229,7 @@ Panel sphere_panel(bool front, const std::function<RGB(const Vec3&)>& irradiance
             std::vector<float>(static_cast<std::size_t>(sphere_size) * sphere_size), {}};
     const double R = preview_sphere_radius, c0 = preview_sphere_centre;
     constexpr int sub = 4;
-    parallel_rows(sphere_size, threads, [&](int y) {
+    detail::parallel_for(sphere_size, threads, [&](int y) {
         for (int x = 0; x < sphere_size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * sphere_size + x;
             int inside = 0;
@@ -408,7 +387,7 @@ double mean_radiance(const SHCoefficients& irradiance) {
 }
 
 void irradiance_rows(const SHCoefficients& irradiance, const Mat3& frame_matrix, int width, int height, int threads, float* out) {
-    parallel_rows(height, threads, [&](int y) {
+    detail::parallel_for(height, threads, [&](int y) {
         for (int x = 0; x < width; ++x)
             store(&out[(static_cast<std::size_t>(y) * width + x) * 3], evaluate(irradiance, frame_matrix * map_direction(x, y, width, height)), 1.0);
     });
@@ -440,7 +419,7 @@ PreviewImage render_preview(const PreviewInputs& in, const PreviewOptions& optio
     const DisplayTransform display = options.display ? options.display : DisplayTransform(srgb_display_transform);
     const double k = preview_scale(in.irradiance, options.exposure_ev);
     const Mat3& M = in.frame_matrix;
-    const int threads = options.threads;
+    const int threads = detail::resolve_threads(options.threads);
 
     Canvas canvas(preview_width, preview_height, preview_background);
 

@@ -2,6 +2,7 @@
 
 #include <shprobe/error.h>
 
+#include "band_projector.h"
 #include "row_pool.h"
 
 #include <algorithm>
@@ -11,14 +12,10 @@
 #endif
 #include <atomic>
 #include <cmath>
-#include <condition_variable>
 #include <cstdint>
 #include <cstring>
-#include <mutex>
-#include <utility>
 #include <ostream>
 #include <sstream>
-#include <thread>
 #include <vector>
 
 namespace shprobe {
@@ -310,44 +307,35 @@ TexelCensus RowKernel::project_row(const RowBand& band, int row, const NonFinite
     return census;
 }
 
-// --- the projector: a fixed pool of workers over the rows of one band at a time ---
+// --- the projector: the band projector over the row kernel ---
+
+namespace {
+
+// The band projector's kernel: a row's factors are computed by the thread that projects the row, just
+// before, so the geometry's set-up is spread over the threads like the projection (only the column
+// factors are computed up front).
+class LatLongRowProjection {
+public:
+    explicit LatLongRowProjection(LatLongGeometry& g) : geometry_(&g), kernel_(g) {}
+    TexelCensus project_row(const RowBand& band, int row, const NonFiniteOptions& nonfinite, double* out) {
+        geometry_->fill_rows(row, row + 1);
+        return kernel_.project_row(band, row, nonfinite, out);
+    }
+
+private:
+    LatLongGeometry* geometry_;
+    RowKernel kernel_;
+};
+
+}  // namespace
 
 struct LatLongProjector::Impl {
     LatLongGeometry geometry;
-    NonFiniteOptions nonfinite;
-    int ncoef3;
-    std::vector<detail::CompensatedSum> sums;
-    TexelCensus census;
-    std::vector<RowKernel> kernels;  // one per worker, and one for the caller
-    detail::RowPool pool;            // last: destroyed (drained) before the kernels it calls
+    detail::BandProjector<LatLongRowProjection> band;  // after the geometry its kernels use
 
-    Impl(int w, int h, int order, int nworkers, NonFiniteOptions nf, LatLongConvention convention)
-        : geometry(w, h, order, convention, RowFactors::on_demand), nonfinite(nf), ncoef3(3 * coefficient_count(order)),
-          sums(static_cast<std::size_t>(ncoef3)), pool(nworkers, static_cast<std::size_t>(ncoef3)) {
-        for (int i = 0; i < pool.kernel_count(); ++i) kernels.emplace_back(geometry);
-    }
-
-    void submit(const RowBand& b) {
-        wait();
-        if (b.rows <= 0) return;
-        if (b.first_row < 0 || b.first_row + b.rows > geometry.height() || b.first_column < 0 ||
-            b.end_column > geometry.width() || b.first_column > b.end_column || (b.channels != 1 && b.channels != 3))
-            throw Error(ExitCode::internal, "LatLongProjector: band outside the map");
-        // Each row's factors are computed by the thread that projects the row, just before: the
-        // geometry's set-up is spread over the threads like the projection (only the column factors
-        // are computed up front).
-        pool.submit(b.rows, [this, b](int worker, int i, double* out) {
-            geometry.fill_rows(b.first_row + i, b.first_row + i + 1);
-            return kernels[static_cast<std::size_t>(worker)].project_row(b, b.first_row + i, nonfinite, out);
-        });
-    }
-
-    void wait() {
-        pool.wait([&](const double* r, const TexelCensus& c) {
-            for (int k = 0; k < ncoef3; ++k) sums[static_cast<std::size_t>(k)].add(r[k]);
-            detail::add_census(census, c);
-        });
-    }
+    Impl(int w, int h, int order, int workers, NonFiniteOptions nf, LatLongConvention convention)
+        : geometry(w, h, order, convention, RowFactors::on_demand),
+          band(w, h, order, workers, nf, "LatLongProjector: band outside the map", [this] { return LatLongRowProjection(geometry); }) {}
 };
 
 LatLongProjector::LatLongProjector(int width, int height, int order, int workers, NonFiniteOptions nonfinite,
@@ -355,23 +343,14 @@ LatLongProjector::LatLongProjector(int width, int height, int order, int workers
     : impl_(std::make_unique<Impl>(width, height, order, std::max(0, workers), nonfinite, convention)) {}
 LatLongProjector::~LatLongProjector() = default;
 
-void LatLongProjector::submit(const RowBand& band) { impl_->submit(band); }
-void LatLongProjector::wait() { impl_->wait(); }
+void LatLongProjector::submit(const RowBand& band) { impl_->band.submit(band); }
+void LatLongProjector::wait() { impl_->band.wait(); }
 void LatLongProjector::project(const RowBand& band) {
-    impl_->submit(band);
-    impl_->wait();
+    impl_->band.submit(band);
+    impl_->band.wait();
 }
 const LatLongGeometry& LatLongProjector::geometry() const { return impl_->geometry; }
 
-Projection LatLongProjector::result() {
-    impl_->wait();
-    Projection p;
-    p.coefficients = SHCoefficients(impl_->geometry.order());
-    p.frame = CoefficientFrame::latlong_pole;
-    for (std::size_t i = 0; i < p.coefficients.values.size(); ++i)
-        for (std::size_t c = 0; c < 3; ++c) p.coefficients.values[i][c] = impl_->sums[i * 3 + c].value();
-    p.census = impl_->census;
-    return p;
-}
+Projection LatLongProjector::result() { return impl_->band.result(CoefficientFrame::latlong_pole); }
 
 }  // namespace shprobe

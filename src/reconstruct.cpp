@@ -4,42 +4,20 @@
 #include <shprobe/error.h>
 #include <shprobe/latlong.h>
 
+#include "parallel.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
 #include <numbers>
 #include <ostream>
-#include <thread>
 
 namespace shprobe {
 
 namespace {
 
 constexpr double pi = std::numbers::pi;
-
-int resolve_threads(int requested) {
-    if (requested > 0) return requested;
-    return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-}
-
-// Runs body(i) for i in [0, n) on `threads` threads, each taking a fixed contiguous share; bodies must
-// write disjoint outputs, so the outcome does not depend on the partition.
-template <typename Body>
-void parallel_for(int n, int threads, const Body& body) {
-    const int t = std::max(1, std::min(resolve_threads(threads), n));
-    if (t == 1) {
-        for (int i = 0; i < n; ++i) body(i);
-        return;
-    }
-    std::vector<std::thread> pool;
-    for (int k = 1; k < t; ++k)
-        pool.emplace_back([&, k] {
-            for (int i = n * k / t; i < n * (k + 1) / t; ++i) body(i);
-        });
-    for (int i = 0; i < n / t; ++i) body(i);
-    for (std::thread& th : pool) th.join();
-}
 
 double dot(const Vec3& a, const Vec3& b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
 
@@ -126,7 +104,7 @@ std::vector<std::vector<RGB>> sample_map(const MapSpec& spec, const DirectionFun
         out[static_cast<std::size_t>(p)].assign(static_cast<std::size_t>(g.width(p)) * static_cast<std::size_t>(g.height(p)), RGB{0, 0, 0});
         rows += g.height(p);
     }
-    parallel_for(rows, threads, [&](int r) {
+    detail::parallel_for(rows, detail::resolve_threads(threads), [&](int r) {
         int p = 0;
         while (r >= g.height(p)) r -= g.height(p++);
         std::vector<RGB>& plane = out[static_cast<std::size_t>(p)];
@@ -323,7 +301,7 @@ ReconstructionError measure_reconstruction_error(const SHCoefficients& irradianc
     const std::vector<Vec3> dirs = comparison_directions();
     const Mat3 inverse = transpose(frame);
     std::vector<RGB> ref(dirs.size()), sh(dirs.size());
-    parallel_for(static_cast<int>(dirs.size()), threads, [&](int i) {
+    detail::parallel_for(static_cast<int>(dirs.size()), detail::resolve_threads(threads), [&](int i) {
         const std::size_t d = static_cast<std::size_t>(i);
         ref[d] = reference(inverse * dirs[d]);
         sh[d] = evaluate(irradiance, dirs[d]);

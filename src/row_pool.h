@@ -1,6 +1,7 @@
-// Internal: the machinery every streaming projector shares — a fixed pool of workers that projects the
-// rows of one band at a time, and the compensated sum that adds row results in row order. Who computes
-// a row, and when, never changes what is summed: results are bit-identical for any worker count.
+// Internal: the machinery every streaming projector shares — a fixed pool of workers that runs the
+// rows of one band at a time (the streaming case beside parallel.h's parallel_for), the compensated
+// sum that adds row results in row order, and the census helpers. Who computes a row, and when, never
+// changes what is summed: results are bit-identical for any worker count.
 #pragma once
 
 #include <shprobe/error.h>
@@ -11,9 +12,11 @@
 #include <cmath>
 #include <condition_variable>
 #include <cstddef>
+#include <cstdint>
 #include <exception>
 #include <functional>
 #include <mutex>
+#include <system_error>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -34,21 +37,31 @@ struct CompensatedSum {
     double value() const { return sum + compensation; }
 };
 
-// Runs `row(worker, i, out)` for i = 0 … rows−1 of a band on `workers` threads and on the caller, each
-// row writing `values_per_row` doubles; wait() hands the rows to `consume` in row order. At most one
-// band is in flight. The caller is never idle while a band it waits for has rows not yet claimed:
-// wait() takes rows from the same counter as the workers (with 0 workers, submit() runs them all), so
-// T threads in all means T − 1 workers. Rows are claimed in runs from an atomic counter (guided: see
-// run_rows); a row's result never depends on who computed it. A worker joins a band only while it is
-// accepting; wait() closes it once every row is done and no worker is inside it, and the destructor
-// drains a band still in flight (an exception unwinding the caller), so no worker ever touches memory
-// the caller has released.
+// Runs `row(thread, i)` for i = 0 … rows−1 of a band on `workers` threads and on the caller; the rows
+// write their results where the caller's function puts them (BandProjector: one slot per row, summed
+// in row order), so a row's result never depends on who computed it. At most one band is in flight.
+// The caller is never idle while a band it waits for has rows not yet claimed: wait() takes rows from
+// the same counter as the workers (with 0 workers, submit() runs them all), so T threads in all means
+// T − 1 workers. Rows are claimed in runs from an atomic counter (guided: see run_rows). A worker joins
+// a band only while it is accepting; wait() closes it once every row is done and no worker is inside
+// it, and the destructor drains a band still in flight (an exception unwinding the caller), so no
+// worker ever touches memory the caller has released.
+//
+// If a row throws, no run is claimed after that; the runs already claimed finish up to their first
+// throwing row, and wait() rethrows the exception of the lowest row that threw. Runs are claimed in
+// row order, so every row below a failing one has run: that is the exception a plain loop over the
+// band would have thrown, whatever the worker count. The pool is then ready for the next band.
 class RowPool {
 public:
-    using RowFunction = std::function<TexelCensus(int worker, int row, double* out)>;
+    using RowFunction = std::function<void(int thread, int row)>;
 
-    RowPool(int workers, std::size_t values_per_row) : values_per_row_(values_per_row) {
-        for (int i = 0; i < workers; ++i) threads_.emplace_back([this, i] { worker_loop(i); });
+    // `workers` background threads (fewer if the system refuses to start more: thread_count() says).
+    explicit RowPool(int workers) {
+        threads_.reserve(static_cast<std::size_t>(std::max(0, workers)));
+        try {
+            for (int i = 0; i < workers; ++i) threads_.emplace_back([this, i] { worker_loop(i); });
+        } catch (const std::system_error&) {  // the rows are shared by the workers started and the caller
+        }
     }
     ~RowPool() {
         {
@@ -63,15 +76,14 @@ public:
     RowPool(const RowPool&) = delete;
     RowPool& operator=(const RowPool&) = delete;
 
-    // Kernels are indexed by thread: workers 0 … workers−1, then the caller (index `workers`).
-    int kernel_count() const { return static_cast<int>(threads_.size()) + 1; }
+    // The threads that run rows, each with an index for per-thread state (a kernel): workers
+    // 0 … thread_count()−2, then the caller (index thread_count()−1).
+    int thread_count() const { return static_cast<int>(threads_.size()) + 1; }
 
     void submit(int rows, RowFunction row) {
         if (in_flight_) throw Error(ExitCode::internal, "RowPool: a band is already in flight");
         row_ = std::move(row);
         rows_ = rows;
-        out_.assign(static_cast<std::size_t>(rows) * values_per_row_, 0.0);
-        census_.assign(static_cast<std::size_t>(rows), TexelCensus{});
         next_ = 0;
         rows_done_ = 0;
         in_flight_ = true;
@@ -87,8 +99,8 @@ public:
         work_ready_.notify_all();
     }
 
-    template <typename Consume>  // consume(const double* out, const TexelCensus&)
-    void wait(Consume&& consume) {
+    // Waits until every row of the band in flight (if any) has run; rethrows a row's exception.
+    void wait() {
         if (!in_flight_) return;
         if (!threads_.empty()) {
             const int done = run_rows(caller_index());  // the rows no worker has claimed yet
@@ -99,15 +111,13 @@ public:
         }
         in_flight_ = false;
         if (failure_) std::rethrow_exception(std::exchange(failure_, nullptr));
-        for (int i = 0; i < rows_; ++i)
-            consume(out_.data() + static_cast<std::size_t>(i) * values_per_row_, census_[static_cast<std::size_t>(i)]);
     }
 
 private:
     int caller_index() const { return static_cast<int>(threads_.size()); }
 
-    int run_rows(int worker) {
-        int done = 0;
+    int run_rows(int thread) {
+        int done = 0, row = 0;
         try {
             for (;;) {
                 // Guided claims: a run of consecutive rows, a share of what is left that shrinks to
@@ -117,21 +127,25 @@ private:
                 int first = next_.load(std::memory_order_relaxed), count = 0;
                 do {
                     if (first >= rows_) return done;
-                    count = std::max(1, (rows_ - first) / (2 * kernel_count()));
+                    count = std::max(1, (rows_ - first) / (2 * thread_count()));
                 } while (!next_.compare_exchange_weak(first, first + count));
-                for (int i = first; i < first + count; ++i) {
-                    census_[static_cast<std::size_t>(i)] = row_(worker, i, out_.data() + static_cast<std::size_t>(i) * values_per_row_);
+                for (row = first; row < first + count; ++row) {
+                    row_(thread, row);
                     ++done;
                 }
             }
         } catch (...) {
+            next_.store(rows_);  // no run is claimed after a failure
             std::lock_guard lock(mutex_);
-            if (!failure_) failure_ = std::current_exception();
+            if (!failure_ || row < failed_row_) {
+                failure_ = std::current_exception();
+                failed_row_ = row;
+            }
         }
         return done;
     }
 
-    void worker_loop(int worker) {
+    void worker_loop(int thread) {
         std::uint64_t seen = 0;
         for (;;) {
             {
@@ -142,7 +156,7 @@ private:
                 if (!accepting_) continue;
                 ++busy_;
             }
-            const int done = run_rows(worker);
+            const int done = run_rows(thread);
             {
                 std::lock_guard lock(mutex_);
                 --busy_;
@@ -152,17 +166,15 @@ private:
         }
     }
 
-    std::size_t values_per_row_;
     RowFunction row_;
     int rows_ = 0;
     bool in_flight_ = false;
-    std::vector<double> out_;
-    std::vector<TexelCensus> census_;
     // The row counter has a cache line of its own: every claim writes it, and the fields that every
-    // row reads (row_, rows_, out_, census_) would otherwise be invalidated in the other cores' caches.
+    // row reads (row_, rows_) would otherwise be invalidated in the other cores' caches.
     alignas(64) std::atomic<int> next_{0};
     alignas(64) int rows_done_ = 0;
     std::exception_ptr failure_;
+    int failed_row_ = 0;
     std::vector<std::thread> threads_;
     std::mutex mutex_;
     std::condition_variable work_ready_, work_done_;
