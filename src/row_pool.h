@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <climits>
 #include <cmath>
 #include <condition_variable>
 #include <cstddef>
@@ -47,8 +48,9 @@ struct CompensatedSum {
 // it, and the destructor drains a band still in flight (an exception unwinding the caller), so no
 // worker ever touches memory the caller has released.
 //
-// If a row throws, no run is claimed after that; the runs already claimed finish up to their first
-// throwing row, and wait() rethrows the exception of the lowest row that threw. Runs are claimed in
+// If a row throws, no run is claimed after that, and the runs already claimed stop short of it (rows
+// below it still run: one of them may throw too); wait() rethrows the exception of the lowest row that
+// threw. Runs are claimed in
 // row order, so every row below a failing one has run: that is the exception a plain loop over the
 // band would have thrown, whatever the worker count. The pool is then ready for the next band.
 class RowPool {
@@ -85,6 +87,7 @@ public:
         row_ = std::move(row);
         rows_ = rows;
         next_ = 0;
+        lowest_failed_.store(INT_MAX, std::memory_order_relaxed);
         rows_done_ = 0;
         in_flight_ = true;
         if (threads_.empty()) {
@@ -129,7 +132,8 @@ private:
                     if (first >= rows_) return done;
                     count = std::max(1, (rows_ - first) / (2 * thread_count()));
                 } while (!next_.compare_exchange_weak(first, first + count));
-                for (row = first; row < first + count; ++row) {
+                // Rows above a failed one are not needed: the exception to report is the lowest row's.
+                for (row = first; row < first + count && row < lowest_failed_.load(std::memory_order_relaxed); ++row) {
                     row_(thread, row);
                     ++done;
                 }
@@ -137,9 +141,9 @@ private:
         } catch (...) {
             next_.store(rows_);  // no run is claimed after a failure
             std::lock_guard lock(mutex_);
-            if (!failure_ || row < failed_row_) {
+            if (!failure_ || row < lowest_failed_.load(std::memory_order_relaxed)) {
                 failure_ = std::current_exception();
-                failed_row_ = row;
+                lowest_failed_.store(row, std::memory_order_relaxed);
             }
         }
         return done;
@@ -169,12 +173,13 @@ private:
     RowFunction row_;
     int rows_ = 0;
     bool in_flight_ = false;
+    // The lowest row that threw (INT_MAX: none): written under mutex_, read by every row's loop.
+    std::atomic<int> lowest_failed_{INT_MAX};
     // The row counter has a cache line of its own: every claim writes it, and the fields that every
-    // row reads (row_, rows_) would otherwise be invalidated in the other cores' caches.
+    // row reads (row_, rows_, lowest_failed_) would otherwise be invalidated in the other cores' caches.
     alignas(64) std::atomic<int> next_{0};
     alignas(64) int rows_done_ = 0;
     std::exception_ptr failure_;
-    int failed_row_ = 0;
     std::vector<std::thread> threads_;
     std::mutex mutex_;
     std::condition_variable work_ready_, work_done_;

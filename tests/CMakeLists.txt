@@ -27,6 +27,7 @@ add_executable(shprobe_tests
   preview_test.cpp
   colour_test.cpp
   max_error_test.cpp
+  parallel_test.cpp
   ../fuzz/targets.cpp
   ../fuzz/targets.h
 
@@ -34,6 +35,8 @@ add_executable(shprobe_tests
   support.h
 )
 target_compile_options(shprobe_tests PRIVATE ${SHPROBE_WARNINGS} -Wno-conversion)
+# parallel_test.cpp tests the library's internal parallel utilities (src/parallel.h, row_pool.h).
+target_include_directories(shprobe_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(shprobe_tests PRIVATE shprobe::shprobe GTest::gtest_main
   OpenImageIO::OpenImageIO OpenEXR::OpenEXR Imath::Imath)
 target_compile_definitions(shprobe_tests PRIVATE
