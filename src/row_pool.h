@@ -50,9 +50,9 @@ struct CompensatedSum {
 //
 // If a row throws, no run is claimed after that, and the runs already claimed stop short of it (rows
 // below it still run: one of them may throw too); wait() rethrows the exception of the lowest row that
-// threw. Runs are claimed in
-// row order, so every row below a failing one has run: that is the exception a plain loop over the
-// band would have thrown, whatever the worker count. The pool is then ready for the next band.
+// threw. Runs are claimed in row order, so every row below a failing one has run: that is the
+// exception a plain loop over the band would have thrown, whatever the worker count. The pool is then
+// ready for the next band.
 class RowPool {
 public:
     using RowFunction = std::function<void(int thread, int row)>;
