@@ -23,9 +23,9 @@ namespace shprobe::detail {
 int resolve_threads(int requested);
 
 // The fixed partition of parallel_for: items [c · size, min(n, (c + 1) · size)) form chunk c. `size` is
-// `grain` if it is 1 or more; otherwise a size that deals each of `threads` threads about 8 chunks, so
-// that a thread whose chunks run slow (another process on its core) leaves the rest to the others,
-// while a chunk of cheap items is still long enough to cost far more than its claim.
+// `grain` if it is 1 or more; otherwise ⌈n / (8 · threads)⌉, about 8 chunks a thread: a thread whose
+// chunks run slow (another process on its core) leaves the rest to the others, and however many cheap
+// items there are (the rows of a picture, 4096 directions), a thread makes only some 8 claims.
 struct Partition {
     int size = 1;
     int chunks = 0;
@@ -37,7 +37,9 @@ Partition partition(int n, int threads, int grain);
 void run_chunks(int n, int threads, const Partition& p, const std::function<void(int begin, int end)>& chunk);
 
 // Runs body(i) for every i in [0, n), on `threads` threads in all (a resolved count: see
-// resolve_threads), the caller being one of them, and returns when every thread has finished.
+// resolve_threads), the caller being one of them, and returns when every thread has finished. `body`
+// is called from several threads at once; `grain` fixes the chunk size (1 for items of very unequal
+// cost, such as the maps of a batch), 0 chooses it.
 //
 // The items are cut into the fixed partition above, and each chunk is run by one thread, its items in
 // increasing order; threads claim chunks in increasing order as they become free (so maps of unequal
