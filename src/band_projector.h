@@ -32,8 +32,14 @@ public:
     template <typename MakeKernel>
     BandProjector(int width, int height, int order, int workers, NonFiniteOptions nonfinite, std::string band_error,
                   MakeKernel&& make_kernel)
-        : width_(width), height_(height), order_(order), nonfinite_(nonfinite), band_error_(std::move(band_error)),
-          values_per_row_(static_cast<std::size_t>(3 * coefficient_count(order))), sums_(values_per_row_), pool_(std::max(0, workers)) {
+        : width_(width),
+          height_(height),
+          order_(order),
+          nonfinite_(nonfinite),
+          band_error_(std::move(band_error)),
+          values_per_row_(static_cast<std::size_t>(3 * coefficient_count(order))),
+          sums_(values_per_row_),
+          pool_(std::max(0, workers)) {
         kernels_.reserve(static_cast<std::size_t>(pool_.thread_count()));
         for (int i = 0; i < pool_.thread_count(); ++i) kernels_.push_back(make_kernel());
     }

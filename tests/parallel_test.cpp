@@ -5,8 +5,8 @@
 // Tests that need threads to meet (to prove that work really runs at once, or that a worker is inside
 // its item when the caller throws) wait on each other with a deadline, so that a broken utility fails
 // the test instead of hanging it.
-#include "band_projector.h"
 #include "parallel.h"
+#include "band_projector.h"
 #include "row_pool.h"
 
 #include <gtest/gtest.h>
@@ -101,7 +101,8 @@ TEST(ParallelFor, EveryIndexRunsExactlyOnceByOneThreadPerChunkInOrder) {
     for (int n : {0, 1, 7, 1000, 4097})
         for (int threads : {1, 2, 3, 8})
             for (int grain : {0, 1, 5}) {
-                SCOPED_TRACE("n " + std::to_string(n) + ", threads " + std::to_string(threads) + ", grain " + std::to_string(grain));
+                SCOPED_TRACE("n " + std::to_string(n) + ", threads " + std::to_string(threads) + ", grain " +
+                             std::to_string(grain));
                 std::vector<std::atomic<int>> runs(static_cast<std::size_t>(n));
                 std::vector<std::thread::id> who(static_cast<std::size_t>(n));
                 std::vector<long long> when(static_cast<std::size_t>(n));
@@ -259,7 +260,8 @@ TEST(ParallelFor, NestsWithoutASharedPool) {
     parallel_for(
         8, 4,
         [&](int i) {
-            parallel_for(8, 3, [&](int j) { ++runs[static_cast<std::size_t>(i * 8 + j)]; }, 1);
+            parallel_for(
+                8, 3, [&](int j) { ++runs[static_cast<std::size_t>(i * 8 + j)]; }, 1);
         },
         1);
     for (const std::atomic<int>& r : runs) EXPECT_EQ(r.load(), 1);
@@ -320,7 +322,8 @@ TEST(RunBeside, TheBackgroundsExceptionReachesTheCallerAfterMainFinished) {
 TEST(RunBeside, WhenBothThrowMainsExceptionWins) {
     for (int attempt = 0; attempt < 5; ++attempt)
         EXPECT_EQ(thrown_message([] {
-                      run_beside([] { throw std::runtime_error("main failed"); }, [] { throw std::runtime_error("background failed"); });
+                      run_beside([] { throw std::runtime_error("main failed"); },
+                                 [] { throw std::runtime_error("background failed"); });
                   }),
                   "main failed");
 }
@@ -339,7 +342,8 @@ TEST(RowPool, EveryRowRunsOnceOnAThreadOfItsOwn) {
                 ++runs[static_cast<std::size_t>(row)];
             });
             pool.wait();
-            for (int i = 0; i < rows; ++i) EXPECT_EQ(runs[static_cast<std::size_t>(i)].load(), 1) << workers << " workers, row " << i;
+            for (int i = 0; i < rows; ++i)
+                EXPECT_EQ(runs[static_cast<std::size_t>(i)].load(), 1) << workers << " workers, row " << i;
             EXPECT_FALSE(bad_thread.load());
         }
     }
@@ -500,7 +504,8 @@ TEST(BandProjector, AKernelsExceptionReachesTheCallerAndTheBandAddsNothing) {
 // The failing band's exception also surfaces from the next submit(), which waits for it first.
 TEST(BandProjector, AFailedBandSurfacesFromTheNextSubmit) {
     constexpr int width = 8, height = 64, order = 1;
-    BandProjector<TestKernel> band(width, height, order, 1, {}, "test: band outside the map", [] { return TestKernel(order, 10); });
+    BandProjector<TestKernel> band(width, height, order, 1, {}, "test: band outside the map",
+                                   [] { return TestKernel(order, 10); });
     band.submit(rows_of(0, 32, width));
     EXPECT_EQ(thrown_message([&] { band.submit(rows_of(32, 32, width)); }), "row 10");
     EXPECT_EQ(band.result(CoefficientFrame::canonical).coefficients, SHCoefficients(order));
@@ -508,7 +513,8 @@ TEST(BandProjector, AFailedBandSurfacesFromTheNextSubmit) {
 
 TEST(BandProjector, RefusesABandOutsideTheMap) {
     constexpr int width = 8, height = 64, order = 1;
-    BandProjector<TestKernel> band(width, height, order, 1, {}, "test: band outside the map", [] { return TestKernel(order, -1); });
+    BandProjector<TestKernel> band(width, height, order, 1, {}, "test: band outside the map",
+                                   [] { return TestKernel(order, -1); });
     for (const RowBand& b : {rows_of(-1, 4, width), rows_of(60, 5, width), rows_of(0, 4, width + 1), rows_of(1, INT_MAX, width)})
         EXPECT_EQ(thrown_message([&] { band.submit(b); }), "test: band outside the map");
     RowBand grey_alpha = rows_of(0, 4, width);
