@@ -12,17 +12,16 @@
 #include "band_stream.h"
 #include "layout_plan.h"
 #include "layout_sinks.h"
+#include "parallel.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <future>
 #include <limits>
 #include <memory>
-#include <thread>
+#include <stop_token>
 
 namespace shprobe {
 
@@ -113,11 +112,6 @@ namespace {
 
 using detail::LayoutPlan;
 
-int resolve_threads(int requested) {
-    if (requested > 0) return requested;
-    return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-}
-
 // What every stage of one bake needs, resolved once from the options: the colour configuration and
 // the names first, so that a bad flag or configuration fails before anything is read.
 struct BakeContext {
@@ -130,7 +124,7 @@ struct BakeContext {
 
     explicit BakeContext(const BakeOptions& o)
         : options(o),
-          threads(resolve_threads(o.threads)),
+          threads(detail::resolve_threads(o.threads)),
           internal_order(o.estimate_truncation ? std::min(max_order, std::max(o.order + 2, 8)) : o.order),
           read(o.read),
           colour_config(ColourConfig::load(o.colour.config_path, o.colour.config_origin.empty() ? "--ocio-config" : o.colour.config_origin)),
@@ -342,14 +336,15 @@ MapProjection project_plan(const BakeContext& ctx, MapFiles& files, const Layout
     return out;
 }
 
-// The content hash, computed beside the decoding: stopped as soon as `stop` is set (the bake failed),
-// so that a failure early in a huge or sparse file is reported at once, not after hashing it to the end.
-std::string sha256_file_unless(const std::string& path, const std::atomic<bool>& stop) {
+// The content hash, computed beside the decoding: given up as soon as a stop is requested (the bake
+// failed), so that a failure early in a huge or sparse file is reported at once, not after hashing it
+// to the end.
+std::string sha256_file_unless(const std::string& path, const std::stop_token& stop) {
     std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
     if (!f) throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
     Sha256 h;
     std::vector<unsigned char> buf(1 << 20);
-    while (!stop.load()) {
+    while (!stop.stop_requested()) {
         const std::size_t n = std::fread(buf.data(), 1, buf.size(), f.get());
         if (n > 0) h.update(buf.data(), n);
         if (n < buf.size()) {
@@ -360,26 +355,14 @@ std::string sha256_file_unless(const std::string& path, const std::atomic<bool>&
     return "";
 }
 
-// Runs `work` while the files' contents are hashed beside it; when it throws, stops the hashing and
-// rethrows. Returns the hashes, in the order of `paths`.
+// Runs `work` while the files' contents are hashed beside it; returns the hashes, in the order of
+// `paths`.
 std::vector<std::string> hashed_beside(const std::vector<std::string>& paths, const std::function<void()>& work) {
-    std::atomic<bool> stop{false};
-    auto hashes = std::async(std::launch::async, [&paths, &stop] {
-        std::vector<std::string> h;
-        for (const std::string& p : paths) h.push_back(sha256_file_unless(p, stop));
-        return h;
+    std::vector<std::string> hashes;
+    detail::run_beside(work, [&](const std::stop_token& stop) {
+        for (const std::string& p : paths) hashes.push_back(sha256_file_unless(p, stop));
     });
-    try {
-        work();
-    } catch (...) {
-        stop.store(true);
-        try {
-            hashes.wait();
-        } catch (...) {
-        }
-        throw;
-    }
-    return hashes.get();
+    return hashes;
 }
 
 // One image file: its layout from --layout, its OpenEXR envmap attribute or its aspect ratio.

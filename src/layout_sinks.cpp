@@ -75,7 +75,7 @@ private:
 // more than one thread), in the order split() gave them.
 class CubeSink final : public LayoutSink {
 public:
-    CubeSink(const LayoutPlan& plan, const Coarsening& c, const SinkOptions& o) : plan_(plan), pool_(o.threads > 1 ? 1 : 0, 0) {
+    CubeSink(const LayoutPlan& plan, const Coarsening& c, const SinkOptions& o) : plan_(plan), pool_(o.threads > 1 ? 1 : 0) {
         if (c.kind == Coarsening::Kind::downsample) {
             coarse_.emplace(plan.face_size / c.factor, o.order, plan.face_frames, plan.grid, o.nonfinite);
             downsampler_.emplace(*c.geometry, o.bound_order, o.nonfinite, nullptr,
@@ -111,9 +111,8 @@ public:
     void submit(std::span<const RegionRows> rows) override {
         wait();
         pending_.assign(rows.begin(), rows.end());
-        pool_.submit(1, [this](int, int, double*) {
+        pool_.submit(1, [this](int, int) {
             for (const RegionRows& r : pending_) add_face_rows(r.region, r.rows);
-            return TexelCensus{};
         });
     }
     SinkResult finish() override {
@@ -139,9 +138,7 @@ public:
     }
 
 private:
-    void wait() {
-        pool_.wait([](const double*, const TexelCensus&) {});
-    }
+    void wait() { pool_.wait(); }
     void add_face_rows(int face, const RowBand& rows) {
         if (downsampler_)
             downsampler_->add_face_rows(face, rows);

@@ -27,6 +27,7 @@ add_executable(shprobe_tests
   preview_test.cpp
   colour_test.cpp
   max_error_test.cpp
+  parallel_test.cpp
   ../fuzz/targets.cpp
   ../fuzz/targets.h
 
@@ -34,7 +35,8 @@ add_executable(shprobe_tests
   support.h
 )
 target_compile_options(shprobe_tests PRIVATE ${SHPROBE_WARNINGS} -Wno-conversion)
-# src/testing.h: the switches that select the portable kernels and turn the cube geometry table off.
+# Internal headers of src/: testing.h (the switches that select the portable kernels and turn the cube
+# geometry table off) and the parallel utilities parallel_test.cpp tests (parallel.h, row_pool.h).
 target_include_directories(shprobe_tests PRIVATE ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(shprobe_tests PRIVATE shprobe::shprobe GTest::gtest_main
   OpenImageIO::OpenImageIO OpenEXR::OpenEXR Imath::Imath)
