@@ -65,6 +65,7 @@ add_compile_options(-ffp-contract=off)
 
 set(SHPROBE_PUBLIC_HDRS
   include/shprobe/error.h
+  include/shprobe/options.h
   include/shprobe/colour.h
   include/shprobe/sh.h
   include/shprobe/directions.h
@@ -82,6 +83,7 @@ set(SHPROBE_PUBLIC_HDRS
   include/shprobe/result_reader.h
   include/shprobe/compare.h
   include/shprobe/bake.h
+  include/shprobe/batch.h
   include/shprobe/max_error.h
   include/shprobe/sha256.h
   include/shprobe/window.h
@@ -94,6 +96,7 @@ set(SHPROBE_PUBLIC_HDRS
 )
 set(SHPROBE_SRCS
   src/error.cpp
+  src/options.cpp
   src/parallel.h
   src/parallel.cpp
   src/row_pool.h
@@ -133,6 +136,7 @@ set(SHPROBE_SRCS
   src/band_observers.h
   src/band_observers.cpp
   src/bake.cpp
+  src/batch.cpp
   src/max_error.cpp
   src/sha256.cpp
   src/window.cpp
@@ -176,7 +180,17 @@ file(RELATIVE_PATH SHPROBE_MODULE_INSTALL_RELATIVE_DIR ${CMAKE_INSTALL_FULL_BIND
 set_property(SOURCE src/oiio_loader.cpp APPEND PROPERTY COMPILE_DEFINITIONS
   SHPROBE_MODULE_INSTALL_RELATIVE_DIR="${SHPROBE_MODULE_INSTALL_RELATIVE_DIR}")
 
-add_executable(shprobe src/cli/main.cpp src/cli/commands.cpp src/cli/bake_command.cpp src/cli/compare_command.cpp src/cli/render_command.cpp src/cli/commands.h)
+add_executable(shprobe
+  src/cli/main.cpp
+  src/cli/app.cpp
+  src/cli/commands.h
+  src/cli/flags.h
+  src/cli/flags.cpp
+  src/cli/terminal.h
+  src/cli/terminal.cpp
+  src/cli/bake_command.cpp
+  src/cli/compare_command.cpp
+  src/cli/render_command.cpp)
 target_compile_options(shprobe PRIVATE ${SHPROBE_WARNINGS})
 target_link_libraries(shprobe PRIVATE shprobe::shprobe CLI11::CLI11)
 

@@ -26,43 +26,39 @@
 namespace shprobe {
 
 void validate(const BakeOptions& o) {
-    if (o.order < 0 || o.order > max_bake_order)
-        throw_usage("--order: " + std::to_string(o.order) + " is outside 0.." + std::to_string(max_bake_order));
-    if (o.threads < 0 || o.threads > max_threads)
-        throw_usage("--threads: " + std::to_string(o.threads) + " is outside 1.." + std::to_string(max_threads) + " (or 0 for every core)");
-    if (!std::isfinite(o.frame.yaw_degrees)) throw_usage("--yaw: must be a finite number of degrees");
-    if (o.nonfinite.policy == NonFinitePolicy::clamp &&
-        !(std::isfinite(o.nonfinite.clamp_value) && o.nonfinite.clamp_value >= 0 && o.nonfinite.clamp_value <= std::numeric_limits<float>::max()))
-        throw_usage("--nonfinite: clamp=V needs 0 <= V <= 3.4028235e38 (texels are 32-bit floats)");
-    if (o.inputs.empty() && !o.lights) throw_usage("MAP: no input given (and no --lights for a lights-only bake)");
-    if (o.keep < 0) throw_usage("--keep: must be 0 or more");
-    if (!(std::isfinite(o.importance_c1) && std::isfinite(o.importance_c2) && o.importance_c1 >= 0 && o.importance_c2 >= 0))
-        throw_usage("--importance-weights: expected two finite numbers >= 0");
-    if (!std::isfinite(o.colour.exposure) || std::abs(o.colour.exposure) > 64) throw_usage("--exposure: must be a finite number of stops within -64..64");
-    if (!(std::isfinite(o.colour.scale) && o.colour.scale > 0)) throw_usage("--scale: must be a finite number > 0");
+    check_order(o.order);
+    check_threads(o.threads);
+    check_yaw(o.frame.yaw_degrees);
+    check_nonfinite(o.nonfinite);
+    const std::string map = flag(Option::map), layout = flag(Option::layout);
+    if (o.inputs.empty() && !o.lights) throw_usage(map + ": no input given (and no " + flag(Option::lights) + " for a lights-only bake)");
+    check_keep(o.keep);
+    check_importance_weights(o.importance_c1, o.importance_c2);
+    check_exposure(o.colour.exposure);
+    check_scale(o.colour.scale);
     if (o.inputs.size() == 6 && o.layout != Layout::faces)
-        throw_usage("six inputs are six cube faces only with --layout faces (in +X, -X, +Y, -Y, +Z, -Z order)");
+        throw_usage("six inputs are six cube faces only with " + layout + " faces (in +X, -X, +Y, -Y, +Z, -Z order)");
     if (o.inputs.size() != 1 && o.inputs.size() != 6 && !o.inputs.empty())
-        throw_usage("MAP: give one map, one path with a {face} placeholder, or six face files; got " + std::to_string(o.inputs.size()));
+        throw_usage(map + ": give one map, one path with a {face} placeholder, or six face files; got " + std::to_string(o.inputs.size()));
     if (o.layout == Layout::faces && o.inputs.size() == 1 && !has_face_placeholder(o.inputs[0]))
-        throw_usage("--layout faces: give six face files, or one path with a {face} placeholder");
-    if (o.inputs.empty() && o.layout != Layout::automatic) throw_usage("--layout: a lights-only bake reads no map");
+        throw_usage(layout + " faces: give six face files, or one path with a {face} placeholder");
+    if (o.inputs.empty() && o.layout != Layout::automatic) throw_usage(layout + ": a lights-only bake reads no map");
     if (o.inputs.size() == 1 && has_face_placeholder(o.inputs[0]) && o.layout != Layout::automatic && o.layout != Layout::faces)
-        throw_usage("--layout " + to_string(o.layout) + ": the input has a {face} placeholder, which names six face files");
+        throw_usage(layout + " " + to_string(o.layout) + ": the input has a {face} placeholder, which names six face files");
     if (o.face_names && !(o.inputs.size() == 1 && has_face_placeholder(o.inputs[0])))
-        throw_usage("--face-names: only with a path that has a {face} placeholder");
+        throw_usage(std::string(flag(Option::face_names)) + ": only with a path that has a {face} placeholder");
     bool transformed = false;
     for (const FaceTransform& t : o.face_transforms) {
-        if (t.rotate_cw != 0 && t.rotate_cw != 90 && t.rotate_cw != 180 && t.rotate_cw != 270)
-            throw_usage("--face-rotate: the angle must be 0, 90, 180 or 270");
+        check_face_rotation(t.rotate_cw);
         transformed = transformed || !t.is_identity();
     }
     if (o.measure_error && o.lights)
-        throw_usage("--reference/--error-map/--measure-error: not with --lights (the reference integrates the map alone, not the analytical lights)");
+        throw_usage(std::string(flag(Option::reference)) + "/" + flag(Option::error_map) + "/" + flag(Option::measure_error) + ": not with " +
+                    flag(Option::lights) + " (the reference integrates the map alone, not the analytical lights)");
     if (transformed && o.layout != Layout::automatic && !is_cube_layout(o.layout))
-        throw_usage("--face-rotate/--face-flip: only for cube layouts, not --layout " + to_string(o.layout));
-    if (o.max_error && !(std::isfinite(*o.max_error) && *o.max_error > 0))
-        throw_usage("--max-error: must be a finite number > 0 (the irradiance error relative to the mean irradiance)");
+        throw_usage(std::string(flag(Option::face_rotate)) + "/" + flag(Option::face_flip) + ": only for cube layouts, not " + layout + " " +
+                    to_string(o.layout));
+    if (o.max_error) check_max_error(*o.max_error);
     validate(o.window);
 }
 
@@ -127,10 +123,10 @@ struct BakeContext {
           threads(detail::resolve_threads(o.threads)),
           internal_order(o.estimate_truncation ? std::min(max_order, std::max(o.order + 2, 8)) : o.order),
           read(o.read),
-          colour_config(ColourConfig::load(o.colour.config_path, o.colour.config_origin.empty() ? "--ocio-config" : o.colour.config_origin)),
+          colour_config(ColourConfig::load(o.colour.config_path, o.colour.config_origin.empty() ? flag(Option::ocio_config) : o.colour.config_origin)),
           working_space(resolve_working_space(colour_config, o.colour.working_space)) {
         read.threads = threads;
-        if (!o.colour.input_space.empty()) colour_config.resolve(o.colour.input_space, "--input-colorspace");
+        if (!o.colour.input_space.empty()) colour_config.resolve(o.colour.input_space, flag(Option::input_colorspace));
     }
     bool collects_grid() const { return options.measure_error || options.collect_radiance_grid; }
     void note(const std::string& s) const {
@@ -145,9 +141,9 @@ ColourReport colour_report(const BakeContext& ctx) {
     const ColourOptions& o = ctx.options.colour;
     ColourReport c;
     c.working = ctx.working_space;
-    c.working_origin = o.working_space.empty() ? "default" : "--colorspace";
+    c.working_origin = o.working_space.empty() ? "default" : flag(Option::colorspace);
     c.config = ctx.colour_config.is_builtin() ? std::string(builtin_config_name) : ctx.colour_config.path();
-    c.config_origin = ctx.colour_config.is_builtin() ? "built-in" : o.config_origin.empty() ? "--ocio-config" : o.config_origin;
+    c.config_origin = ctx.colour_config.is_builtin() ? "built-in" : o.config_origin.empty() ? flag(Option::ocio_config) : o.config_origin;
     c.config_sha256 = ctx.colour_config.sha256();
     c.exposure = o.exposure;
     c.scale = o.scale;
@@ -232,7 +228,7 @@ Pass run_pass(const BakeContext& ctx, const MapFiles& files, const LayoutPlan& p
         const ImageInfo& info = files.sources[static_cast<std::size_t>(at.file)]->info();
         throw_bad_input("read: " + quote(info.path) + ": " + std::to_string(census.nonfinite) +
                         " non-finite texel value(s) (NaN or infinity), the first at texel " + texel_name(at.position, info.channels_used) +
-                        "; use --nonfinite zero or --nonfinite clamp=V to bake anyway");
+                        "; use " + flag(Option::nonfinite) + " zero or " + flag(Option::nonfinite) + " clamp=V to bake anyway");
     }
     if (blanks) pass.blank_texels = blanks->nonzero_texels();
     if (grid) pass.grid = std::move(grid->grid());
@@ -375,17 +371,18 @@ MapProjection project_image(const BakeContext& ctx) {
     MapProjection out;
     const std::vector<std::string> hashes = hashed_beside({path}, [&] {
         Layout layout = o.layout;
-        std::string reason = "--layout";
+        std::string reason = flag(Option::layout);
         if (layout == Layout::automatic) {
             std::tie(layout, reason) = detect_layout(info.width, info.height, info.envmap, path);
         } else {
             const bool contradicts = (info.envmap == "latlong" && layout != Layout::latlong) || (info.envmap == "cube" && layout != Layout::exr_cube);
             if (contradicts && !o.force_layout)
-                throw_bad_input("layout: " + quote(path) + ": --layout " + to_string(layout) + " contradicts the file's OpenEXR envmap attribute (" +
-                                info.envmap + "); add --force-layout to override it");
+                throw_bad_input("layout: " + quote(path) + ": " + flag(Option::layout) + " " + to_string(layout) +
+                                " contradicts the file's OpenEXR envmap attribute (" + info.envmap + "); add " + flag(Option::force_layout) +
+                                " to override it");
             if (layout == Layout::exr_cube && info.envmap != "cube" && !o.force_layout)
-                throw_bad_input("layout: " + quote(path) +
-                                ": --layout exr-cube needs an OpenEXR file whose envmap attribute is cube; add --force-layout to read it so anyway");
+                throw_bad_input("layout: " + quote(path) + ": " + flag(Option::layout) +
+                                " exr-cube needs an OpenEXR file whose envmap attribute is cube; add " + flag(Option::force_layout) + " to read it so anyway");
         }
         ctx.note("layout: " + to_string(layout) + " (" + reason + ")");
         files.colours.push_back(file_colour(ctx, info));
@@ -414,7 +411,7 @@ MapProjection project_face_files(const BakeContext& ctx) {
     std::string reason, spelling;
     if (o.inputs.size() == 6) {
         std::copy(o.inputs.begin(), o.inputs.end(), paths.begin());
-        reason = "--layout faces";
+        reason = flag(Option::layout) + std::string(" faces");
     } else {
         const FaceFiles ff = resolve_face_pattern(o.inputs[0], o.face_names);
         paths = ff.paths;

@@ -1,6 +1,7 @@
 #include <shprobe/colour.h>
 
 #include <shprobe/error.h>
+#include <shprobe/options.h>
 #include <shprobe/sha256.h>
 
 #include <OpenColorIO/OpenColorIO.h>
@@ -281,7 +282,7 @@ InputColour format_default(const ColourConfig& config, const ImageInfo& info) {
     if (floating) return from_primaries(config, rec709_primaries, 1, "default: floating-point data without colour metadata is linear Rec.709");
     const std::string what = info.pixel_type + " " + info.format;
     InputColour in = from_primaries(config, rec709_primaries, 0, "default: integer data without colour metadata (" + what + ") is sRGB-encoded");
-    in.warning = quote(info.path) + ": assumed sRGB-encoded (" + what + " without colour metadata); use --input-colorspace to say otherwise";
+    in.warning = quote(info.path) + ": assumed sRGB-encoded (" + what + " without colour metadata); use " + flag(Option::input_colorspace) + " to say otherwise";
     return in;
 }
 
@@ -384,7 +385,7 @@ std::string ColourConfig::resolve(const std::string& name, const std::string& fl
 }
 
 InputColour input_colour(const ColourConfig& config, const ImageInfo& info, const ColourOptions& options) {
-    if (!options.input_space.empty()) return {config.resolve(options.input_space, "--input-colorspace"), "--input-colorspace", "", std::nullopt, 1};
+    if (!options.input_space.empty()) return {config.resolve(options.input_space, flag(Option::input_colorspace)), flag(Option::input_colorspace), "", std::nullopt, 1};
     const std::string& meta = info.colorspace;
     std::string unknown_warning;
     if (!meta.empty() && !info.colorspace_guessed) {
@@ -432,7 +433,7 @@ InputColour input_colour(const ColourConfig& config, const ImageInfo& info, cons
         in = format_default(config, info);
     }
     if (!unknown_warning.empty()) {
-        in.warning = unknown_warning + "; assumed " + in.name + "; use --input-colorspace to say otherwise";
+        in.warning = unknown_warning + "; assumed " + in.name + "; use " + flag(Option::input_colorspace) + " to say otherwise";
         in.origin = "assumed: oiio:ColorSpace " + quote(meta) + " is unknown; " + in.origin;
     }
     return in;
@@ -454,7 +455,7 @@ ColourConversion::ColourConversion(const ColourConfig& config, const InputColour
         const char* interchange = c->getColorSpace("aces_interchange") ? "aces_interchange" : c->getColorSpace("ACES2065-1") ? "ACES2065-1" : nullptr;
         if (!interchange)
             throw_bad_input("colour: " + input.origin + " gives " + input.name + ", but the OCIO configuration " + describe_config(config) +
-                            " has no aces_interchange role (nor an ACES2065-1 space) to convert it from; use --input-colorspace");
+                            " has no aces_interchange role (nor an ACES2065-1 space) to convert it from; use " + flag(Option::input_colorspace));
         OCIO::GroupTransformRcPtr g = OCIO::GroupTransform::Create();
         if (input.gamma == 0) {
             g->appendTransform(srgb_curve(OCIO::TRANSFORM_DIR_FORWARD));
@@ -495,7 +496,7 @@ void ColourConversion::apply(float* rgb, int width, int height, std::size_t row_
 DisplayProcessor::DisplayProcessor(const ColourConfig& config, const std::string& working_space, double exposure_ev, const std::string& display,
                                    const std::string& view) {
     const OCIO::ConstConfigRcPtr& c = detail::ColourConfigAccess::ocio(config);
-    const std::string src = config.resolve(working_space, "--colorspace");
+    const std::string src = config.resolve(working_space, flag(Option::colorspace));
     std::vector<std::string> displays;
     for (int i = 0; i < c->getNumDisplays(); ++i) displays.emplace_back(c->getDisplay(i));
     display_ = display.empty() ? std::string(c->getDefaultDisplay()) : display;
@@ -547,14 +548,14 @@ std::string resolve_working_space(const ColourConfig& config, const std::string&
     if (requested.empty()) {
         const auto found = linear_rec709(config);
         if (!found)
-            throw_usage("--colorspace: the OCIO configuration " + describe_config(config) +
+            throw_usage(std::string(flag(Option::colorspace)) + ": the OCIO configuration " + describe_config(config) +
                         " has no linear Rec.709 space (lin_rec709); name the working space (known: " + join(config.colour_space_names()) + ")");
         name = *found;
     } else {
-        name = config.resolve(requested, "--colorspace");
+        name = config.resolve(requested, flag(Option::colorspace));
     }
     if (!working_space_is_linear(config, name))
-        throw_usage("--colorspace: " + quote(name) + " is not linear; coefficients are computed in a linear working space (known: " +
+        throw_usage(std::string(flag(Option::colorspace)) + ": " + quote(name) + " is not linear; coefficients are computed in a linear working space (known: " +
                     join(config.colour_space_names()) + ")");
     return name;
 }

@@ -1,6 +1,7 @@
 #include <shprobe/compare.h>
 
 #include <shprobe/error.h>
+#include <shprobe/options.h>
 
 #include <algorithm>
 #include <charconv>
@@ -43,12 +44,6 @@ std::string format(const char* fmt, double v) {
     return buf;
 }
 std::string exact(double v) { return format("%.17g", v); }
-// The shortest text that reads back to v (1e-09, not 1.0000000000000001e-09): for the options a user typed.
-std::string shortest(double v) {
-    char buf[64];
-    const auto r = std::to_chars(buf, buf + sizeof buf, v);
-    return std::string(buf, r.ptr);
-}
 std::string brief(double v) { return format("%.3e", v); }
 
 class MetadataComparer {
@@ -232,7 +227,6 @@ void compare_irradiance(const ResultDocument& e, const ResultDocument& a, Compar
     out.directions = std::move(failing);
 }
 
-bool valid_tolerance(double t) { return std::isfinite(t) && t >= 0; }
 
 }  // namespace
 
@@ -244,9 +238,9 @@ Comparison compare(const ResultDocument& expected, const ResultDocument& actual,
     for (const std::string& f : options.ignore)
         if (std::find_if(std::begin(compare_ignorable), std::end(compare_ignorable), [&](const char* k) { return f == k; }) ==
             std::end(compare_ignorable))
-            throw_usage("compare: --ignore " + quote(f) + ": unknown field (known: order, frame, colorspace, basis, window)");
-    if (!valid_tolerance(options.abs)) throw_usage("compare: --abs " + shortest(options.abs) + ": expected a finite number >= 0");
-    if (!valid_tolerance(options.rel)) throw_usage("compare: --rel " + shortest(options.rel) + ": expected a finite number >= 0");
+            throw_usage(std::string(flag(Option::ignore)) + ": unknown field " + quote(f) + " (fields: order, frame, colorspace, basis, window)");
+    check_tolerance(options.abs, Option::abs);
+    check_tolerance(options.rel, Option::rel);
 
     Comparison out;
     out.options = options;

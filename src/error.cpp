@@ -1,5 +1,6 @@
 #include <shprobe/error.h>
 
+#include <charconv>
 #include <cstdio>
 
 namespace shprobe {
@@ -28,6 +29,12 @@ std::string quote(const std::string& path) {
     }
     out += '"';
     return out;
+}
+
+std::string shortest(double v) {
+    char buf[64];
+    const auto r = std::to_chars(buf, buf + sizeof buf, v);
+    return std::string(buf, r.ptr);
 }
 
 }  // namespace shprobe

@@ -1,6 +1,7 @@
 #include <shprobe/layout.h>
 
 #include <shprobe/error.h>
+#include <shprobe/options.h>
 
 #include <algorithm>
 #include <filesystem>
@@ -37,7 +38,7 @@ Layout parse_layout(const std::string& name) {
         if (name == n.name) return n.layout;
         known += (known.empty() ? "" : ", ") + std::string(n.name);
     }
-    throw_usage("--layout: unknown layout " + quote(name) + " (known: " + known + ")");
+    throw_usage(std::string(flag(Option::layout)) + ": unknown layout " + quote(name) + " (known: " + known + ")");
 }
 
 bool is_cube_layout(Layout l) {
@@ -55,10 +56,10 @@ std::pair<Layout, std::string> detect_layout(int width, int height, const std::s
     if (6 * width == height) return {Layout::vstrip, "aspect ratio 1:6"};
     if (width == height)
         throw_bad_input("layout: " + quote(path) + ": a square image (" + size_text(width, height) +
-                        ") is an angular probe or a mirror ball; say which with --layout angular or --layout mirrorball");
+                        ") is an angular probe or a mirror ball; say which with " + flag(Option::layout) + " angular or " + flag(Option::layout) + " mirrorball");
     throw_bad_input("layout: " + quote(path) + ": no layout has the size " + size_text(width, height) +
                     " (2:1 latlong, 4:3 hcross, 3:4 vcross, 6:1 hstrip, 1:6 vstrip, square angular or mirrorball); "
-                    "name one with --layout");
+                    "name one with " + flag(Option::layout));
 }
 
 CubeArrangement cube_arrangement(Layout layout, int width, int height, const std::string& path,
@@ -121,7 +122,7 @@ bool has_face_placeholder(const std::string& path) { return path.find("{face}") 
 FaceFiles resolve_face_pattern(const std::string& pattern, const std::optional<std::array<std::string, 6>>& names) {
     std::vector<std::pair<std::string, std::array<std::string, 6>>> spellings;
     if (names) {
-        spellings.push_back({"--face-names", *names});
+        spellings.push_back({flag(Option::face_names), *names});
     } else {
         spellings = {{"px nx py ny pz nz", {"px", "nx", "py", "ny", "pz", "nz"}},
                      {"PX NX PY NY PZ NZ", {"PX", "NX", "PY", "NY", "PZ", "NZ"}},
@@ -149,14 +150,14 @@ FaceFiles resolve_face_pattern(const std::string& pattern, const std::optional<s
     if (found.size() == 1) return found[0];
     if (found.size() > 1)
         throw_bad_input("faces: " + quote(pattern) + ": more than one spelling of the faces exists (" + found[0].spelling + "; " +
-                        found[1].spelling + "); name the files with --face-names");
+                        found[1].spelling + "); name the files with " + flag(Option::face_names));
     if (!names) {
         bool ambiguous = true;
         for (const char* f : {"right", "left", "top", "bottom", "front", "back"}) ambiguous = ambiguous && std::filesystem::exists(substitute(f));
         if (ambiguous)
             throw_bad_input("faces: " + quote(pattern) +
                             ": right/left/top/bottom/front/back is ambiguous (engines disagree on which is +Z); name the files "
-                            "in +X,-X,+Y,-Y,+Z,-Z order with --face-names, e.g. --face-names right,left,top,bottom,front,back");
+                            "in +X,-X,+Y,-Y,+Z,-Z order with " + flag(Option::face_names) + ", e.g. " + flag(Option::face_names) + " right,left,top,bottom,front,back");
     }
     std::string tried;
     for (const auto& s : spellings) tried += (tried.empty() ? "" : "; ") + s.first;

@@ -1,6 +1,7 @@
 #include <shprobe/manifest.h>
 
 #include <shprobe/error.h>
+#include <shprobe/options.h>
 
 #include "json_strict.h"
 
@@ -64,7 +65,7 @@ Manifest parse_manifest(const std::string& text, const std::string& path) {
             bool escapes = out.empty() || p.is_absolute() || out.back() == '/' || out.find('\0') != std::string::npos;
             for (const fs::path& part : p) escapes = escapes || part == ".." || part == ".";
             if (escapes)
-                source.fail(f.where("output"), "expected a relative file path inside --output-dir (no \"..\", \".\" or leading \"/\"), got " +
+                source.fail(f.where("output"), "expected a relative file path inside " + std::string(flag(Option::output_dir)) + " (no \"..\", \".\" or leading \"/\"), got " +
                                                    detail::describe(json(out)));
             e.output = out;
         }

@@ -2,6 +2,7 @@
 
 #include <shprobe/cube.h>
 #include <shprobe/latlong.h>
+#include <shprobe/options.h>
 
 #include "row_pool.h"
 
@@ -458,7 +459,7 @@ bool project_downsampled(double limit, int order, const MaxErrorMap& map, MaxErr
         return true;
     }
     const std::string why = "the data bound of the x" + std::to_string(k) + " downsample is " + format_number(bound.data_bound) +
-                            " > --max-error " + format_number(limit) + " (negative texels: the a priori bound assumes none); baked again at full resolution";
+                            " > " + flag(Option::max_error) + " " + format_number(limit) + " (negative texels: the a priori bound assumes none); baked again at full resolution";
     if (warning) warning(why);
     rep = MaxErrorReport{};
     rep.requested = limit;

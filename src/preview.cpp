@@ -1,5 +1,7 @@
 #include <shprobe/preview.h>
 
+#include <shprobe/reconstruct.h>
+
 #include <shprobe/error.h>
 #include <shprobe/latlong.h>
 
@@ -540,6 +542,28 @@ std::string encode_png(const PreviewImage& image) {
     chunk("IDAT", packed);
     chunk("IEND", "");
     return png;
+}
+
+std::string preview_png(const PreviewSource& source, double exposure_ev, int threads) {
+    PreviewInputs inputs;
+    inputs.irradiance = source.irradiance;
+    inputs.frame_matrix = source.frame_matrix;
+    std::shared_ptr<const ReferenceIrradiance> reference;
+    if (source.grid) {
+        inputs.source = *source.grid;
+        if (source.reference) {
+            reference = std::make_shared<const ReferenceIrradiance>(*source.grid);
+            inputs.reference = [reference](const Vec3& d) { return (*reference)(d); };
+        }
+    }
+    PreviewOptions options;
+    options.exposure_ev = exposure_ev;
+    options.threads = threads;
+    const ColourConfig config = source.config ? *source.config : ColourConfig::builtin();
+    const auto display = std::make_shared<const DisplayProcessor>(config, source.working_space, 0.0, source.display, source.view);
+    options.display = [display](float* rgb, std::size_t n) { display->apply(rgb, n); };
+    options.display_name = display->display() == "sRGB - Display" ? "sRGB" : display->display();
+    return encode_png(render_preview(inputs, options));
 }
 
 }  // namespace shprobe

@@ -125,7 +125,7 @@ json colour_json(const BakeResult& r) {
             }
     }
     return {{"name", c.working},
-            {"origin", c.working_origin == "default" ? "default working space (linear Rec.709 primaries, D65)" : "--colorspace"},
+            {"origin", c.working_origin == "default" ? "default working space (linear Rec.709 primaries, D65)" : flag(Option::colorspace)},
             {"linear", true},
             {"converted", converted},
             {"input", input},

@@ -153,6 +153,34 @@ ResultWindow read_window(const json& doc, int order, const detail::JsonSource& s
 
 }  // namespace
 
+namespace {
+
+// A string field, or "" when absent or of another type (ResultProvenance).
+std::string string_or_empty(const json& object, const char* key) {
+    if (!object.is_object() || !object.contains(key) || !object.at(key).is_string()) return "";
+    return object.at(key).get<std::string>();
+}
+
+ResultProvenance provenance_of(const ResultDocument& r) {
+    ResultProvenance p;
+    p.generator_version = r.generator_version;
+    p.options = r.options;
+    for (const auto& [path, sha] : r.source_files) p.maps.push_back({path, sha});
+    const json& doc = r.document;
+    if (doc.contains("lights") && doc.at("lights").is_object() && doc.at("lights").contains("file")) {
+        const json& file = doc.at("lights").at("file");
+        p.lights = FileRecord{string_or_empty(file, "path"), r.lights_sha256.value_or("")};
+    }
+    if (r.colorspace.is_object() && r.colorspace.contains("config")) {
+        const json& config = r.colorspace.at("config");
+        if (config.is_object() && config.contains("path") && config.contains("sha256"))
+            p.ocio_config = FileRecord{string_or_empty(config, "path"), string_or_empty(config, "sha256")};
+    }
+    return p;
+}
+
+}  // namespace
+
 ResultDocument parse_result(const std::string& text, const std::string& path) {
     const detail::JsonSource source{"result", path};
     ResultDocument r;
@@ -191,6 +219,7 @@ ResultDocument parse_result(const std::string& text, const std::string& path) {
         }
     }
     if (doc.contains("options")) r.options = object_field(doc, "", "options", source);
+    r.provenance = provenance_of(r);
 
     r.radiance = read_coefficients(doc, "radiance", r.order, source);
     r.irradiance = read_coefficients(doc, "irradiance", r.order, source);
@@ -199,6 +228,27 @@ ResultDocument parse_result(const std::string& text, const std::string& path) {
     else if (doc.contains("unwindowed"))
         source.fail("/unwindowed", "present without /window (un-windowed coefficients belong to a windowed result)");
     return r;
+}
+
+std::optional<std::string> stale_reason(const ResultProvenance& recorded, const ResultProvenance& current,
+                                        const std::function<std::string(const std::string&)>& sha256) {
+    if (recorded.generator_version != current.generator_version) return "the previous result was written by another version of shprobe";
+    if (recorded.options != current.options) return "the options differ";
+    if (recorded.ocio_config.has_value() != current.ocio_config.has_value() ||
+        (recorded.ocio_config && (recorded.ocio_config->path != current.ocio_config->path || recorded.ocio_config->sha256 != sha256(current.ocio_config->path))))
+        return "the OCIO configuration changed";
+    if (recorded.maps.size() != current.maps.size()) return "the input files differ";
+    for (std::size_t i = 0; i < current.maps.size(); ++i)
+        if (recorded.maps[i].path != current.maps[i].path || recorded.maps[i].sha256 != sha256(current.maps[i].path))
+            return "the content of " + quote(current.maps[i].path) + " changed";
+    if (current.lights) {
+        if (!recorded.lights || recorded.lights->path != current.lights->path || recorded.lights->sha256.empty() ||
+            recorded.lights->sha256 != sha256(current.lights->path))
+            return "the lights file changed";
+    } else if (recorded.lights) {
+        return "the previous result folded in lights";
+    }
+    return std::nullopt;
 }
 
 ResultDocument read_result(const std::string& path) {

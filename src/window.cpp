@@ -1,6 +1,7 @@
 #include <shprobe/window.h>
 
 #include <shprobe/error.h>
+#include <shprobe/options.h>
 
 #include <charconv>
 #include <cmath>
@@ -14,12 +15,6 @@ constexpr const char* window_names[] = {"none", "hann", "lanczos", "gauss", "slo
 
 bool non_negative(const std::array<ChannelMinimum, 3>& m) { return m[0].value >= 0 && m[1].value >= 0 && m[2].value >= 0; }
 
-// The shortest text that reads back to v.
-std::string shortest(double v) {
-    char buf[64];
-    const auto r = std::to_chars(buf, buf + sizeof buf, v);
-    return std::string(buf, r.ptr);
-}
 
 }  // namespace
 
@@ -49,14 +44,14 @@ void validate(const WindowOptions& w) {
     switch (w.kind) {
         case WindowKind::none:
         case WindowKind::sloan:
-            throw_usage("--window: " + name + " takes no value (" +
+            throw_usage(std::string(flag(Option::window)) + ": " + name + " takes no value (" +
                         (w.kind == WindowKind::none ? std::string("it leaves the coefficients as projected") : "it chooses its own strength") + ")");
         case WindowKind::hann:
         case WindowKind::lanczos:
-            if (!(std::isfinite(v) && v > 0)) throw_usage("--window: " + name + "=W: the width W must be a finite number > 0 (in bands), got " + shortest(v));
+            if (!(std::isfinite(v) && v > 0)) throw_usage(std::string(flag(Option::window)) + ": " + name + "=W: the width W must be a finite number > 0 (in bands), got " + shortest(v));
             return;
         case WindowKind::gauss:
-            if (!(std::isfinite(v) && v >= 0)) throw_usage("--window: gauss=A: A must be a finite number >= 0, got " + shortest(v));
+            if (!(std::isfinite(v) && v >= 0)) throw_usage(std::string(flag(Option::window)) + ": gauss=A: A must be a finite number >= 0, got " + shortest(v));
             return;
     }
 }

@@ -234,12 +234,12 @@ TEST(CompareOptionsCheck, RefusesUnknownIgnoreAndBadTolerances) {
     };
     CompareOptions o;
     o.ignore = {"colour"};
-    EXPECT_EQ(usage_message(o), R"(compare: --ignore "colour": unknown field (known: order, frame, colorspace, basis, window))");
-    EXPECT_EQ(usage_message(relative(-1e-9)), "compare: --rel -1e-09: expected a finite number >= 0");
+    EXPECT_EQ(usage_message(o), R"(--ignore: unknown field "colour" (fields: order, frame, colorspace, basis, window))");
+    EXPECT_EQ(usage_message(relative(-1e-9)), "--rel: expected a finite number >= 0, got -1e-09");
     EXPECT_EQ(usage_message(relative(0, std::numeric_limits<double>::infinity())),
-              "compare: --abs inf: expected a finite number >= 0");
+              "--abs: expected a finite number >= 0, got inf");
     EXPECT_EQ(usage_message(relative(std::numeric_limits<double>::quiet_NaN())),
-              "compare: --rel nan: expected a finite number >= 0");
+              "--rel: expected a finite number >= 0, got nan");
 }
 
 TEST(CompareIrradiance, TinyHighBandChangePassesIrradianceFailsCoefficients) {

@@ -10,6 +10,7 @@
 #include <shprobe/layout.h>
 #include <shprobe/lights.h>
 #include <shprobe/max_error.h>
+#include <shprobe/options.h>
 #include <shprobe/projection.h>
 #include <shprobe/reconstruct.h>
 #include <shprobe/sh.h>
@@ -33,11 +34,11 @@ struct BakeOptions {
     // positions and directions are in the output frame (the frame options do not move them).
     std::optional<std::string> lights;
     int keep = 0;  // lights kept out of the SH for full shading
-    double importance_c1 = 0.7, importance_c2 = 0.3;
+    double importance_c1 = default_importance_chroma, importance_c2 = default_importance_intensity;
     bool force_layout = false;  // let `layout` contradict an OpenEXR envmap attribute
     std::array<FaceTransform, 6> face_transforms{};
     std::optional<std::array<std::string, 6>> face_names;  // spellings for the {face} placeholder
-    int order = 2;      // 0 … max_order
+    int order = default_order;  // 0 … max_bake_order
     int threads = 0;    // 0 = every core; the result does not depend on it
     FrameOptions frame;
     NonFiniteOptions nonfinite;
@@ -128,12 +129,7 @@ struct BakeResult {
     std::optional<MaxErrorReport> max_error;
 };
 
-// The largest order a bake accepts (the truncation estimate projects two bands more).
-inline constexpr int max_bake_order = max_order - 2;
-// The most threads a bake accepts.
-inline constexpr int max_threads = 256;
-
-// Checks the options before anything is read (Error(usage) naming the flag).
+// Checks the options before anything is read (Error(usage) naming the option; options.h).
 void validate(const BakeOptions& options);
 
 // The files a bake with these options reads, in the order the result lists them: the map (or the six

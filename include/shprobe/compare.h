@@ -117,9 +117,9 @@ struct Comparison {
 };
 
 // Throws Error(usage) for an unknown `ignore` name or a negative or non-finite tolerance, naming the
-// flag the CLI will give them (--ignore, --abs, --rel):
-//     compare: --ignore "colour": unknown field (known: order, frame, colorspace, basis, window)
-//     compare: --rel -1e-09: expected a finite number >= 0
+// option (options.h):
+//     --ignore: unknown field "colour" (fields: order, frame, colorspace, basis, window)
+//     --rel: expected a finite number >= 0, got -1e-09
 // and Error(internal) for a document built in memory whose arrays are shorter than its order needs.
 Comparison compare(const ResultDocument& expected, const ResultDocument& actual, const CompareOptions& options);
 

@@ -42,4 +42,8 @@ private:
 // Quotes a path for messages: "sky.hdr" (JSON-style escaping of quotes and control characters).
 std::string quote(const std::string& path);
 
+// The shortest text that reads back to v (1e-09, not 1.0000000000000001e-09), for messages that echo
+// a number the user gave.
+std::string shortest(double v);
+
 }  // namespace shprobe

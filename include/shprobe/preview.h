@@ -48,6 +48,8 @@
 // computed alone; the PNG carries no time or software chunk).
 #pragma once
 
+#include <shprobe/colour.h>
+
 #include <shprobe/radiance_grid.h>
 #include <shprobe/sh.h>
 
@@ -136,6 +138,22 @@ PreviewImage render_preview(const PreviewInputs& inputs, const PreviewOptions& o
 // zlib, so a preview never loads the OpenImageIO module. Throws Error(internal) when the image is empty,
 // its pixels do not match its size, or zlib cannot compress it.
 std::string encode_png(const PreviewImage& image);
+
+// What the preview of a bake or of a saved result shows, and how it is displayed.
+struct PreviewSource {
+    SHCoefficients irradiance;  // output frame
+    Mat3 frame_matrix{{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}};
+    const RadianceGrid* grid = nullptr;  // the source panel; none for a saved result
+    bool reference = false;              // the reference spheres, from the grid (a bake without lights)
+    const ColourConfig* config = nullptr;  // null: the built-in configuration
+    std::string working_space;             // the coefficients' colour space
+    std::string display, view;             // "" = the configuration's default display, its default view
+};
+
+// The picture as PNG bytes, through OpenColorIO's display and view of the configuration, from the
+// working space. Throws Error(usage) when the configuration does not know the working space, the
+// display or the view.
+std::string preview_png(const PreviewSource& source, double exposure_ev, int threads);
 
 // A lat-long map of E(n) from the coefficients: width × height floats × 3, top row first, texel
 // (i, j) evaluated at the canonical direction through its centre, E at frame_matrix · direction.

@@ -51,6 +51,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <utility>
@@ -71,6 +72,29 @@ struct ResultWindow {
     SHCoefficients radiance, irradiance;  // /unwindowed
 };
 
+// A file a result names: its path as given and the SHA-256 of its content.
+struct FileRecord {
+    std::string path, sha256;
+};
+
+// What a result records of how it was made: the version of shprobe, the options, and every file that
+// went in — what --skip-unchanged compares. Fields a result lacks or holds in another type read as
+// empty strings (so they never match a real file).
+struct ResultProvenance {
+    std::string generator_version;
+    nlohmann::ordered_json options;          // null when absent
+    std::vector<FileRecord> maps;            // source.files, in order
+    std::optional<FileRecord> lights;        // lights.file: the result folded in a lights file
+    std::optional<FileRecord> ocio_config;   // colorspace.config path and sha256: a configuration file was used
+};
+
+// Why a result made as `recorded` is not what a bake would make now as `current`, or nothing when it
+// is. `current` names the files as the bake will read them; their contents are hashed by `sha256`
+// only when everything compared before them agrees, so a changed option costs no hashing. In order:
+// the version, the options, the OCIO configuration, the map files, the lights file.
+std::optional<std::string> stale_reason(const ResultProvenance& recorded, const ResultProvenance& current,
+                                        const std::function<std::string(const std::string& path)>& sha256);
+
 struct ResultDocument {
     std::string path;               // the file it was read from (for messages)
     std::string format;             // "shprobe.sh/1"
@@ -84,6 +108,7 @@ struct ResultDocument {
     std::optional<std::string> lights_sha256;                       // lights.file.sha256
     nlohmann::ordered_json options;                                 // as written; null when absent (for --skip-unchanged)
     std::optional<ResultWindow> window;                             // absent: no window (none)
+    ResultProvenance provenance;
     nlohmann::ordered_json document;                                // the whole document
 };
 

@@ -1,4 +1,7 @@
+// The program: builds the command line, dispatches to a command, and maps every error onto the
+// exit-code contract (error.h), printed as one line on stderr.
 #include "commands.h"
+#include "terminal.h"
 
 #include <shprobe/error.h>
 #include <shprobe/output.h>
@@ -44,6 +47,10 @@ int run(int argc, char** argv) {
         return app.exit(e);
     } catch (const CLI::CallForVersion& e) {
         return app.exit(e);
+    } catch (const CLI::ValidationError& e) {
+        // A value against its option's rule: the library's message (options.h), naming the option.
+        message("usage: " + std::string(e.what()));
+        return static_cast<int>(ExitCode::usage);
     } catch (const CLI::ParseError& e) {
         std::string what = e.what();
         message("usage: " + what + " (see shprobe --help)");

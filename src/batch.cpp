@@ -1,0 +1,364 @@
+#include <shprobe/batch.h>
+
+#include <shprobe/options.h>
+#include <shprobe/output.h>
+#include <shprobe/preview.h>
+#include <shprobe/result.h>
+#include <shprobe/sha256.h>
+#include <shprobe/version.h>
+
+#include "parallel.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cctype>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <map>
+#include <set>
+
+namespace shprobe {
+
+namespace fs = std::filesystem;
+
+std::string result_name(const std::string& input) {
+    const fs::path p(input);
+    std::string stem = p.filename().string();
+    const std::size_t dot = stem.rfind('.');
+    if (dot != std::string::npos && dot > 0) stem.resize(dot);
+    const std::size_t face = stem.find("{face}");
+    if (face != std::string::npos) {
+        stem.erase(face, 6);
+        auto separator = [](char c) { return c == '_' || c == '-' || c == '.' || c == ' '; };
+        while (!stem.empty() && separator(stem.back())) stem.pop_back();
+        while (!stem.empty() && separator(stem.front())) stem.erase(stem.begin());
+        if (stem.empty()) stem = p.parent_path().filename().string();
+    }
+    if (stem.empty() || stem == "." || stem == "..") stem = "result";
+    return stem + ".json";
+}
+
+std::string to_string(MapOutcome outcome) {
+    switch (outcome) {
+        case MapOutcome::not_run: return "not run";
+        case MapOutcome::baked: return "baked";
+        case MapOutcome::skipped: return "skipped";
+        case MapOutcome::failed: return "failed";
+    }
+    return "not run";
+}
+
+ExitCode BatchReport::status() const {
+    for (const MapReport& m : maps)
+        if (m.outcome == MapOutcome::failed) return m.code;
+    return ExitCode::success;
+}
+
+namespace {
+
+std::string lower(std::string s) {
+    for (char& c : s) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    return s;
+}
+
+// Every file a job writes, with the option that names it, in the order they are written.
+std::vector<std::pair<Option, std::string>> written_files(const BakeJob& job) {
+    std::vector<std::pair<Option, std::string>> written;
+    if (!job.output.empty() && job.output != "-") written.emplace_back(Option::output, job.output);
+    for (const ExportRequest& e : job.exports) written.emplace_back(Option::export_format, e.path);
+    if (job.preview) written.emplace_back(Option::preview, job.preview->path);
+    if (job.check && job.check->update) written.emplace_back(Option::check, job.check->path);
+    if (!job.maps.irradiance.empty()) written.emplace_back(Option::irradiance_map, job.maps.irradiance);
+    if (!job.maps.reference.empty()) written.emplace_back(Option::reference, job.maps.reference);
+    if (!job.maps.error.empty()) written.emplace_back(Option::error_map, job.maps.error);
+    return written;
+}
+
+// No output of a job is another of its outputs or one of its inputs.
+void check_job_outputs(const BakeJob& job) {
+    std::error_code ec;
+    std::vector<std::string> read = job.options.inputs;
+    if (job.options.lights) read.push_back(*job.options.lights);
+    const auto written = written_files(job);
+    for (const auto& [option, path] : written)
+        if (option == Option::irradiance_map || option == Option::reference || option == Option::error_map) check_map_path(job.maps.spec, path, flag(option));
+    std::set<std::string> seen;
+    for (const auto& [option, path] : written)
+        if (!seen.insert(path).second) throw_usage(std::string(flag(option)) + ": " + quote(path) + " is also written by another output");
+    for (const auto& [option, path] : written)
+        for (std::size_t i = 0; i < read.size(); ++i)
+            if (fs::equivalent(read[i], path, ec))
+                throw_usage(std::string(flag(option)) + ": " + quote(path) +
+                            (i < job.options.inputs.size() ? " is the input map" : " is the lights file") + "; refusing to overwrite it");
+}
+
+// The effective options of a job's bake: its thread share, and what its outputs need.
+BakeOptions bake_options(const BakeJob& job, int threads) {
+    BakeOptions o = job.options;
+    o.threads = threads;
+    if (job.maps.needs_reference()) o.measure_error = true;
+    if (job.preview) o.collect_radiance_grid = true;
+    return o;
+}
+
+// Is the result at job.output what this job would write? (stale_reason, with what a file system can
+// tell first: the outputs exist, and every input is a regular file — a pipe can only be read once, so
+// it is never hashed here, and the map is baked again.)
+std::string why_stale(const BakeJob& job, const BakeOptions& options, const std::vector<std::string>& files) {
+    std::error_code ec;
+    if (job.output == "-" || job.output.empty() || !fs::is_regular_file(job.output, ec)) return "no previous result";
+    for (const ExportRequest& e : job.exports)
+        if (!fs::is_regular_file(e.path, ec)) return "the " + to_string(e.format) + " export " + quote(e.path) + " is missing";
+    if (job.preview && !fs::is_regular_file(job.preview->path, ec)) return "the preview " + quote(job.preview->path) + " is missing";
+    for (const std::string& f : files)
+        if (!fs::is_regular_file(f, ec)) return quote(f) + " is not a regular file (a pipe cannot be read twice)";
+    ResultDocument previous;
+    try {
+        previous = read_result(job.output);
+    } catch (const Error&) {
+        return "the previous result is not a readable shprobe result";
+    }
+    ResultProvenance current;
+    current.generator_version = version;
+    current.options = options_json(options);
+    const std::size_t maps = files.size() - (options.lights ? 1 : 0);
+    for (std::size_t i = 0; i < maps; ++i) current.maps.push_back({files[i], ""});
+    if (options.lights) current.lights = FileRecord{*options.lights, ""};
+    if (!options.colour.config_path.empty()) current.ocio_config = FileRecord{options.colour.config_path, ""};
+    const auto sha256 = [](const std::string& path) {
+        std::error_code e;
+        return fs::is_regular_file(path, e) ? sha256_file(path) : std::string();
+    };
+    return stale_reason(previous.provenance, current, sha256).value_or("");
+}
+
+// The files of the requested maps (the reference and error maps need result.radiance_grid).
+void add_map_files(const MapRequests& maps, const BakeResult& result, int threads, std::vector<std::pair<std::string, std::string>>& files) {
+    auto append = [&](const EnvironmentMap& map, const std::string& path, Option option) {
+        for (auto& f : encode_map_files(map, path, flag(option))) files.push_back(std::move(f));
+    };
+    if (!maps.irradiance.empty())
+        append(irradiance_map(result.irradiance, result.frame_matrix, maps.spec, threads), maps.irradiance, Option::irradiance_map);
+    if (!maps.needs_reference()) return;
+    if (!result.radiance_grid || !result.reconstruction_error) throw Error(ExitCode::internal, "bake: the reference was asked for but not collected");
+    const ReferenceIrradiance reference(*result.radiance_grid);
+    const std::vector<std::vector<RGB>> samples = reference_samples(reference, maps.spec, threads);
+    if (!maps.reference.empty()) append(to_map(maps.spec, samples), maps.reference, Option::reference);
+    if (!maps.error.empty())
+        append(error_map(result.irradiance, result.frame_matrix, maps.spec, samples, result.reconstruction_error->floor), maps.error, Option::error_map);
+}
+
+// The picture of a bake. The reference spheres only without lights: the reference integrates the map alone.
+std::string preview_png(const BakeResult& result, const PreviewRequest& request, int threads) {
+    const ColourConfig config = ColourConfig::load(result.options.colour.config_path,
+                                                   result.options.colour.config_origin.empty() ? flag(Option::ocio_config) : result.options.colour.config_origin);
+    const RadianceGrid* grid = result.radiance_grid ? &*result.radiance_grid : nullptr;
+    return preview_png(
+        PreviewSource{result.irradiance, result.frame_matrix, grid, grid && !result.lights, &config, result.colour.working, request.display, request.view},
+        request.exposure_ev, threads);
+}
+
+// What a user should hear about a finished bake: ringing, and replaced texels.
+void warn_after_bake(const BakeJob& job, const BakeResult& result, const std::function<void(const std::string&)>& warning) {
+    if (!warning) return;
+    const bool negative = std::any_of(result.minimum.begin(), result.minimum.end(), [](const ChannelMinimum& m) { return m.value < 0; });
+    if (negative) {
+        const std::string order = std::to_string(result.radiance.order);
+        if (!result.window) {
+            warning(quote(job.label) + ": the order-" + order + " irradiance goes negative (ringing); see diagnostics.min_irradiance");
+        } else if (result.window->sloan && !result.window->sloan->achieved) {
+            warning(quote(job.label) + ": " + flag(Option::window) + " sloan: " + result.window->sloan->note);
+        } else {
+            char value[64];
+            std::snprintf(value, sizeof value, "%.17g", result.window->parameter);
+            warning(quote(job.label) + ": the order-" + order + " irradiance goes negative (ringing) even with " + flag(Option::window) + " " +
+                    to_string(result.window->kind) + "=" + value + "; see diagnostics.min_irradiance (" + flag(Option::window) + " sloan removes it)");
+        }
+    }
+    if (result.census.nonfinite > 0)
+        warning(quote(job.label) + ": " + std::to_string(result.census.nonfinite) + " non-finite texel value(s) replaced (" + flag(Option::nonfinite) +
+                " " + to_string(result.options.nonfinite) + ")");
+}
+
+// --check with update: rewrites the golden, saying how it changed.
+std::string update_golden(const GoldenCheck& check, const ResultDocument& actual, const std::string& text) {
+    std::error_code ec;
+    std::string how = "created";
+    if (fs::exists(check.path, ec)) {
+        try {
+            const Comparison c = compare(read_result(check.path), actual, check.comparison);
+            how = c.match ? "matched; rewritten"
+                          : "updated: " + std::to_string(c.failed_values) + " of " + std::to_string(c.compared_values) + " values and " +
+                                std::to_string(c.metadata.size()) + " metadata fields changed";
+        } catch (const Error&) {
+            how = "replaced (the old file was not a readable result)";
+        }
+    }
+    write_file_atomically(check.path, text);
+    return how;
+}
+
+// Bakes one map and commits its outputs. Throws Error.
+void bake_map(const BakeJob& job, std::size_t index, int threads, const BatchOptions& batch, MapReport& report) {
+    const auto start = std::chrono::steady_clock::now();
+    BakeOptions options = bake_options(job, threads);
+    options.cancelled = batch.cancelled;
+    if (batch.progress) options.progress = [&batch, index](double f) { batch.progress(index, f); };
+    if (batch.note) options.note = [&batch, index](const std::string& s) { batch.note(index, s); };
+    if (batch.warning) options.warning = [&batch, index](const std::string& s) { batch.warning(index, s); };
+
+    report.inputs = input_files(options);
+    if (batch.skip_unchanged) {
+        report.why = why_stale(job, options, report.inputs);
+        if (report.why.empty()) {
+            report.why = "unchanged";
+            report.outcome = MapOutcome::skipped;
+            return;
+        }
+    }
+    // A golden result that cannot be read fails the check before the bake, and before -o is written.
+    std::optional<ResultDocument> golden;
+    if (job.check && !job.check->update) golden = read_result(job.check->path);
+    const BakeResult result = bake(options);
+    // Every text first, so that a failing export leaves no result behind it.
+    const std::string text = to_text(result);
+    std::vector<std::pair<std::string, std::string>> files;
+    if (!job.output.empty()) files.emplace_back(job.output, text);
+    for (const ExportRequest& e : job.exports)
+        files.emplace_back(e.path, export_text(e.format, result.radiance, {fs::path(job.output).filename().string(), result.colour.working}));
+    add_map_files(job.maps, result, threads, files);
+    if (job.preview) files.emplace_back(job.preview->path, preview_png(result, *job.preview, threads));
+    // The result and everything beside it as one write: any that cannot be written leaves all as they were.
+    write_files_atomically(files);
+    if (job.check) {
+        const ResultDocument actual = parse_result(text, "bake of " + job.label);
+        if (job.check->update) {
+            report.golden_update = update_golden(*job.check, actual, text);
+        } else {
+            report.comparison = compare(*golden, actual, job.check->comparison);
+            if (!report.comparison->match)
+                throw Error(ExitCode::comparison_failed, "check: " + quote(job.label) + ": the result differs from " + quote(job.check->path) + " (" +
+                                                             std::to_string(report.comparison->failed_values) + " of " +
+                                                             std::to_string(report.comparison->compared_values) +
+                                                             " values outside the tolerance); " + flag(Option::update_golden) + " rewrites it");
+        }
+    }
+    report.outcome = MapOutcome::baked;
+    report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    report.layout = result.source.layout;
+    if (!result.source.files.empty()) report.image = result.source.files.front().image;
+    report.order = result.radiance.order;
+    report.reconstruction_error = result.reconstruction_error;
+    warn_after_bake(job, result, options.warning);
+}
+
+// Make / Ninja depfile escaping: a space and '#' take a backslash, '$' doubles.
+std::string depfile_escape(const std::string& path) {
+    std::string out;
+    for (char c : path) {
+        if (c == '\n' || c == '\r')
+            throw_usage(std::string(flag(Option::depfile)) + ": the path " + quote(path) + " holds a line break, which a depfile cannot name");
+        if (c == ' ' || c == '#' || c == '\\') out += '\\';
+        if (c == '$') out += '$';
+        out += c;
+    }
+    return out;
+}
+
+void write_depfile(const std::string& path, const std::vector<BakeJob>& jobs, const std::vector<MapReport>& reports) {
+    std::string text;
+    for (std::size_t i = 0; i < jobs.size(); ++i) {
+        text += depfile_escape(jobs[i].output) + ":";
+        for (const std::string& f : reports[i].inputs) text += " \\\n  " + depfile_escape(f);
+        text += "\n";
+    }
+    write_file_atomically(path, text);
+}
+
+}  // namespace
+
+void check_batch(const std::vector<BakeJob>& jobs) {
+    for (const BakeJob& job : jobs) validate(bake_options(job, job.options.threads));
+    // Two outputs must never land on one path: names that differ only in case collide too, so a
+    // batch behaves the same on a case-insensitive file system.
+    std::map<std::string, std::size_t> names;
+    for (std::size_t i = 0; i < jobs.size(); ++i)
+        for (const auto& [option, path] : written_files(jobs[i])) {
+            const auto [it, fresh] = names.emplace(lower(path), i);
+            if (fresh || it->second == i) continue;
+            const std::string dir = flag(Option::output_dir);
+            if (jobs[it->second].label == jobs[i].label) throw_usage(dir + ": " + quote(jobs[i].label) + " is given twice");
+            throw_usage(dir + ": " + quote(jobs[it->second].label) + " and " + quote(jobs[i].label) + " would both write " + quote(path) +
+                        "; rename one, or give each an \"output\" in a " + flag(Option::manifest));
+        }
+    for (const BakeJob& job : jobs) check_job_outputs(job);
+}
+
+BatchReport run_batch(const std::vector<BakeJob>& jobs, const BatchOptions& options) {
+    check_batch(jobs);
+    check_threads(options.threads);
+    check_threads(options.jobs, Option::jobs);
+    if (!options.output_dir.empty()) {
+        std::set<fs::path> dirs{fs::path(options.output_dir)};
+        for (const BakeJob& job : jobs)
+            for (const auto& [option, path] : written_files(job)) dirs.insert(fs::path(path).parent_path());
+        for (const fs::path& d : dirs) {
+            std::error_code ec;
+            if (d.empty()) continue;
+            fs::create_directories(d, ec);
+            if (ec || !fs::is_directory(d))
+                throw_output_failed(std::string(flag(Option::output_dir)) + ": cannot create " + quote(d.string()) +
+                                    (ec ? ": " + ec.message() : ": not a directory"));
+        }
+    }
+    const auto start = std::chrono::steady_clock::now();
+    // The thread budget: `jobs` maps at once, each with an equal share, never more threads than the
+    // budget (one each at least).
+    const int budget = detail::resolve_threads(options.threads);
+    int workers = options.jobs == 0 ? budget : options.jobs;
+    workers = std::max(1, std::min({workers, static_cast<int>(jobs.size()), budget}));
+    const int threads_per_map = std::max(1, budget / workers);
+
+    BatchReport out;
+    out.maps.resize(jobs.size());
+    std::atomic<bool> stop{false};
+    auto cancelled = [&] { return options.cancelled && options.cancelled(); };
+    detail::parallel_for(
+        static_cast<int>(jobs.size()), workers,
+        [&](int i) {
+            const std::size_t index = static_cast<std::size_t>(i);
+            MapReport& report = out.maps[index];
+            if (stop.load() || cancelled()) return;
+            try {
+                bake_map(jobs[index], index, threads_per_map, options, report);
+            } catch (const Error& e) {
+                report.outcome = e.code() == ExitCode::interrupted ? MapOutcome::not_run : MapOutcome::failed;
+                report.code = e.code();
+                report.error = e.what();
+            } catch (const std::bad_alloc&) {
+                report.outcome = MapOutcome::failed;
+                report.code = ExitCode::internal;
+                report.error = "internal: " + quote(jobs[index].label) + ": out of memory";
+            } catch (const std::exception& e) {
+                report.outcome = MapOutcome::failed;
+                report.code = ExitCode::internal;
+                report.error = "internal: " + quote(jobs[index].label) + ": " + e.what();
+            }
+            if (report.outcome == MapOutcome::failed && !options.keep_going) stop.store(true);
+            if (options.finished) options.finished(index, report);
+        },
+        1);
+    for (const MapReport& m : out.maps) switch (m.outcome) {
+            case MapOutcome::baked: ++out.baked; break;
+            case MapOutcome::skipped: ++out.skipped; break;
+            case MapOutcome::failed: ++out.failed; break;
+            case MapOutcome::not_run: ++out.not_run; break;
+        }
+    out.cancelled = cancelled();
+    out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (out.failed == 0 && !out.cancelled && !options.depfile.empty()) write_depfile(options.depfile, jobs, out.maps);
+    return out;
+}
+
+}  // namespace shprobe
