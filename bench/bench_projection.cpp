@@ -92,7 +92,7 @@ BENCHMARK(RowKernel)->DenseRange(1, 8)->Arg(16)->Unit(benchmark::kMillisecond);
 // The same kernel on 1 and 2 threads at once, each on rows of its own (Mtexel/s counts both).
 BENCHMARK(RowKernel)->Arg(2)->Arg(8)->Threads(1)->Threads(2)->UseRealTime()->Unit(benchmark::kMillisecond);
 
-// Geometry/N/1: every table (what the projector computed before it started, until 2026-12);
+// Geometry/N/1: every table, the row factors too, in the constructor (RowFactors::now);
 // Geometry/N/0: the column factors alone (RowFactors::on_demand: what is left before the first band,
 // the rows being computed by the threads that project them).
 void Geometry(benchmark::State& state) {

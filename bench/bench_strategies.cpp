@@ -75,7 +75,7 @@ constexpr int ncoef = 9;
 
 // The reference code must reproduce closed forms to this fraction of |L00| (lat-long and cube: sums of
 // closed-form or 6-node Gauss–Legendre texel integrals, rounding only; probe: the rim texels' split
-// Gauss–Legendre, measured ~1e-15).
+// Gauss–Legendre, ~1e-15).
 constexpr double self_check_tolerance = 1e-12;
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {

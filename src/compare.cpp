@@ -169,7 +169,7 @@ void compare_coefficients(const ResultDocument& e, const ResultDocument& a, Comp
 
 // The power of two 2^k that brings a channel's largest irradiance coefficient (of both documents) down
 // to where E(n) = Σ E_i Y_i(n) cannot overflow: a result may hold any finite number, and near the top
-// of the double range E(n) overflowed to ±inf, inf − inf = NaN, and a document failed against itself.
+// of the double range E(n) would overflow to ±inf, inf − inf = NaN, and a document fail against itself.
 // Scaling both reconstructions by 2^−k is exact (it changes no rounding, short of underflowing
 // coefficients 2^1000 times smaller than the largest), and the test is homogeneous:
 //     |Δ| ≤ abs + rel · max(|E|, f)   ⇔   |Δ 2^−k| ≤ abs 2^−k + rel · max(|E 2^−k|, f 2^−k),

@@ -248,8 +248,8 @@ struct CubeProjector::Impl {
     }
 
     // The arc angles and corner function of every vertex, for all six faces at once: the same
-    // expressions as compute_geometry's, evaluated once instead of once per face and vertex row (they
-    // were more than 40 % of a cube's projection, faces read one after another).
+    // expressions as compute_geometry's, evaluated once instead of once per face and vertex row (which
+    // makes them a large share of a cube's projection when the faces are read one after another).
     // Row j of each table holds vertex row j: alpha_table[j (F+1) + i] = atan2(u_j, √(1 + u_i²)), and
     // beta(i, j) = atan2(u_i, √(1 + u_j²)) is alpha's (i, j), copied to row-major order so that a row
     // is read in sequence; corner_table holds the corner function at (u_i, u_j). 24 (F+1)² bytes.

@@ -52,8 +52,9 @@ std::array<ChannelMinimum, 3> minimum_irradiance(const SHCoefficients& irradianc
             Vec3 n = dirs[static_cast<std::size_t>(scan[static_cast<std::size_t>(k)].second)];
             double v = scan[static_cast<std::size_t>(k)].first;
             // Lattice spacing is about √(4π/4096) ≈ 0.055 rad: start the pattern search at that step.
-            // The moves are bounded: along a long, nearly flat valley a small step crawls (a 6x8 cross
-            // took ~10⁷ evaluations, seconds, found by fuzz_image); a minimum is found in far fewer.
+            // The moves are bounded: along a long, nearly flat valley a small step crawls (the 6x8 cross
+            // of tests/layout_test.cpp needs ~10⁷ evaluations unbounded, seconds); a minimum is found in
+            // far fewer.
             int moves = 0;
             for (double step = 0.06; step > 1e-9 && moves < max_search_moves;) {
                 const auto [t, b] = tangent_basis(n);

@@ -38,14 +38,13 @@ namespace {
 using namespace reading;
 
 // OpenEXR 3.1 (Debian 12) sizes a header attribute's value by the attribute's own size field before
-// reading it: a 60-byte file whose string attribute claims 1.6 GB made it allocate and clear 1.6 GB
-// and take seconds (found by fuzz_image). The header is walked here first — name, type, 32-bit size,
-// value, up to the empty name that ends it (every header of a multi-part file) — and a size beyond the
-// bytes the file holds is refused. Anything else odd is left to OpenEXR to report.
+// reading it: a 60-byte file whose string attribute claims 1.6 GB makes it allocate and clear 1.6 GB,
+// which takes seconds. The header is walked here first — name, type, 32-bit size, value, up to the
+// empty name that ends it (every header of a multi-part file) — and a size beyond the bytes the file
+// holds is refused. Anything else odd is left to OpenEXR to report.
 // The window bounds are applied as well, before OpenEXR opens the file: OpenEXR 3.1 allocates its
 // decompression buffers for the data window while opening (an RLE file of 611 bytes claiming a
-// 117440513-texel-wide window asked for 2.4 GB, found by fuzz_image). Empty or inverted windows are
-// left to OpenEXR to report.
+// 117440513-texel-wide window asks for 2.4 GB). Empty or inverted windows are left to OpenEXR to report.
 void check_window(const std::string& path, const std::string& name, std::int64_t width, std::int64_t height, std::uintmax_t file_bytes) {
     if (width <= 0 || height <= 0) return;
     const std::string size = std::to_string(width) + "x" + std::to_string(height);
@@ -144,7 +143,8 @@ std::string pixel_type_name(Imf::PixelType t) {
 
 // OpenImageIO presents an OpenEXR file's channels (stored sorted by name) in a canonical order: by
 // layer (the name up to its last dot), then R, G, B, Y, A, Z and their kin in that order, then the
-// rest by name. file_channels keeps that order, so results list the channels as before.
+// rest by name. file_channels keeps that order, so results list the channels alike whichever reader
+// read the file.
 std::vector<std::string> canonical_channel_order(const Imf::ChannelList& channels) {
     static const char* const special[] = {"R",  "Red", "G",  "Green", "B",  "Blue", "Y",  "real",  "imag",  "A",
                                           "Alpha", "AR", "RA", "AG",  "GA", "AB",   "BA", "Z",     "Depth", "Zback"};

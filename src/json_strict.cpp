@@ -123,7 +123,7 @@ std::string number_text(double v) {
 
 // The DOM builder of nlohmann's SAX interface, watching every event for duplicate keys and depth.
 // (Not Json::parse with a callback: nlohmann 3.11's callback parser scans the whole parent container
-// for discarded values at the end of every object, so an array of N objects took O(N²): an hour for
+// for discarded values at the end of every object, so an array of N objects takes O(N²): an hour for
 // a million lights.)
 template <class Json>
 class StrictSax : public nlohmann::detail::json_sax_dom_parser<Json> {

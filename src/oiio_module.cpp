@@ -1,5 +1,5 @@
 // The OpenImageIO module (shprobe-oiio.so, see oiio_module.h): every format but OpenEXR read in bands
-// through OpenImageIO, and the PNG encoder of the preview. The only file that sees an OpenImageIO type.
+// through OpenImageIO. The only file that sees an OpenImageIO type.
 // It carries its own copy of error.cpp and image_reading.cpp (hidden symbols): errors are thrown and
 // caught inside the module and cross the boundary as a Failure.
 #include "oiio_module.h"

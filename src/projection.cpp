@@ -47,8 +47,8 @@ constexpr int block = 256;  // columns converted to double at a time: 3 planes �
 constexpr int lanes = 4;
 // Texels ahead that the AVX2 path prefetches into L1 while it converts a block: the next block. The
 // kernel alternates between reading a block and summing it from L1, and the hardware prefetcher alone
-// does not run far enough ahead during the sums: one thread projected a 4096×2048 map in main memory
-// at order 2 in 18.4 ms without this and in 10.6 ms with it (456 and 791 Mtexel/s, side by side).
+// does not run far enough ahead during the sums: without this, converting the next block of a map in
+// main memory would wait on its loads.
 constexpr int prefetch_ahead = block;
 constexpr int m_chunk = 3;  // m values summed per pass: 9 accumulators + 4 operands fit 16 registers
 
@@ -137,8 +137,8 @@ __attribute__((target("avx2"))) float deinterleave_avx2(const float* src, int n,
 
 // One pass over C consecutive m values and NP planes, with every accumulator in a register
 // (C·NP ≤ 9, plus NP plane operands and one factor operand, fit the 16 ymm registers). C and NP are
-// template parameters so that the arrays below are registers, never memory: with a run-time count
-// the compiler kept them on the stack and copied them in and out with memcpy on every block.
+// template parameters so that the compiler keeps the arrays below in registers, never memory: with a
+// run-time count it would keep them on the stack and copy them in and out with memcpy on every block.
 template <int NP, int C>
 __attribute__((target("avx2"))) inline void accumulate_chunk_avx2(const double* const* planes, int n, const double* p0,
                                                                  std::size_t phi_stride, double* acc) {

@@ -54,8 +54,8 @@ json min_irradiance_json(const std::array<ChannelMinimum, 3>& minimum) {
     return {{"per_channel", per_channel}, {"negative", negative}};
 }
 
-// The ringing window (window.h): present only when one was asked for, so that a bake with
-// --window none writes what it wrote before windows existed.
+// The ringing window (window.h): present only when one was asked for, so that results baked with
+// --window none (the default) keep their bytes.
 const char* window_definition(WindowKind k) {
     switch (k) {
         case WindowKind::hann: return "w_l = (1 + cos(pi l / width)) / 2 for l < width, else 0";

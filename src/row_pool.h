@@ -125,8 +125,8 @@ private:
             for (;;) {
                 // Guided claims: a run of consecutive rows, a share of what is left that shrinks to
                 // one row as the band empties. Each thread reads the map in long runs (rows dealt
-                // out one by one alternate between the threads, and that alone cost 15 % of the
-                // two-thread time), and the band still ends nearly balanced: the last runs are single rows.
+                // out one by one would alternate between the threads, which is markedly slower), and
+                // the band still ends nearly balanced: the last runs are single rows.
                 int first = next_.load(std::memory_order_relaxed), count = 0;
                 do {
                     if (first >= rows_) return done;

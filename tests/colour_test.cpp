@@ -136,7 +136,7 @@ double largest(const SHCoefficients& c) {
     return m;
 }
 
-// ---- The three tests of the issue ----
+// ---- The main cases: 8-bit sRGB input, ACEScg → Rec.709, unknown names, a non-linear working space ----
 
 TEST(Colour, Srgb8BitMapBakesToItsLinearisedFloatTwin) {
     TempDir dir;
@@ -165,7 +165,7 @@ TEST(Colour, Srgb8BitMapBakesToItsLinearisedFloatTwin) {
     EXPECT_EQ(exr.source.files[0].colour.name, "Linear Rec.709 (sRGB)");
     EXPECT_TRUE(exr.source.files[0].conversion.empty()) << "the twin is already in the working space: not touched";
     // OCIO decodes in float (powf) where the twin was decoded in double and rounded once: a few ulps
-    // per texel, so the coefficients agree to 1e-6 of the largest (measured: 6e-8).
+    // per texel, so the coefficients differ by a few 1e-8 of the largest: well within 1e-6 of it.
     constexpr double tolerance = 1e-6;
     EXPECT_LE(test::max_abs_difference(png.radiance, exr.radiance), tolerance * largest(exr.radiance));
     // And the test can fail: without the conversion the PNG's coefficients are far from the twin's.
@@ -193,7 +193,7 @@ TEST(Colour, AcescgToLinearRec709IsTheBradfordMatrix) {
         for (double x : c) texels.push_back(static_cast<float>(x));
     conversion.apply(texels.data(), static_cast<int>(colours.size()), 1, texels.size());
     // OCIO composes its builtins in double and applies one float matrix: float rounding of the matrix
-    // and of the products, below 1e-6 relative to the largest component (measured: 3e-8).
+    // and of the products, a few 1e-8 and so below 1e-6 relative to the largest component.
     constexpr double tolerance = 1e-6;
     for (std::size_t k = 0; k < colours.size(); ++k) {
         const auto want = times(m, colours[k]);
@@ -358,7 +358,7 @@ TEST(Colour, FilesStateTheirColourSpace) {
     for (std::size_t i = 0; i < untouched.radiance.values.size(); ++i) {
         const RGB& u = untouched.radiance.values[i];
         const auto want = times(m, {u[0], u[1], u[2]});
-        // The texels are converted in float (measured: 6e-8 of the largest coefficient).
+        // The texels are converted in float: a few 1e-8 of the largest coefficient, within 1e-6 of it.
         for (int c = 0; c < 3; ++c) EXPECT_NEAR(converted.radiance.values[i][c], want[c], 1e-6 * largest(untouched.radiance)) << i;
     }
 }
@@ -550,7 +550,7 @@ TEST(Colour, DisplayProcessorIsTheSrgbCurveOfExposedLinearRec709Clamped) {
         const double v = lin >= lb ? (1 + a) * std::pow(lin, 1 / g) - a : lin * vb / lb;
         return std::clamp(v, 0.0, 1.0);
     };
-    // Through ACES2065-1 and CIE XYZ and back in float: 2e-5 of a code value (1/255 is 4e-3; measured 4e-8).
+    // Through ACES2065-1 and CIE XYZ and back in float: 2e-5 of a code value (1/255 is 4e-3; float rounding is a few 1e-8).
     for (int i = 0; i < 12; ++i) EXPECT_NEAR(px[i], encode(2.0 * in[i]), 2e-5) << i;
     EXPECT_THROW(DisplayProcessor(ColourConfig::builtin(), "Linear Rec.709 (sRGB)", 0, "sRGB - Display", "Nope"), Error);
 }

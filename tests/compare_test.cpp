@@ -266,10 +266,10 @@ TEST(CompareIrradiance, TinyHighBandChangePassesIrradianceFailsCoefficients) {
     EXPECT_EQ(irr.compared_values, 3u * comparison_direction_count);
 }
 
-// Coefficients near the top of the double range are finite, so a result may hold them; the
-// reconstruction E(n) = Σ E_i Y_i(n) used to overflow to ±inf, inf − inf = NaN, and such a document
-// failed against itself (found by fuzz_result). Now both sides are reconstructed scaled by a power of
-// two: a document matches itself, and a real difference is measured, not NaN.
+// Coefficients near the top of the double range are finite, so a result may hold them; a plain
+// reconstruction E(n) = Σ E_i Y_i(n) of them overflows to ±inf, inf − inf = NaN, and such a document
+// would fail against itself. Both sides are reconstructed scaled by a power of two (compare.cpp): a
+// document matches itself, and a real difference is measured, not NaN.
 TEST(CompareIrradiance, CoefficientsNearTheDoubleLimitDoNotOverflowTheReconstruction) {
     constexpr double big = 1.7e308, change = 1e307;
     BakeResult b = test::sample_bake(2);

@@ -255,7 +255,7 @@ TEST(DiscDirection, DensityIsTheJacobian) {
 // The white furnace and the total solid angle
 
 TEST(DiscWhiteFurnace, ExactAtEverySize) {
-    // 1e-12 relative to L00 is the contract; what is seen is ≤ 1e-15.
+    // 1e-12 relative to L00 is the contract; rounding leaves ≤ 1e-15 (disc.h).
     constexpr double tolerance = 1e-12;
     const double l00 = 2 * std::sqrt(pi);
     struct Case {
@@ -425,7 +425,7 @@ RGB smooth_environment(const Vec3& d) {
 TEST(DiscAgreesWithLatLong, ToleranceShrinksWithSize) {
     // Sampling each texel at its centre is a second-order error: |disc − exact| ≈ 8.5/N² (angular) and
     // 14.5/N² (mirror ball) here; the 1024×512 lat-long is within 8.5e-6 of exact. Tolerance
-    // C/N² + 2e-5 with C = 2× the seen constant; and quadrupling N must cut the disc's distance to the
+    // C/N² + 2e-5 with C = 2× that constant; and quadrupling N must cut the disc's distance to the
     // lat-long at least 8-fold until the lat-long's own error dominates.
     constexpr double latlong_error = 2e-5;
     constexpr double c_angular = 17, c_mirrorball = 29;

@@ -366,8 +366,8 @@ TEST(ExrSource, ATruncatedFileNamesTheRowsItCannotDecode) {
 }
 
 // OpenEXR files are read without OpenImageIO: with the module made unfindable, an OpenEXR map bakes
-// as before (a PNG preview too), and a Radiance map fails in one line that names the module and where
-// it was looked for, with the internal exit code, and writes nothing.
+// to the same result as with it (a PNG preview too), and a Radiance map fails in one line that names
+// the module and where it was looked for, with the internal exit code, and writes nothing.
 TEST(OiioModule, OpenExrNeedsNoModuleAndOtherFormatsSayWhenItIsMissing) {
     test::TempDir dir;
     const test::Image im = test::sky(64, 32);

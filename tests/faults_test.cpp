@@ -123,7 +123,7 @@ TEST(FaultOutput, FullDiskLeavesThePreviousOutputs) {
 }
 
 // The output, or one of its exports, is a directory: exit 4 before anything is replaced — the result
-// is not written when its export cannot be (this used to replace the result, then fail on the export).
+// is not written when its export cannot be.
 TEST(FaultOutput, OutputPathIsADirectory) {
     Scene s;
     const fs::path in_the_way = s.out_dir / "taken";

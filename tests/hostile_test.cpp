@@ -283,9 +283,9 @@ TEST(HostileTable, TheCorpusStaysSmall) {
     EXPECT_LT(bytes, std::uintmax_t{512} << 10);
 }
 
-// Bugs the corpus found, pinned where the table cannot: a failure must be as good as a refusal.
+// Cases the table cannot express: a failure must be as good as a refusal.
 
-// A direction whose squared length overflows or underflows a double was refused as [0, 0, 0].
+// A direction whose squared length overflows or underflows a double is a direction, not [0, 0, 0].
 TEST(HostileLights, ExtremeButValidDirectionsAreNotMistakenForZero) {
     test::TempDir dir;
     const std::string lights = dir.file("lights.json");

@@ -161,8 +161,8 @@ TEST(ImageSource, DataWindowInsideDisplayWindow) {
 }
 
 // The display window costs no bytes, so the texels-per-byte bound does not catch a huge one: an 8x4
-// data window in a 2^28 x 2^27 display window (found by fuzz_image) made the lat-long projector
-// allocate tables for 2^28 columns, and std::bad_alloc escaped as an internal error.
+// data window in a 2^28 x 2^27 display window would make the lat-long projector allocate tables for
+// 2^28 columns, and std::bad_alloc escape as an internal error. The side bound refuses it.
 TEST(ImageSource, RefusesADisplayWindowBeyondTheSideBound) {
     test::TempDir dir;
     const std::string path = dir.file("huge_display.exr");
@@ -190,8 +190,8 @@ TEST(ImageSource, RefusesADisplayWindowBeyondTheSideBound) {
 }
 
 // OpenEXR 3.1 allocates what a header attribute's size field claims before reading it: this 60-byte
-// file (found by fuzz_image) made it clear 1.6 GB and take seconds before failing. shprobe walks the
-// header first and names the attribute.
+// file makes it clear 1.6 GB and take seconds before failing. shprobe walks the header first and
+// names the attribute.
 TEST(ImageSource, RefusesAnOpenExrAttributeLargerThanTheFile) {
     test::TempDir dir;
     const std::string path = dir.file("claims.exr");
@@ -211,8 +211,8 @@ TEST(ImageSource, RefusesAnOpenExrAttributeLargerThanTheFile) {
 }
 
 // OpenEXR 3.1 allocates its decompression buffers for the data window while it opens a file, before
-// shprobe sees the spec: a 611-byte RLE file claiming a 117440513x1297 window asked for 2.4 GB (found by
-// fuzz_image). The window bounds are now applied while walking the header, with the same messages.
+// shprobe sees the spec: a 611-byte RLE file claiming a 117440513x1297 window asks for 2.4 GB. The
+// window bounds are applied while walking the header, with the same messages.
 TEST(ImageSource, RefusesAnOpenExrDataWindowBeforeOpenExrAllocatesForIt) {
     test::TempDir dir;
     const std::string path = dir.file("wide.exr");

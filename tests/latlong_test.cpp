@@ -31,8 +31,8 @@ SHCoefficients project(const Image& im, int order, const FrameOptions& frame = {
 using test::max_abs_difference;
 
 // A constant radiance of 1 gives L00 = ∫ Y00 = 4π/√(4π) = 2√π, and 0 for every other coefficient,
-// at any size: the texel integrals telescope exactly. 1e-12 relative is the bar; what is seen
-// is a few 1e-16.
+// at any size: the texel integrals telescope exactly. 1e-12 relative is the bar the design sets for
+// "exact"; rounding leaves a few 1e-16.
 TEST(WhiteFurnace, ExactAtEverySize) {
     constexpr double tolerance = 1e-12;
     const double l00 = 2 * std::sqrt(pi);

@@ -411,9 +411,9 @@ TEST(Layouts, BlankRegionsAreIgnoredAndReported) {
     EXPECT_NE(warnings[0].find("64 non-zero texel(s)"), std::string::npos) << warnings[0];
 }
 
-// A 6x8 Radiance cross (found by fuzz_image: 15 s under ASan, 3 s without) whose irradiance has a
-// long, nearly flat valley: the minimum search crawled along it at a step of ~1e-9 rad. Its moves are
-// now bounded; the minimum found is still at or below the best of the 4096-direction scan.
+// A 6x8 Radiance cross whose irradiance has a long, nearly flat valley, along which an unbounded
+// minimum search crawls at a step of ~1e-9 rad for seconds. The search's moves are bounded
+// (diagnostics.h); the minimum found is still at or below the best of the 4096-direction scan.
 TEST(Diagnostics, MinimumSearchIsBoundedAlongAFlatValley) {
     BakeOptions o;
     o.inputs = {std::string(SHPROBE_SOURCE_DIR) + "/testdata/fuzz-regressions/image/vcross_6x8_long_flat_valley.hdr"};

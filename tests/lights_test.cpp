@@ -122,7 +122,7 @@ TEST(Lights, SmallConesAndSpheresTendToDeltaLights) {
     for (double angle : {1e-2, 1e-4, 1e-6}) {
         const SHCoefficients cone = project_light(
             parse_one(R"({"type": "cone", "direction": [0, -1, 0], "intensity": 2, "angle": )" + std::to_string(angle) + "}"), {0, 0, 0}, 6);
-        // The cap's deviation from the delta is second order in its angle (measured 12·α²·L00 at order 6).
+        // The cap's deviation from the delta is second order in its angle (about 12·α²·L00 at order 6).
         EXPECT_LT(max_abs_difference(cone, dir), 20 * angle * angle * std::abs(dir.values[0][0]) + 1e-15) << angle;
     }
     const SHCoefficients point = project_light(parse_one(R"({"type": "point", "position": [0, 5, 0], "intensity": 50})"), {0, 0, 0}, 6);
@@ -303,9 +303,9 @@ TEST(LightsFile, CliFailsCleanlyOnABadLightsFile) {
     EXPECT_EQ(j.at("source").at("layout"), "none");
 }
 
-// Finite fields whose SH coefficients overflow a double: the bake used to succeed and write null
-// coefficients, a result that compare and --check then refused to read (found by fuzz_lights, whose
-// lights-only bake must read back).
+// Finite fields whose SH coefficients overflow a double are bad input: a bake that went on would write
+// null coefficients, a result that compare and --check refuse to read (and fuzz_lights requires its
+// lights-only bake to read back).
 TEST(LightsFile, CoefficientsThatOverflowAreBadInput) {
     test::TempDir dir;
     const std::string one = dir.file("one.json"), sum = dir.file("sum.json"), out = dir.file("out.json");

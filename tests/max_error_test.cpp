@@ -142,14 +142,14 @@ TEST(MaxError, AreaDownsampleBoundHoldsOnLatLongMaps) {
 
 TEST(MaxError, DataBoundIsNotAbsurdlyLooseOnASmoothSky) {
     // The data bound sees the texels' spread inside each coarse texel: on a smooth sky it is second
-    // order like the error itself, and the ratio stays put as k grows (measured 17 … 12 for x2 … x32,
+    // order like the error itself, and the ratio stays put as k grows (about 17 … 12 for x2 … x32,
     // against 300 … 19 for the a priori bound). 40 leaves room and still fails a first-order bound.
     for (int k = 2; k <= 32; k *= 2) {
         const Measured m = area_latlong(smooth_sky(), k);
         EXPECT_LE(m.data, 40 * m.actual) << "x" << k;
         std::cout << "smooth sky x" << k << ": data bound / actual " << m.data / m.actual << ", a priori / actual " << m.a_priori / m.actual << "\n";
     }
-    // A single bright texel is the case the a priori bound is made for: measured 4.0 times the actual
+    // A single bright texel is the case the a priori bound is made for: it is about 4 times the actual
     // error for a sun in the corner of an x8 coarse texel on the equator.
     const Measured sun = area_latlong(sky_with_sun(63, 31), 8);
     EXPECT_LE(sun.a_priori, 5 * sun.actual);

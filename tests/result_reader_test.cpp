@@ -333,8 +333,8 @@ namespace shprobe {
 namespace {
 
 // A file's strings reach the result (here a channel name that is the lone byte 0xC9, not UTF-8):
-// the result is still valid JSON, with U+FFFD for the bad byte, and reads back (found by the image
-// fuzzer: the writer threw "incomplete UTF-8 string" and the bake failed as an internal error).
+// the result is still valid JSON, with U+FFFD for the bad byte, and reads back (nlohmann's own dump
+// throws "incomplete UTF-8 string" on such a byte, which would fail the bake as an internal error).
 TEST(ResultWriter, BytesThatAreNotUtf8BecomeReplacementCharacters) {
     test::TempDir tmp;
     const std::string map = (tmp.path() / "odd_channel.exr").string();

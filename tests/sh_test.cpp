@@ -53,7 +53,7 @@ TEST(Basis, ExactLowOrderConstants) {
 
 // ∫ Y_i Y_j = δ_ij by a quadrature that is exact for the products (Gauss–Legendre in z, uniform in φ),
 // up to the largest order. Rounding in the recurrences grows slowly with l; 1e-12 leaves a margin of
-// about 100 over what is seen at order 32.
+// about 100 over that rounding at order 32.
 TEST(Basis, OrthonormalByQuadratureUpToMaxOrder) {
     constexpr double tolerance = 1e-12;
     const int order = max_order;

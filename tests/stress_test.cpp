@@ -38,8 +38,8 @@ constexpr double pi = std::numbers::pi;
 
 // Every coefficient within this fraction of |L00| of the extended-precision reference. The library
 // sums each row in four double lanes (W/4 products each, no compensation), the rows with Neumaier's
-// sum, then rotates each band to the output frame: a few ulps of the largest term per step. What is
-// seen is 1e-16 to 1e-15; 1e-12 is the bar the design sets for "exact".
+// sum, then rotates each band to the output frame: a few ulps of the largest term per step, 1e-16 to
+// 1e-15 in all; 1e-12 is the bar the design sets for "exact".
 constexpr double reference_tolerance = 1e-12;
 
 // Neumaier's compensated sum in long double (64-bit mantissa on x86-64).
@@ -273,9 +273,9 @@ TEST(StressLarge, ConstantMap16384x8192ThroughTheCli) {
     for (std::size_t ch = 0; ch < 3; ++ch) EXPECT_NEAR(c.values[0][ch], l00, tolerance * l00);
     for (std::size_t i = 1; i < c.values.size(); ++i)
         for (std::size_t ch = 0; ch < 3; ++ch) EXPECT_NEAR(c.values[i][ch], 0.0, tolerance * l00) << "index " << i;
-    // Holding the map would take 1.5 GiB. Issue 7's bound is 128 MiB: two bands of 8 MiB and OpenEXR's
-    // line buffers (a 16-row ZIP chunk of 16384 float texels, twice per decoder thread) took about
-    // 52 MiB in bench/memory.sh. The sanitizers' shadow memory and quarantine are not shprobe's.
+    // Holding the map would take 1.5 GiB. The bound is 128 MiB: two bands of 8 MiB and OpenEXR's line
+    // buffers (a 16-row ZIP chunk of 16384 float texels, twice per decoder thread) come to about 52 MiB
+    // (bench/memory.sh measures it). The sanitizers' shadow memory and quarantine are not shprobe's.
 #if defined(__SANITIZE_ADDRESS__)
     constexpr long bound_kib = 512L * 1024;
 #else
@@ -446,7 +446,7 @@ Image random_map(int w, int h, std::uint64_t seed) {
 // A yaw of k whole columns (360° k / W) is the same as shifting the map k columns to the right
 // (toward +X from +Z), at the maximum bake order, for a map of independent random texels (all bands
 // present). The two paths share no rounding: one rotates by SHRotation, the other moves the texels
-// under different column factors. 1e-12 of L00, as for every other "exact" result; seen: ~1e-15.
+// under different column factors. 1e-12 of L00, as for every other "exact" result; rounding leaves ~1e-15.
 TEST(StressOrder, YawByWholeColumnsIsShiftingTheMap) {
     const int w = 64, h = 32, order = max_bake_order;
     const Image im = random_map(w, h, 5);

@@ -26,11 +26,11 @@
 // (n · ∫_cell ω dω, or 0), and over reference_subdivision² sub-cells, each max(0, n · ∫_sub ω dω), when
 // the horizon crosses it. That integration is exact for the grid's piecewise-constant radiance but for
 // the sub-cells the horizon cuts, which under-count by at most (sub-cell width)·Ω_sub/8 each:
-// reference_integration_accuracy below (measured: 2.2e-5 absolute on the white furnace's π). The grid
-// itself smooths the source by one cell (2.8° at 128×64): second order in the cell size for a smooth
-// map (measured: 2.4e-4 relative on a band-limited l ≤ 2 map, falling 4× per halving of the cell), and
-// up to a cell's share of E near the horizon of a light smaller than a cell. Tests measure both
-// against closed forms (tests/reconstruct_test.cpp).
+// reference_integration_accuracy below (tests/reconstruct_test.cpp checks it on the white furnace's π).
+// The grid itself smooths the source by one cell (2.8° at 128×64): second order in the cell size for a
+// smooth map (falling 4× per halving of the cell; integration included, within 3e-4 relative on a
+// band-limited l ≤ 2 map, which tests/reconstruct_test.cpp checks against its closed form), and up to
+// a cell's share of E near the horizon of a light smaller than a cell.
 //
 // Reconstruction error. Relative error, per channel, r(n) = (E_sh(n) − E_ref(n)) / max(E_ref(n), f),
 // with the floor f = 1e-3 × the mean of E_ref over the directions (so that a direction the map barely
@@ -136,7 +136,7 @@ void check_map_path(const MapSpec& spec, const std::string& path, const std::str
 inline constexpr int reference_grid_width = 128;
 inline constexpr int reference_subdivision = 6;
 // |E_ref − E_grid| ≤ this × π · max |L_c| for every n, E_grid the exact irradiance of the grid's
-// piecewise-constant radiance (from the sub-cell bound above; measured far smaller).
+// piecewise-constant radiance (from the sub-cell bound above, which is far from tight).
 inline constexpr double reference_integration_accuracy = 1e-4;
 
 // The grid a bake of a source of this layout and size uses (width, height).

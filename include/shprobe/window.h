@@ -21,9 +21,8 @@
 //             reconstruction (per coefficient: (f_lm − g_lm)² + λ l²(l+1)² f_lm²): the closest function
 //             to g with a penalty on its roughness (its Laplacian). Sloan, "Deringing Spherical
 //             Harmonics" (SIGGRAPH Asia 2017 Technical Briefs) optimises a window of one parameter
-//             subject to the function staying non-negative; the paper's own text was not at hand when
-//             this was written, so the family and the search below are shprobe's definitions, stated
-//             here in full, not a transcription of the paper.
+//             subject to the function staying non-negative; the family and the search below are
+//             shprobe's own definitions, stated here in full, not a transcription of the paper.
 //
 // hann and lanczos follow Sloan, "Stupid Spherical Harmonics Tricks" (GDC 2008), whose window width w
 // counts bands the same way (w = the number of bands, N + 1, by default).
