@@ -45,6 +45,7 @@ option_sets=(
   ""
   "--threads 1"
   "--threads 3"
+  "--threads 5"
   "--order 4 --yaw 30 --up z --mirror-x"
   "--order 0 --no-truncation-estimate"
   "--max-error 0.05"
@@ -92,6 +93,27 @@ for input in "${inputs[@]}"; do
   case "$input" in
     *cross*|*strip*|*faces*) for o in "${cube_options[@]}"; do run_case "$input" "$o"; done ;;
   esac
+done
+# Batches: every single-file map of a format into one directory, several maps at once.
+for d in exr-half hdr; do
+  for jobs in "1 --threads 1" "2" "3 --threads 5"; do
+    maps=()
+    for f in "$work/$d"/*.*; do case "$f" in *angular*|*mirrorball*|*_mip*) ;; *) maps+=("$f") ;; esac; done
+    cases=$((cases + 1))
+    for build in old new; do
+      bin=$old; [ $build = new ] && bin=$new
+      rm -rf "$work/batch-$build" && mkdir -p "$work/batch-$build"
+      "$bin" bake "${maps[@]}" --output-dir "$work/batch-$build/out" --jobs $jobs --order 3 --lights testdata/lights_scene.json \
+        --export glsl >"$work/batch-$build/stdout" 2>"$work/batch-$build/stderr" && echo 0 >"$work/batch-$build/status" ||
+        echo $? >"$work/batch-$build/status"
+      sed -i -E 's/in [0-9]+\.[0-9]+ s$/in T s/' "$work/batch-$build/stderr"
+    done
+    if ! diff -r -q "$work/batch-old" "$work/batch-new" >/dev/null; then
+      differ=$((differ + 1))
+      echo "differs: batch of $d, --jobs $jobs"
+      diff -r "$work/batch-old" "$work/batch-new" | head -5 | sed 's/^/    /' || true
+    fi
+  done
 done
 echo "compare-builds: $cases cases, $differ differ"
 [ "$differ" -eq 0 ]

@@ -2,6 +2,7 @@
 
 #include <shprobe/error.h>
 
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -74,11 +75,11 @@ constexpr OptionName option_names[] = {
     {Option::render_format, "--format"},
 };
 
-
 [[noreturn]] void refuse(Option option, const std::string& what) { throw_usage(std::string(flag(option)) + ": " + what); }
 
-// A number as a whole, or nothing (std::strtod's grammar: "1e-3", "inf", "nan" and the like).
-std::optional<double> number(const std::string& text) {
+}  // namespace
+
+std::optional<double> number_from_text(const std::string& text) {
     if (text.empty()) return std::nullopt;
     char* end = nullptr;
     const double v = std::strtod(text.c_str(), &end);
@@ -86,7 +87,12 @@ std::optional<double> number(const std::string& text) {
     return v;
 }
 
-}  // namespace
+std::optional<int> int_from_text(const std::string& text) {
+    int v = 0;
+    const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
+    if (ec != std::errc() || end != text.data() + text.size() || text.empty()) return std::nullopt;
+    return v;
+}
 
 const char* flag(Option option) {
     for (const OptionName& n : option_names)
@@ -152,7 +158,7 @@ NonFiniteOptions parse_nonfinite(const std::string& s) {
     if (s == "zero") return {NonFinitePolicy::zero, 0};
     if (s.rfind("clamp=", 0) == 0) {
         const std::string v = s.substr(6);
-        const std::optional<double> value = number(v);
+        const std::optional<double> value = number_from_text(v);
         NonFiniteOptions o{NonFinitePolicy::clamp, value ? *value : std::numeric_limits<double>::quiet_NaN()};
         check_nonfinite(o, v);
         o.clamp_value = static_cast<double>(static_cast<float>(o.clamp_value));  // the value texels get
@@ -168,7 +174,7 @@ WindowOptions parse_window(const std::string& spec) {
     if (!kind) refuse(Option::window, "unknown window " + quote(name) + " (windows: none, hann, lanczos, gauss, sloan)");
     WindowOptions w{*kind, std::nullopt};
     if (eq != std::string::npos) {
-        const std::optional<double> value = number(spec.substr(eq + 1));
+        const std::optional<double> value = number_from_text(spec.substr(eq + 1));
         if (*kind == WindowKind::none || *kind == WindowKind::sloan)
             w.parameter = 0;  // refused by validate, naming the window
         else if (!value)
@@ -182,15 +188,15 @@ WindowOptions parse_window(const std::string& spec) {
 
 std::pair<double, double> parse_importance_weights(const std::string& text) {
     const std::size_t comma = text.find(',');
-    const std::optional<double> a = comma == std::string::npos ? std::nullopt : number(text.substr(0, comma));
-    const std::optional<double> b = comma == std::string::npos ? std::nullopt : number(text.substr(comma + 1));
+    const std::optional<double> a = comma == std::string::npos ? std::nullopt : number_from_text(text.substr(0, comma));
+    const std::optional<double> b = comma == std::string::npos ? std::nullopt : number_from_text(text.substr(comma + 1));
     if (!a || !b) refuse(Option::importance_weights, "expected C1,C2 (two numbers), got " + quote(text));
     check_importance_weights(*a, *b);
     return {*a, *b};
 }
 
 double parse_max_error(const std::string& text) {
-    const std::optional<double> e = number(text);
+    const std::optional<double> e = number_from_text(text);
     if (!e)
         refuse(Option::max_error, "expected a finite number > 0 (the irradiance error relative to the mean irradiance), got " + quote(text));
     check_max_error(*e);

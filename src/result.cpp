@@ -1,5 +1,6 @@
 #include <shprobe/result.h>
 
+#include <shprobe/reconstruct.h>
 #include <shprobe/version.h>
 
 #include <algorithm>

@@ -12,7 +12,7 @@
 #include <shprobe/max_error.h>
 #include <shprobe/options.h>
 #include <shprobe/projection.h>
-#include <shprobe/reconstruct.h>
+#include <shprobe/radiance_grid.h>
 #include <shprobe/sh.h>
 #include <shprobe/window.h>
 

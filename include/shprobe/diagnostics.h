@@ -1,5 +1,6 @@
 // shprobe — what the coefficients say about themselves: the lowest irradiance they reconstruct
-// (ringing), and how much of the irradiance an order-N truncation leaves out.
+// (ringing), how much of the irradiance an order-N truncation leaves out, and (measured against the
+// brute-force reference, reconstruct.h) how far the reconstruction is from the source.
 #pragma once
 
 #include <shprobe/sh.h>
@@ -39,5 +40,22 @@ struct TruncationEstimate {
 TruncationEstimate truncation_estimate(const SHCoefficients& radiance, int order);
 
 std::ostream& operator<<(std::ostream& os, const ChannelMinimum& m);
+
+// The measured error of the order-N irradiance against the brute-force reference (reconstruct.h,
+// measure_reconstruction_error), per channel.
+struct ChannelError {
+    double mean_abs = 0, rms = 0, max_abs = 0;
+    double worst = 0;      // the signed relative error where |r| is largest
+    Vec3 worst_direction;  // output frame
+};
+
+struct ReconstructionError {
+    int order = 2;
+    int directions = 0;
+    RGB floor{};  // f per channel
+    std::array<ChannelError, 3> per_channel{};
+    int grid_width = 0, grid_height = 0;
+};
+std::ostream& operator<<(std::ostream& os, const ReconstructionError& e);
 
 }  // namespace shprobe

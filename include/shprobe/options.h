@@ -112,6 +112,11 @@ void check_tolerance(double tolerance, Option option);  // --abs, --rel, --check
 // ---------------------------------------------------------------------------------------------
 // Parsers of the options whose values are text; each throws Error(usage) naming the option.
 
+// The whole text as a number (std::strtod's grammar: "1e-3", "inf", "nan"), or nothing.
+std::optional<double> number_from_text(const std::string& text);
+// The whole text as a decimal int, or nothing (also when it overflows).
+std::optional<int> int_from_text(const std::string& text);
+
 // error, zero or clamp=V.
 NonFiniteOptions parse_nonfinite(const std::string& text);
 // NAME[=VALUE] (window.h).

@@ -40,6 +40,7 @@
 #pragma once
 
 #include <shprobe/cube.h>
+#include <shprobe/diagnostics.h>
 #include <shprobe/disc.h>
 #include <shprobe/latlong.h>
 #include <shprobe/layout.h>
@@ -187,21 +188,6 @@ private:
     // ∫ω dω = ((cos φ0 − cos φ1) R, (φ1 − φ0) S, (sin φ1 − sin φ0) R), R = ∫cos²λ dλ, S = ∫sinλ cosλ dλ.
     std::vector<double> sub_cx_, sub_cz_, sub_dphi_, sub_r_, sub_s_;
 };
-
-struct ChannelError {
-    double mean_abs = 0, rms = 0, max_abs = 0;
-    double worst = 0;      // the signed relative error where |r| is largest
-    Vec3 worst_direction;  // output frame
-};
-
-struct ReconstructionError {
-    int order = 2;
-    int directions = 0;
-    RGB floor{};  // f per channel
-    std::array<ChannelError, 3> per_channel{};
-    int grid_width = 0, grid_height = 0;
-};
-std::ostream& operator<<(std::ostream& os, const ReconstructionError& e);
 
 // The relative error of `irradiance` (output frame, `frame` the bake's frame matrix) against `reference`
 // on fibonacci_directions(measurement_direction_count). Deterministic for any `threads`.

@@ -7,7 +7,6 @@
 #include <shprobe/reconstruct.h>
 
 #include <cctype>
-#include <charconv>
 #include <cstdlib>
 
 namespace shprobe::cli {
@@ -22,22 +21,7 @@ std::string without_option_name(const std::string& message) {
     return colon == std::string::npos ? message : message.substr(colon + 2);
 }
 
-std::optional<int> as_int(const std::string& text) {
-    int v = 0;
-    const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), v);
-    if (ec != std::errc() || end != text.data() + text.size() || text.empty()) return std::nullopt;
-    return v;
-}
-
-std::optional<double> as_double(const std::string& text) {
-    if (text.empty()) return std::nullopt;
-    char* end = nullptr;
-    const double v = std::strtod(text.c_str(), &end);
-    if (!end || *end != '\0') return std::nullopt;
-    return v;
-}
-
-template <typename T, typename Convert, typename Check>
+template <typename Convert, typename Check>
 CLI::Validator converted_rule(Convert convert, Check check) {
     return CLI::Validator(
         [convert, check](std::string& text) -> std::string {
@@ -55,13 +39,13 @@ CLI::Validator converted_rule(Convert convert, Check check) {
 
 }  // namespace
 
-CLI::Validator rule(void (*check)(int)) { return converted_rule<int>(as_int, check); }
-CLI::Validator rule(void (*check)(double)) { return converted_rule<double>(as_double, check); }
+CLI::Validator rule(void (*check)(int)) { return converted_rule(int_from_text, check); }
+CLI::Validator rule(void (*check)(double)) { return converted_rule(number_from_text, check); }
 CLI::Validator rule_for(Option option, void (*check)(int, Option)) {
-    return converted_rule<int>(as_int, [check, option](int v) { check(v, option); });
+    return converted_rule(int_from_text, [check, option](int v) { check(v, option); });
 }
 CLI::Validator rule_for(Option option, void (*check)(double, Option)) {
-    return converted_rule<double>(as_double, [check, option](double v) { check(v, option); });
+    return converted_rule(number_from_text, [check, option](double v) { check(v, option); });
 }
 
 namespace {
