@@ -106,7 +106,9 @@ for d in exr-half hdr; do
       "$bin" bake "${maps[@]}" --output-dir "$work/batch-$build/out" --jobs $jobs --order 3 --lights testdata/lights_scene.json \
         --export glsl >"$work/batch-$build/stdout" 2>"$work/batch-$build/stderr" && echo 0 >"$work/batch-$build/status" ||
         echo $? >"$work/batch-$build/status"
-      sed -i -E 's/in [0-9]+\.[0-9]+ s$/in T s/' "$work/batch-$build/stderr"
+      # Maps baked at once report in the order they finish: the lines are compared as a set.
+      sed -E 's/in [0-9]+\.[0-9]+ s$/in T s/' "$work/batch-$build/stderr" | sort >"$work/batch-$build/stderr.sorted"
+      mv "$work/batch-$build/stderr.sorted" "$work/batch-$build/stderr"
     done
     if ! diff -r -q "$work/batch-old" "$work/batch-new" >/dev/null; then
       differ=$((differ + 1))
