@@ -98,6 +98,7 @@ set(SHPROBE_SRCS
   src/error.cpp
   src/options.cpp
   src/parallel.h
+  src/texel_sums.h
   src/parallel.cpp
   src/row_pool.h
   src/band_projector.h

@@ -15,10 +15,8 @@
 #include "parallel.h"
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <cstdio>
-#include <cstring>
 #include <limits>
 #include <memory>
 #include <stop_token>
@@ -332,31 +330,13 @@ MapProjection project_plan(const BakeContext& ctx, MapFiles& files, const Layout
     return out;
 }
 
-// The content hash, computed beside the decoding: given up as soon as a stop is requested (the bake
-// failed), so that a failure early in a huge or sparse file is reported at once, not after hashing it
-// to the end.
-std::string sha256_file_unless(const std::string& path, const std::stop_token& stop) {
-    std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
-    if (!f) throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
-    Sha256 h;
-    std::vector<unsigned char> buf(1 << 20);
-    while (!stop.stop_requested()) {
-        const std::size_t n = std::fread(buf.data(), 1, buf.size(), f.get());
-        if (n > 0) h.update(buf.data(), n);
-        if (n < buf.size()) {
-            if (std::ferror(f.get())) throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
-            return Sha256::hex(h.finish());
-        }
-    }
-    return "";
-}
-
-// Runs `work` while the files' contents are hashed beside it; returns the hashes, in the order of
-// `paths`.
+// Runs `work` while the files' contents are hashed beside it (the hashing gives up when the work
+// fails, so that a failure early in a huge or sparse file is reported at once); returns the hashes,
+// in the order of `paths`.
 std::vector<std::string> hashed_beside(const std::vector<std::string>& paths, const std::function<void()>& work) {
     std::vector<std::string> hashes;
     detail::run_beside(work, [&](const std::stop_token& stop) {
-        for (const std::string& p : paths) hashes.push_back(sha256_file_unless(p, stop));
+        for (const std::string& p : paths) hashes.push_back(sha256_file(p, stop));
     });
     return hashes;
 }

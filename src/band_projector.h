@@ -11,6 +11,7 @@
 #include <shprobe/sh.h>
 
 #include "row_pool.h"
+#include "texel_sums.h"
 
 #include <algorithm>
 #include <cstddef>

@@ -2,7 +2,7 @@
 
 #include <shprobe/error.h>
 
-#include "row_pool.h"
+#include "texel_sums.h"
 #include "testing.h"
 
 #include <algorithm>

@@ -3,7 +3,7 @@
 #include <shprobe/error.h>
 
 #include "band_projector.h"
-#include "row_pool.h"
+#include "texel_sums.h"
 
 #include <algorithm>
 #include <cmath>

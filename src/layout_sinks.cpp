@@ -1,6 +1,7 @@
 #include "layout_sinks.h"
 
 #include "row_pool.h"
+#include "texel_sums.h"
 
 #include <shprobe/cube.h>
 #include <shprobe/disc.h>

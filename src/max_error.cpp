@@ -1,10 +1,11 @@
 #include <shprobe/max_error.h>
 
 #include <shprobe/cube.h>
+#include <shprobe/error.h>
 #include <shprobe/latlong.h>
 #include <shprobe/options.h>
 
-#include "row_pool.h"
+#include "texel_sums.h"
 
 #include <algorithm>
 #include <cmath>

@@ -5,7 +5,7 @@
 #include <shprobe/latlong.h>
 
 #include "parallel.h"
-#include "row_pool.h"
+#include "texel_sums.h"
 
 #include <algorithm>
 #include <cmath>

@@ -183,20 +183,22 @@ std::string Sha256::hex(const std::array<std::uint8_t, 32>& digest) {
     return s;
 }
 
-std::string sha256_file(const std::string& path) {
+std::string sha256_file(const std::string& path, const std::stop_token& stop) {
     std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
     if (!f) throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
     Sha256 h;
     std::vector<unsigned char> buf(1 << 20);
-    for (;;) {
+    while (!stop.stop_requested()) {
         const std::size_t n = std::fread(buf.data(), 1, buf.size(), f.get());
         if (n > 0) h.update(buf.data(), n);
         if (n < buf.size()) {
             if (std::ferror(f.get())) throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
-            break;
+            return Sha256::hex(h.finish());
         }
     }
-    return Sha256::hex(h.finish());
+    return "";
 }
+
+std::string sha256_file(const std::string& path) { return sha256_file(path, std::stop_token{}); }
 
 }  // namespace shprobe

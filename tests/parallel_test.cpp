@@ -8,6 +8,7 @@
 #include "parallel.h"
 #include "band_projector.h"
 #include "row_pool.h"
+#include "texel_sums.h"
 
 #include <gtest/gtest.h>
 

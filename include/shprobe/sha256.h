@@ -5,6 +5,7 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+#include <stop_token>
 #include <string>
 
 namespace shprobe {
@@ -27,5 +28,8 @@ private:
 
 // The lowercase hex SHA-256 of a file's bytes. Throws Error(bad_input) naming the file on failure.
 std::string sha256_file(const std::string& path);
+// The same, given up as soon as a stop is requested (between 1 MiB reads): then "". For a hash taken
+// beside other work, so that a failure of that work early in a huge file is not kept waiting.
+std::string sha256_file(const std::string& path, const std::stop_token& stop);
 
 }  // namespace shprobe
