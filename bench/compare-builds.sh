@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The speed of two builds side by side, in one run: bench/run.sh's projection part (bench_projection)
-# and its bake-against-decode part (bench_bake), each run ROUNDS times, the two builds alternating,
-# so that both see the same machine. Prints a markdown table per part: the median of each figure per
+# and its bake-against-decode part (bench_bake), each run ROUNDS times, the two builds alternating
+# benchmark by benchmark, so that both see the same machine. Prints a markdown table per part: the median of each figure per
 # build and new / old.
 #     bench/compare-builds.sh OLD_BUILD_DIR NEW_BUILD_DIR [ROUNDS]     (default 3 rounds)
 # The build directories hold bench/bench_projection and bench/bench_bake (Release). Needs python3.
@@ -15,12 +15,23 @@ work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 "$new/bench/bench_bake" --dir "$maps" --generate --large
 
+# Each benchmark of bench_projection is run by the two builds back to back (which goes first
+# alternates from round to round), so that a drift of the machine's speed lands on both alike.
 filter='^(RowKernel|Projector|ProjectorHot|CubeProjector)/'
+mapfile -t names < <("$new/bench/bench_projection" --benchmark_filter="$filter" --benchmark_list_tests 2>/dev/null | grep -v '^$')
 for ((r = 0; r < rounds; r++)); do
-  for build in old new; do
+  order=(old new); [ $((r % 2)) = 1 ] && order=(new old)
+  for name in "${names[@]}"; do
+    for build in "${order[@]}"; do
+      dir=$old; [ $build = new ] && dir=$new
+      "$dir/bench/bench_projection" --benchmark_filter="^${name}\$" --benchmark_min_time=0.5 \
+        --benchmark_out="$work/one.json" --benchmark_out_format=json >/dev/null 2>&1
+      python3 -c 'import json,sys; b=json.load(open(sys.argv[1]))["benchmarks"]; print(json.dumps(b[0]))' "$work/one.json" \
+        >>"$work/projection-$build-$r.jsonl"
+    done
+  done
+  for build in "${order[@]}"; do
     dir=$old; [ $build = new ] && dir=$new
-    "$dir/bench/bench_projection" --benchmark_filter="$filter" --benchmark_min_time=0.3 --benchmark_format=json \
-      >"$work/projection-$build-$r.json" 2>/dev/null
     "$dir/bench/bench_bake" --dir "$maps" --runs 3 --large --csv "$work/bake-$build-$r.csv" >/dev/null
   done
 done
@@ -38,9 +49,9 @@ def medians(kind, read):
         out[build] = {k: statistics.median(v) for k, v in values.items()}
     return out
 def projection(path):
-    for b in json.load(open(path + ".json"))["benchmarks"]:
-        if b.get("run_type", "iteration") == "iteration":
-            yield b["name"], b["real_time"] / {"ns": 1e6, "us": 1e3, "ms": 1.0, "s": 1e-3}[b["time_unit"]]
+    for line in open(path + ".jsonl"):
+        b = json.loads(line)
+        yield b["name"], b["real_time"] / {"ns": 1e6, "us": 1e3, "ms": 1.0, "s": 1e-3}[b["time_unit"]]
 def bake(path):
     for row in csv.DictReader(open(path + ".csv")):
         key = f'{row["map"]} {row["width"]}x{row["height"]}'
