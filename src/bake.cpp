@@ -10,16 +10,21 @@
 
 #include "band_observers.h"
 #include "band_stream.h"
+#include "image_reading.h"
 #include "layout_plan.h"
 #include "layout_sinks.h"
 #include "parallel.h"
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <stop_token>
+
+#include <sys/stat.h>
 
 namespace shprobe {
 
@@ -341,12 +346,35 @@ std::vector<std::string> hashed_beside(const std::vector<std::string>& paths, co
     return hashes;
 }
 
+// What tells cheaply that a file's content may have changed: its device, inode, size and time of
+// last modification.
+struct FileStamp {
+    std::uint64_t device = 0, inode = 0, size = 0;
+    std::int64_t modified_ns = 0;
+    bool operator==(const FileStamp&) const = default;
+};
+
+FileStamp stamp_of(const std::string& path) {
+    struct stat st {};
+    if (::stat(path.c_str(), &st) != 0) throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
+    return {static_cast<std::uint64_t>(st.st_dev), static_cast<std::uint64_t>(st.st_ino), static_cast<std::uint64_t>(st.st_size),
+            static_cast<std::int64_t>(st.st_mtim.tv_sec) * 1000000000 + st.st_mtim.tv_nsec};
+}
+
+// What was hashed must be what was baked: a file rewritten while the bake read it fails the bake.
+void check_unchanged(const std::string& path, const FileStamp& before) {
+    if (!(stamp_of(path) == before))
+        throw_bad_input("read: " + quote(path) +
+                        ": the file changed while it was baked (its size, modification time or inode differ); nothing was written");
+}
+
 // One image file: its layout from --layout, its OpenEXR envmap attribute or its aspect ratio.
 MapProjection project_image(const BakeContext& ctx) {
     const BakeOptions& o = ctx.options;
     const std::string& path = o.inputs[0];
     MapFiles files;
     files.sources.push_back(ImageSource::open(path, ctx.read));
+    const FileStamp stamp = stamp_of(path);
     const ImageInfo info = files.sources[0]->info();  // a copy: a second pass opens the file again
     MapProjection out;
     const std::vector<std::string> hashes = hashed_beside({path}, [&] {
@@ -371,6 +399,7 @@ MapProjection project_image(const BakeContext& ctx) {
             ctx.note("layout: OpenEXR envmap attribute is latlong: using Imf::LatLongMap's mapping (+X left of +Z)");
         out = project_plan(ctx, files, plan, [&](MapFiles& f) { f.sources[0] = ImageSource::open(path, ctx.read); });
     });
+    check_unchanged(path, stamp);
     const FileColour& fc = files.colours[0];
     out.source.files.push_back({path, hashes[0], info, "", fc.input, fc.conversion ? fc.conversion->description() : ""});
     return out;
@@ -399,6 +428,12 @@ MapProjection project_face_files(const BakeContext& ctx) {
         reason = "{face} placeholder";
         ctx.note("layout: faces from " + quote(o.inputs[0]) + ", spelled " + ff.spelling);
     }
+    // Each face a regular file before its hash starts (a FIFO would hold the hashing thread in open()).
+    std::vector<FileStamp> stamps;
+    for (const std::string& p : paths) {
+        reading::check_regular_readable_file(p);
+        stamps.push_back(stamp_of(p));
+    }
     MapFiles files;
     MapProjection out;
     const std::vector<std::string> hashes = hashed_beside({paths.begin(), paths.end()}, [&] {
@@ -409,6 +444,7 @@ MapProjection project_face_files(const BakeContext& ctx) {
         const LayoutPlan plan = detail::plan_faces(infos, reason, o.face_transforms);
         out = project_plan(ctx, files, plan, [&](MapFiles& f) { open_faces(ctx, paths, f); });
     });
+    for (std::size_t i = 0; i < paths.size(); ++i) check_unchanged(paths[i], stamps[i]);
     out.source.face_spelling = spelling;
     for (int f = 0; f < 6; ++f) {
         const std::size_t i = static_cast<std::size_t>(f);
@@ -470,7 +506,7 @@ BakeResult bake(const BakeOptions& options) {
 
     // The lights file is read first: a bad one fails before any image is decoded.
     std::optional<LightScene> scene;
-    if (options.lights) scene = read_lights(*options.lights);
+    if (options.lights) scene = read_lights(*options.lights, options.cancelled);
 
     MapProjection map;
     if (options.inputs.empty()) {

@@ -62,35 +62,20 @@ std::string lower(std::string s) {
     return s;
 }
 
-// Every file a job writes, with the option that names it, in the order they are written.
+// Every file a job writes, with the option that names it, in the order they are written (a faces map
+// is its six files).
 std::vector<std::pair<Option, std::string>> written_files(const BakeJob& job) {
     std::vector<std::pair<Option, std::string>> written;
     if (!job.output.empty() && job.output != "-") written.emplace_back(Option::output, job.output);
     for (const ExportRequest& e : job.exports) written.emplace_back(Option::export_format, e.path);
     if (job.preview) written.emplace_back(Option::preview, job.preview->path);
-    if (job.check && job.check->update) written.emplace_back(Option::check, job.check->path);
-    if (!job.maps.irradiance.empty()) written.emplace_back(Option::irradiance_map, job.maps.irradiance);
-    if (!job.maps.reference.empty()) written.emplace_back(Option::reference, job.maps.reference);
-    if (!job.maps.error.empty()) written.emplace_back(Option::error_map, job.maps.error);
+    if (job.check && job.check->update) written.emplace_back(Option::update_golden, job.check->path);
+    for (const auto& [option, path] : {std::pair<Option, const std::string*>{Option::irradiance_map, &job.maps.irradiance},
+                                       {Option::reference, &job.maps.reference},
+                                       {Option::error_map, &job.maps.error}})
+        if (!path->empty())
+            for (const std::string& file : map_file_paths(job.maps.spec, *path)) written.emplace_back(option, file);
     return written;
-}
-
-// No output of a job is another of its outputs or one of its inputs.
-void check_job_outputs(const BakeJob& job) {
-    std::error_code ec;
-    std::vector<std::string> read = job.options.inputs;
-    if (job.options.lights) read.push_back(*job.options.lights);
-    const auto written = written_files(job);
-    for (const auto& [option, path] : written)
-        if (option == Option::irradiance_map || option == Option::reference || option == Option::error_map) check_map_path(job.maps.spec, path, flag(option));
-    std::set<std::string> seen;
-    for (const auto& [option, path] : written)
-        if (!seen.insert(path).second) throw_usage(std::string(flag(option)) + ": " + quote(path) + " is also written by another output");
-    for (const auto& [option, path] : written)
-        for (std::size_t i = 0; i < read.size(); ++i)
-            if (fs::equivalent(read[i], path, ec))
-                throw_usage(std::string(flag(option)) + ": " + quote(path) +
-                            (i < job.options.inputs.size() ? " is the input map" : " is the lights file") + "; refusing to overwrite it");
 }
 
 // The effective options of a job's bake: its thread share, and what its outputs need.
@@ -134,29 +119,30 @@ std::string why_stale(const BakeJob& job, const BakeOptions& options, const std:
 }
 
 // The files of the requested maps (the reference and error maps need result.radiance_grid).
-void add_map_files(const MapRequests& maps, const BakeResult& result, int threads, std::vector<std::pair<std::string, std::string>>& files) {
+void add_map_files(const MapRequests& maps, const BakeResult& result, int threads, const std::function<bool()>& cancelled,
+                   std::vector<std::pair<std::string, std::string>>& files) {
     auto append = [&](const EnvironmentMap& map, const std::string& path, Option option) {
         for (auto& f : encode_map_files(map, path, flag(option))) files.push_back(std::move(f));
     };
     if (!maps.irradiance.empty())
-        append(irradiance_map(result.irradiance, result.frame_matrix, maps.spec, threads), maps.irradiance, Option::irradiance_map);
+        append(irradiance_map(result.irradiance, result.frame_matrix, maps.spec, threads, cancelled), maps.irradiance, Option::irradiance_map);
     if (!maps.needs_reference()) return;
     if (!result.radiance_grid || !result.reconstruction_error) throw Error(ExitCode::internal, "bake: the reference was asked for but not collected");
     const ReferenceIrradiance reference(*result.radiance_grid);
-    const std::vector<std::vector<RGB>> samples = reference_samples(reference, maps.spec, threads);
+    const std::vector<std::vector<RGB>> samples = reference_samples(reference, maps.spec, threads, cancelled);
     if (!maps.reference.empty()) append(to_map(maps.spec, samples), maps.reference, Option::reference);
     if (!maps.error.empty())
         append(error_map(result.irradiance, result.frame_matrix, maps.spec, samples, result.reconstruction_error->floor), maps.error, Option::error_map);
 }
 
 // The picture of a bake. The reference spheres only without lights: the reference integrates the map alone.
-std::string preview_png(const BakeResult& result, const PreviewRequest& request, int threads) {
+std::string preview_png(const BakeResult& result, const PreviewRequest& request, int threads, const std::function<bool()>& cancelled) {
     const ColourConfig config = ColourConfig::load(result.options.colour.config_path,
                                                    result.options.colour.config_origin.empty() ? flag(Option::ocio_config) : result.options.colour.config_origin);
     const RadianceGrid* grid = result.radiance_grid ? &*result.radiance_grid : nullptr;
     return preview_png(
         PreviewSource{result.irradiance, result.frame_matrix, grid, grid && !result.lights, &config, result.colour.working, request.display, request.view},
-        request.exposure_ev, threads);
+        request.exposure_ev, threads, cancelled);
 }
 
 // What a user should hear about a finished bake: ringing, and replaced texels.
@@ -181,26 +167,50 @@ void warn_after_bake(const BakeJob& job, const BakeResult& result, const std::fu
                 " " + to_string(result.options.nonfinite) + ")");
 }
 
-// --check with update: rewrites the golden, saying how it changed.
-std::string update_golden(const GoldenCheck& check, const ResultDocument& actual, const std::string& text) {
+// --update-golden: how the new result differs from the golden it replaces.
+std::string golden_change(const GoldenCheck& check, const ResultDocument& actual) {
     std::error_code ec;
-    std::string how = "created";
-    if (fs::exists(check.path, ec)) {
-        try {
-            const Comparison c = compare(read_result(check.path), actual, check.comparison);
-            how = c.match ? "matched; rewritten"
-                          : "updated: " + std::to_string(c.failed_values) + " of " + std::to_string(c.compared_values) + " values and " +
-                                std::to_string(c.metadata.size()) + " metadata fields changed";
-        } catch (const Error&) {
-            how = "replaced (the old file was not a readable result)";
-        }
+    if (!fs::exists(check.path, ec)) return "created";
+    try {
+        const Comparison c = compare(read_result(check.path), actual, check.comparison);
+        return c.match ? "matched; rewritten"
+                       : "updated: " + std::to_string(c.failed_values) + " of " + std::to_string(c.compared_values) + " values and " +
+                             std::to_string(c.metadata.size()) + " metadata fields changed";
+    } catch (const Error&) {
+        return "replaced (the old file was not a readable result)";
     }
-    write_file_atomically(check.path, text);
-    return how;
 }
 
 // Bakes one map and commits its outputs. Throws Error.
-void bake_map(const BakeJob& job, std::size_t index, int threads, const BatchOptions& batch, MapReport& report) {
+// Make / Ninja depfile escaping: a space and '#' take a backslash, '$' doubles.
+std::string depfile_escape(const std::string& path) {
+    std::string out;
+    for (char c : path) {
+        if (c == '\n' || c == '\r')
+            throw_usage(std::string(flag(Option::depfile)) + ": the path " + quote(path) + " holds a line break, which a depfile cannot name");
+        if (c == ' ' || c == '#' || c == '\\') out += '\\';
+        if (c == '$') out += '$';
+        out += c;
+    }
+    return out;
+}
+
+// A depfile's rule for one result: it depends on every file its bake reads.
+std::string depfile_rule(const std::string& output, const std::vector<std::string>& inputs) {
+    std::string text = depfile_escape(output) + ":";
+    for (const std::string& f : inputs) text += " \\\n  " + depfile_escape(f);
+    return text + "\n";
+}
+
+std::string depfile_text(const std::vector<BakeJob>& jobs, const std::vector<MapReport>& reports) {
+    std::string text;
+    for (std::size_t i = 0; i < jobs.size(); ++i) text += depfile_rule(jobs[i].output, reports[i].inputs);
+    return text;
+}
+
+// A map's bake and the one write of everything it outputs; `depfile`, when not empty, is written with
+// them (a batch of one map).
+void bake_map(const BakeJob& job, std::size_t index, int threads, const BatchOptions& batch, const std::string& depfile, MapReport& report) {
     const auto start = std::chrono::steady_clock::now();
     BakeOptions options = bake_options(job, threads);
     options.cancelled = batch.cancelled;
@@ -227,22 +237,24 @@ void bake_map(const BakeJob& job, std::size_t index, int threads, const BatchOpt
     if (!job.output.empty()) files.emplace_back(job.output, text);
     for (const ExportRequest& e : job.exports)
         files.emplace_back(e.path, export_text(e.format, result.radiance, {fs::path(job.output).filename().string(), result.colour.working}));
-    add_map_files(job.maps, result, threads, files);
-    if (job.preview) files.emplace_back(job.preview->path, preview_png(result, *job.preview, threads));
-    // The result and everything beside it as one write: any that cannot be written leaves all as they were.
-    write_files_atomically(files);
-    if (job.check) {
-        const ResultDocument actual = parse_result(text, "bake of " + job.label);
-        if (job.check->update) {
-            report.golden_update = update_golden(*job.check, actual, text);
-        } else {
-            report.comparison = compare(*golden, actual, job.check->comparison);
-            if (!report.comparison->match)
-                throw Error(ExitCode::comparison_failed, "check: " + quote(job.label) + ": the result differs from " + quote(job.check->path) + " (" +
-                                                             std::to_string(report.comparison->failed_values) + " of " +
-                                                             std::to_string(report.comparison->compared_values) +
-                                                             " values outside the tolerance); " + flag(Option::update_golden) + " rewrites it");
-        }
+    add_map_files(job.maps, result, threads, options.cancelled, files);
+    if (job.preview) files.emplace_back(job.preview->path, preview_png(result, *job.preview, threads, options.cancelled));
+    std::optional<ResultDocument> actual;
+    if (job.check) actual = parse_result(text, "bake of " + job.label);
+    if (job.check && job.check->update) {
+        report.golden_update = golden_change(*job.check, *actual);
+        files.emplace_back(job.check->path, text);
+    }
+    if (!depfile.empty()) files.emplace_back(depfile, depfile_rule(job.output, report.inputs));
+    // The result and everything beside it as one write (output.h): all of them, or none.
+    write_files_atomically(files, options.cancelled);
+    if (job.check && !job.check->update) {
+        report.comparison = compare(*golden, *actual, job.check->comparison);
+        if (!report.comparison->match)
+            throw Error(ExitCode::comparison_failed, "check: " + quote(job.label) + ": the result differs from " + quote(job.check->path) + " (" +
+                                                         std::to_string(report.comparison->failed_values) + " of " +
+                                                         std::to_string(report.comparison->compared_values) + " values outside the tolerance); " +
+                                                         flag(Option::update_golden) + " " + quote(job.check->path) + " rewrites it");
     }
     report.outcome = MapOutcome::baked;
     report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -253,35 +265,18 @@ void bake_map(const BakeJob& job, std::size_t index, int threads, const BatchOpt
     warn_after_bake(job, result, options.warning);
 }
 
-// Make / Ninja depfile escaping: a space and '#' take a backslash, '$' doubles.
-std::string depfile_escape(const std::string& path) {
-    std::string out;
-    for (char c : path) {
-        if (c == '\n' || c == '\r')
-            throw_usage(std::string(flag(Option::depfile)) + ": the path " + quote(path) + " holds a line break, which a depfile cannot name");
-        if (c == ' ' || c == '#' || c == '\\') out += '\\';
-        if (c == '$') out += '$';
-        out += c;
-    }
-    return out;
-}
-
-void write_depfile(const std::string& path, const std::vector<BakeJob>& jobs, const std::vector<MapReport>& reports) {
-    std::string text;
-    for (std::size_t i = 0; i < jobs.size(); ++i) {
-        text += depfile_escape(jobs[i].output) + ":";
-        for (const std::string& f : reports[i].inputs) text += " \\\n  " + depfile_escape(f);
-        text += "\n";
-    }
-    write_file_atomically(path, text);
-}
-
 }  // namespace
 
-void check_batch(const std::vector<BakeJob>& jobs) {
-    for (const BakeJob& job : jobs) validate(bake_options(job, job.options.threads));
-    // Two outputs must never land on one path: names that differ only in case collide too, so a
-    // batch behaves the same on a case-insensitive file system.
+void check_batch(const std::vector<BakeJob>& jobs, const BatchOptions& options) {
+    for (const BakeJob& job : jobs) {
+        validate(bake_options(job, job.options.threads));
+        for (const auto& [option, path] : {std::pair<Option, const std::string*>{Option::irradiance_map, &job.maps.irradiance},
+                                           {Option::reference, &job.maps.reference},
+                                           {Option::error_map, &job.maps.error}})
+            if (!path->empty()) check_map_path(job.maps.spec, *path, flag(option));
+    }
+    // Names that differ only in case collide too, so a batch behaves the same on a case-insensitive
+    // file system.
     std::map<std::string, std::size_t> names;
     for (std::size_t i = 0; i < jobs.size(); ++i)
         for (const auto& [option, path] : written_files(jobs[i])) {
@@ -292,11 +287,29 @@ void check_batch(const std::vector<BakeJob>& jobs) {
             throw_usage(dir + ": " + quote(jobs[it->second].label) + " and " + quote(jobs[i].label) + " would both write " + quote(path) +
                         "; rename one, or give each an \"output\" in a " + flag(Option::manifest));
         }
-    for (const BakeJob& job : jobs) check_job_outputs(job);
+    // The plan: every file the run reads and writes, by what it is.
+    OutputPlan plan;
+    for (const std::string& m : options.reads) plan.read(m, "the manifest");
+    for (const BakeJob& job : jobs) {
+        const std::vector<std::string> inputs = input_files(job.options);
+        const std::size_t maps = inputs.size() - (job.options.lights ? 1 : 0);
+        for (std::size_t i = 0; i < inputs.size(); ++i)
+            plan.read(inputs[i], i >= maps ? "the lights file" : maps == 6 ? "a face file" : "the input map");
+        if (job.check && !job.check->update) plan.read(job.check->path, std::string("the golden of ") + flag(Option::check));
+        for (const auto& [option, path] : written_files(job)) plan.write(path, option);
+    }
+    if (!options.depfile.empty()) plan.write(options.depfile, Option::depfile, false);
+    if (!options.output_dir.empty()) plan.within(options.output_dir);
+    plan.check();
+    // The depfile can name every file, and can be written: found now, not after the maps are written.
+    if (!options.depfile.empty()) {
+        for (const BakeJob& job : jobs) depfile_rule(job.output, input_files(job.options));
+        check_writable(options.depfile);
+    }
 }
 
 BatchReport run_batch(const std::vector<BakeJob>& jobs, const BatchOptions& options) {
-    check_batch(jobs);
+    check_batch(jobs, options);
     check_threads(options.threads);
     check_threads(options.jobs, Option::jobs);
     if (!options.output_dir.empty()) {
@@ -331,7 +344,7 @@ BatchReport run_batch(const std::vector<BakeJob>& jobs, const BatchOptions& opti
             MapReport& report = out.maps[index];
             if (stop.load() || cancelled()) return;
             try {
-                bake_map(jobs[index], index, threads_per_map, options, report);
+                bake_map(jobs[index], index, threads_per_map, options, jobs.size() == 1 ? options.depfile : std::string(), report);
             } catch (const Error& e) {
                 report.outcome = e.code() == ExitCode::interrupted ? MapOutcome::not_run : MapOutcome::failed;
                 report.code = e.code();
@@ -357,7 +370,9 @@ BatchReport run_batch(const std::vector<BakeJob>& jobs, const BatchOptions& opti
         }
     out.cancelled = cancelled();
     out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (out.failed == 0 && !out.cancelled && !options.depfile.empty()) write_depfile(options.depfile, jobs, out.maps);
+    // A batch of one map wrote its depfile with its outputs.
+    if (out.failed == 0 && out.not_run == 0 && !options.depfile.empty() && jobs.size() > 1)
+        write_file_atomically(options.depfile, depfile_text(jobs, out.maps), options.cancelled);
     return out;
 }
 

@@ -293,10 +293,13 @@ namespace {
 
 // A named pipe is read (`--lights <(make_lights)` is a pipe too), but a plain open() of one blocks until
 // a writer comes, for ever if none does. So it is opened without blocking and given fifo_wait_ms for a
-// writer to bring data or hang up; then read to its end, at most one buffer past the bound.
+// writer to bring data or hang up; then read to its end, at most one buffer past the bound. Every wait
+// is a poll of poll_slice_ms, between which `cancelled` is asked.
 constexpr int fifo_wait_ms = 10000;
+constexpr int poll_slice_ms = 50;
 
-std::string read_fifo_text(const JsonSource& source, std::uintmax_t max_bytes, const std::string& kind, const std::string& limit) {
+std::string read_fifo_text(const JsonSource& source, std::uintmax_t max_bytes, const std::string& kind, const std::string& limit,
+                           const std::function<bool()>& cancelled) {
     const auto fail = [&](const std::string& what) { throw_bad_input(source.subject + ": " + quote(source.path) + ": " + what); };
     const int fd = ::open(source.path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
     if (fd < 0) fail(std::string("cannot open: ") + std::strerror(errno));
@@ -304,18 +307,27 @@ std::string read_fifo_text(const JsonSource& source, std::uintmax_t max_bytes, c
         int fd;
         ~Closer() { ::close(fd); }
     } closer{fd};
-    pollfd p{fd, POLLIN, 0};
-    int ready;
-    do {
-        ready = ::poll(&p, 1, fifo_wait_ms);
-    } while (ready < 0 && errno == EINTR);
-    if (ready == 0) fail("a FIFO that nothing wrote to for " + std::to_string(fifo_wait_ms / 1000) + " s");
-    ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) & ~O_NONBLOCK);
+    // Waits for data (or the writer's end), up to `limit_ms` (< 0: for ever); false when it did not come.
+    const auto wait = [&](int limit_ms) {
+        for (int waited = 0; limit_ms < 0 || waited < limit_ms; waited += poll_slice_ms) {
+            if (cancelled && cancelled()) throw Error(ExitCode::interrupted, source.subject + ": " + quote(source.path) + ": interrupted");
+            pollfd p{fd, POLLIN, 0};
+            const int ready = ::poll(&p, 1, poll_slice_ms);
+            if (ready > 0) return true;
+            if (ready < 0 && errno != EINTR) fail(std::string("cannot read: ") + std::strerror(errno));
+        }
+        return false;
+    };
+    if (!wait(fifo_wait_ms)) fail("a FIFO that nothing wrote to for " + std::to_string(fifo_wait_ms / 1000) + " s");
     std::string text;
     char buf[1 << 16];
     for (;;) {
         const ssize_t n = ::read(fd, buf, sizeof buf);
         if (n < 0 && errno == EINTR) continue;
+        if (n < 0 && errno == EAGAIN) {
+            wait(-1);
+            continue;
+        }
         if (n < 0) fail(std::string("cannot read: ") + std::strerror(errno));
         if (n == 0) break;
         text.append(buf, static_cast<std::size_t>(n));
@@ -326,7 +338,7 @@ std::string read_fifo_text(const JsonSource& source, std::uintmax_t max_bytes, c
 
 }  // namespace
 
-std::string read_json_text(const JsonSource& source, std::uintmax_t max_bytes) {
+std::string read_json_text(const JsonSource& source, std::uintmax_t max_bytes, const std::function<bool()>& cancelled) {
     const auto fail = [&](const std::string& what) { throw_bad_input(source.subject + ": " + quote(source.path) + ": " + what); };
     const std::string kind = "a " + source.subject + " file";
     const std::string limit = std::to_string(max_bytes) + " (" + std::to_string(max_bytes >> 20) + " MiB)";
@@ -337,7 +349,7 @@ std::string read_json_text(const JsonSource& source, std::uintmax_t max_bytes) {
         const std::uintmax_t size = std::filesystem::file_size(source.path, ec);
         if (!ec && size > max_bytes) fail(std::to_string(size) + " bytes; " + kind + " may hold at most " + limit);
     }
-    if (!ec && std::filesystem::is_fifo(status)) return read_fifo_text(source, max_bytes, kind, limit);
+    if (!ec && std::filesystem::is_fifo(status)) return read_fifo_text(source, max_bytes, kind, limit, cancelled);
     errno = 0;
     std::ifstream in(source.path, std::ios::binary);
     if (!in) fail(std::string("cannot open: ") + std::strerror(errno ? errno : ENOENT));

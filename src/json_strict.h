@@ -16,6 +16,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <set>
 #include <string>
@@ -86,8 +87,10 @@ private:
 };
 
 // Reads a JSON file's text for `source`: refuses a directory, a file (or FIFO) of more than `max_bytes`
-// and an unreadable file, each with `<subject>: "<path>": <why>` (Error(bad_input)).
-std::string read_json_text(const JsonSource& source, std::uintmax_t max_bytes);
+// and an unreadable file, each with `<subject>: "<path>": <why>` (Error(bad_input)). While it waits on a
+// FIFO for a writer or for data, `cancelled` (when given) is asked every 50 ms: true stops with
+// Error(interrupted).
+std::string read_json_text(const JsonSource& source, std::uintmax_t max_bytes, const std::function<bool()>& cancelled = nullptr);
 
 extern template std::string describe(const nlohmann::json&);
 extern template std::string describe(const nlohmann::ordered_json&);

@@ -209,10 +209,10 @@ LightScene parse_lights(const std::string& text, const std::string& path) {
     return scene;
 }
 
-LightScene read_lights(const std::string& path) {
+LightScene read_lights(const std::string& path, const std::function<bool()>& cancelled) {
     // The hash is of the bytes parsed, not of a second read: a pipe (`--lights <(make_lights)`, a named
     // FIFO) can be read only once.
-    const std::string text = detail::read_json_text({"lights", path}, max_lights_bytes);
+    const std::string text = detail::read_json_text({"lights", path}, max_lights_bytes, cancelled);
     LightScene scene = parse_lights(text, path);
     Sha256 hash;
     hash.update(text.data(), text.size());

@@ -106,15 +106,22 @@ void check_map_path(const MapSpec& spec, const std::string& path, const std::str
         throw_usage(flag + ": " + quote(path) + ": {face} names six files, which only the faces layout writes");
 }
 
+std::vector<std::string> map_file_paths(const MapSpec& spec, const std::string& path) {
+    if (spec.layout != Layout::faces) return {path};
+    std::vector<std::string> names;
+    for (const char* face : face_spellings) {
+        std::string name = path;
+        for (std::size_t at; (at = name.find("{face}")) != std::string::npos;) name.replace(at, 6, face);
+        names.push_back(name);
+    }
+    return names;
+}
+
 std::vector<std::pair<std::string, std::string>> encode_map_files(const EnvironmentMap& map, const std::string& path, const std::string& flag) {
     check_map_path(map.spec, path, flag);
+    const std::vector<std::string> names = map_file_paths(map.spec, path);
     std::vector<std::pair<std::string, std::string>> files;
-    for (std::size_t p = 0; p < map.planes.size(); ++p) {
-        std::string name = path;
-        if (map.spec.layout == Layout::faces)
-            for (std::size_t at; (at = name.find("{face}")) != std::string::npos;) name.replace(at, 6, face_spellings[p]);
-        files.emplace_back(name, encode_exr(map.planes[p], map.spec, name));
-    }
+    for (std::size_t p = 0; p < map.planes.size(); ++p) files.emplace_back(names[p], encode_exr(map.planes[p], map.spec, names[p]));
     return files;
 }
 

@@ -210,9 +210,22 @@ std::pair<double, double> map_position(const Vec3& d, int w, int h) {
     return {(phi / (2 * pi) + 0.5) * w, (0.5 - lat / pi) * h};
 }
 
-Panel source_panel(const RadianceGrid& grid, double k, int threads) {
+// How a panel's rows are run: on `threads` threads, asking `cancelled` (when given) before each.
+struct Work {
+    int threads = 1;
+    const std::function<bool()>* cancelled = nullptr;
+    template <typename Row>
+    void rows(int n, Row&& row) const {
+        detail::parallel_for(n, threads, [&](int y) {
+            if (cancelled && *cancelled && (*cancelled)()) throw Error(ExitCode::interrupted, "preview: interrupted");
+            row(y);
+        });
+    }
+};
+
+Panel source_panel(const RadianceGrid& grid, double k, const Work& work) {
     Panel p{map_width, map_height, std::vector<float>(static_cast<std::size_t>(map_width) * map_height * 3), {}, {}};
-    detail::parallel_for(map_height, threads, [&](int y) {
+    work.rows(map_height, [&](int y) {
         // The grid cell holding the pixel's centre: both grids share the lat-long cell convention.
         const int j = std::min(grid.height - 1, static_cast<int>((y + 0.5) * grid.height / map_height));
         for (int x = 0; x < map_width; ++x) {
@@ -226,12 +239,12 @@ Panel source_panel(const RadianceGrid& grid, double k, int threads) {
 
 // A sphere seen orthographically: `front` from canonical +Z (screen right = −X), else from −Z
 // (screen right = +X); screen up is +Y. `irradiance` gives E for a canonical normal.
-Panel sphere_panel(bool front, const std::function<RGB(const Vec3&)>& irradiance, double k, int threads) {
+Panel sphere_panel(bool front, const std::function<RGB(const Vec3&)>& irradiance, double k, const Work& work) {
     Panel p{sphere_size, sphere_size, std::vector<float>(static_cast<std::size_t>(sphere_size) * sphere_size * 3),
             std::vector<float>(static_cast<std::size_t>(sphere_size) * sphere_size), {}};
     const double R = preview_sphere_radius, c0 = preview_sphere_centre;
     constexpr int sub = 4;
-    detail::parallel_for(sphere_size, threads, [&](int y) {
+    work.rows(sphere_size, [&](int y) {
         for (int x = 0; x < sphere_size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * sphere_size + x;
             int inside = 0;
@@ -388,8 +401,8 @@ double mean_radiance(const SHCoefficients& irradiance) {
     return l > 0 && std::isfinite(l) ? l : 0;
 }
 
-void irradiance_rows(const SHCoefficients& irradiance, const Mat3& frame_matrix, int width, int height, int threads, float* out) {
-    detail::parallel_for(height, threads, [&](int y) {
+void irradiance_rows(const SHCoefficients& irradiance, const Mat3& frame_matrix, int width, int height, const Work& work, float* out) {
+    work.rows(height, [&](int y) {
         for (int x = 0; x < width; ++x)
             store(&out[(static_cast<std::size_t>(y) * width + x) * 3], evaluate(irradiance, frame_matrix * map_direction(x, y, width, height)), 1.0);
     });
@@ -405,7 +418,7 @@ double preview_scale(const SHCoefficients& irradiance, double exposure_ev) {
 
 std::vector<float> irradiance_latlong(const SHCoefficients& irradiance, const Mat3& frame_matrix, int width, int height) {
     std::vector<float> out(static_cast<std::size_t>(width) * height * 3);
-    irradiance_rows(irradiance, frame_matrix, width, height, 1, out.data());
+    irradiance_rows(irradiance, frame_matrix, width, height, Work{}, out.data());
     return out;
 }
 
@@ -421,13 +434,13 @@ PreviewImage render_preview(const PreviewInputs& in, const PreviewOptions& optio
     const DisplayTransform display = options.display ? options.display : DisplayTransform(srgb_display_transform);
     const double k = preview_scale(in.irradiance, options.exposure_ev);
     const Mat3& M = in.frame_matrix;
-    const int threads = detail::resolve_threads(options.threads);
+    const Work work{detail::resolve_threads(options.threads), &options.cancelled};
 
     Canvas canvas(preview_width, preview_height, preview_background);
 
     // The irradiance map (E/π), and its brightest pixel (first in row order among equals).
     Panel irr{map_width, map_height, std::vector<float>(static_cast<std::size_t>(map_width) * map_height * 3), {}, {}};
-    irradiance_rows(in.irradiance, M, map_width, map_height, threads, irr.rgb.data());
+    irradiance_rows(in.irradiance, M, map_width, map_height, work, irr.rgb.data());
     std::size_t brightest = 0;
     for (std::size_t i = 0; i < static_cast<std::size_t>(map_width) * map_height; ++i)
         if (luminance({irr.rgb[i * 3], irr.rgb[i * 3 + 1], irr.rgb[i * 3 + 2]}) >
@@ -439,7 +452,7 @@ PreviewImage render_preview(const PreviewInputs& in, const PreviewOptions& optio
 
     const PreviewRect src_rect = preview_panel_rect(PreviewPanel::source);
     if (in.source) {
-        Panel src = source_panel(*in.source, k, threads);
+        Panel src = source_panel(*in.source, k, work);
         apply_display(src, display);
         blit(canvas, src, src_rect);
     } else {
@@ -453,13 +466,13 @@ PreviewImage render_preview(const PreviewInputs& in, const PreviewOptions& optio
     const std::pair<PreviewPanel, bool> sh_spheres[] = {{PreviewPanel::sh_front, true}, {PreviewPanel::sh_back, false}};
     const std::pair<PreviewPanel, bool> ref_spheres[] = {{PreviewPanel::reference_front, true}, {PreviewPanel::reference_back, false}};
     for (const auto& [panel, front] : sh_spheres) {
-        Panel p = sphere_panel(front, sh, k, threads);
+        Panel p = sphere_panel(front, sh, k, work);
         apply_display(p, display);
         blit(canvas, p, preview_panel_rect(panel));
     }
     if (in.reference) {
         for (const auto& [panel, front] : ref_spheres) {
-            Panel p = sphere_panel(front, in.reference, k, threads);
+            Panel p = sphere_panel(front, in.reference, k, work);
             apply_display(p, display);
             blit(canvas, p, preview_panel_rect(panel));
         }
@@ -544,7 +557,7 @@ std::string encode_png(const PreviewImage& image) {
     return png;
 }
 
-std::string preview_png(const PreviewSource& source, double exposure_ev, int threads) {
+std::string preview_png(const PreviewSource& source, double exposure_ev, int threads, const std::function<bool()>& cancelled) {
     PreviewInputs inputs;
     inputs.irradiance = source.irradiance;
     inputs.frame_matrix = source.frame_matrix;
@@ -559,6 +572,7 @@ std::string preview_png(const PreviewSource& source, double exposure_ev, int thr
     PreviewOptions options;
     options.exposure_ev = exposure_ev;
     options.threads = threads;
+    options.cancelled = cancelled;
     const ColourConfig config = source.config ? *source.config : ColourConfig::builtin();
     const auto display = std::make_shared<const DisplayProcessor>(config, source.working_space, 0.0, source.display, source.view);
     options.display = [display](float* rgb, std::size_t n) { display->apply(rgb, n); };

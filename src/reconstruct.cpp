@@ -97,7 +97,7 @@ bool MapGeometry::direction(int plane, int x, int y, Vec3& out) const {
     }
 }
 
-std::vector<std::vector<RGB>> sample_map(const MapSpec& spec, const DirectionFunction& f, int threads) {
+std::vector<std::vector<RGB>> sample_map(const MapSpec& spec, const DirectionFunction& f, int threads, const std::function<bool()>& cancelled) {
     const MapGeometry g(spec);
     std::vector<std::vector<RGB>> out(static_cast<std::size_t>(g.plane_count()));
     int rows = 0;
@@ -106,6 +106,7 @@ std::vector<std::vector<RGB>> sample_map(const MapSpec& spec, const DirectionFun
         rows += g.height(p);
     }
     detail::parallel_for(rows, detail::resolve_threads(threads), [&](int r) {
+        if (cancelled && cancelled()) throw Error(ExitCode::interrupted, "maps: interrupted");
         int p = 0;
         while (r >= g.height(p)) r -= g.height(p++);
         std::vector<RGB>& plane = out[static_cast<std::size_t>(p)];
@@ -132,8 +133,9 @@ EnvironmentMap to_map(const MapSpec& spec, const std::vector<std::vector<RGB>>& 
     return map;
 }
 
-EnvironmentMap irradiance_map(const SHCoefficients& irradiance, const Mat3& frame, const MapSpec& spec, int threads) {
-    return to_map(spec, sample_map(spec, [&](const Vec3& d) { return evaluate(irradiance, frame * d); }, threads));
+EnvironmentMap irradiance_map(const SHCoefficients& irradiance, const Mat3& frame, const MapSpec& spec, int threads,
+                              const std::function<bool()>& cancelled) {
+    return to_map(spec, sample_map(spec, [&](const Vec3& d) { return evaluate(irradiance, frame * d); }, threads, cancelled));
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -387,8 +389,9 @@ ReconstructionError measure_reconstruction_error(const SHCoefficients& irradianc
     return out;
 }
 
-std::vector<std::vector<RGB>> reference_samples(const ReferenceIrradiance& reference, const MapSpec& spec, int threads) {
-    return sample_map(spec, [&](const Vec3& d) { return reference(d); }, threads);
+std::vector<std::vector<RGB>> reference_samples(const ReferenceIrradiance& reference, const MapSpec& spec, int threads,
+                                                const std::function<bool()>& cancelled) {
+    return sample_map(spec, [&](const Vec3& d) { return reference(d); }, threads, cancelled);
 }
 
 EnvironmentMap error_map(const SHCoefficients& irradiance, const Mat3& frame, const MapSpec& spec, const std::vector<std::vector<RGB>>& reference,

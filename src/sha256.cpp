@@ -15,6 +15,10 @@
 #include <memory>
 #include <vector>
 
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 namespace shprobe {
 
 namespace {
@@ -184,8 +188,20 @@ std::string Sha256::hex(const std::array<std::uint8_t, 32>& digest) {
 }
 
 std::string sha256_file(const std::string& path, const std::stop_token& stop) {
-    std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(std::fopen(path.c_str(), "rb"), &std::fclose);
-    if (!f) throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
+    // O_NONBLOCK: a FIFO with no writer would block open() for ever; it is refused instead.
+    const int fd = ::open(path.c_str(), O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
+    struct stat st {};
+    if (::fstat(fd, &st) != 0 || !S_ISREG(st.st_mode)) {
+        ::close(fd);
+        throw_bad_input("read: " + quote(path) + ": not a regular file (a FIFO, socket or device)");
+    }
+    ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) & ~O_NONBLOCK);
+    std::unique_ptr<std::FILE, int (*)(std::FILE*)> f(::fdopen(fd, "rb"), &std::fclose);
+    if (!f) {
+        ::close(fd);
+        throw_bad_input("read: " + quote(path) + ": " + std::strerror(errno));
+    }
     Sha256 h;
     std::vector<unsigned char> buf(1 << 20);
     while (!stop.stop_requested()) {

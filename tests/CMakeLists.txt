@@ -20,6 +20,7 @@ add_executable(shprobe_tests
   pipeline_test.cpp
   stress_test.cpp
   faults_test.cpp
+  plan_test.cpp
   hostile_test.cpp
   fuzz_regressions_test.cpp
   reconstruct_test.cpp

@@ -1,4 +1,4 @@
-// The pipeline commands end to end through the binary: `compare`, `bake --check` / --update-golden,
+// The pipeline commands end to end through the binary: `compare`, `bake --check` / `--update-golden`,
 // manifests and --export. Outputs are parsed, never matched with a regex.
 #include <shprobe/error.h>
 #include <shprobe/exports.h>
@@ -193,21 +193,29 @@ TEST_F(Pipeline, BakeCheckPassesFailsAndUpdatesOnPurpose) {
                   .exit_code,
               differ);
 
-    // --update-golden rewrites it with exactly the new result.
-    r = run_shprobe({"bake", map, "--order", "4", "--yaw", "45", "--check", golden, "--update-golden"});
+    // --update-golden rewrites it with exactly the new result; it and --check are one or the other.
+    EXPECT_EQ(run_shprobe({"bake", map, "--order", "4", "--check", golden, "--update-golden", golden}).exit_code, usage);
+    EXPECT_EQ(test::read_text_file(golden), before);
+    r = run_shprobe({"bake", map, "--order", "4", "--yaw", "45", "--update-golden", golden});
     EXPECT_EQ(r.exit_code, 0) << r.err;
     EXPECT_NE(r.err.find("check: " + quote(golden) + ": updated"), std::string::npos) << r.err;
     EXPECT_EQ(test::read_text_file(golden), test::read_text_file(actual));
     EXPECT_EQ(run_shprobe({"bake", map, "--order", "4", "--yaw", "45", "--check", golden}).exit_code, 0);
 
-    // A missing golden is bad input; --update-golden creates it; --update-golden alone is a usage error.
+    // A missing golden is bad input; --update-golden creates it; --update-golden needs its path.
     const std::string fresh = dir.file("fresh.json");
     EXPECT_EQ(run_shprobe({"bake", map, "--check", fresh}).exit_code, bad_input);
     EXPECT_FALSE(fs::exists(fresh));
-    EXPECT_EQ(run_shprobe({"bake", map, "--check", fresh, "--update-golden"}).exit_code, 0);
+    EXPECT_EQ(run_shprobe({"bake", map, "--update-golden", fresh}).exit_code, 0);
     EXPECT_EQ(test::read_json_file(fresh).at("format"), "shprobe.sh/1");
     EXPECT_EQ(run_shprobe({"bake", map, "--update-golden"}).exit_code, usage);
-    EXPECT_EQ(run_shprobe({"bake", map, "--check", map, "--update-golden"}).exit_code, usage);  // never overwrite the map
+    EXPECT_EQ(run_shprobe({"bake", map, "--update-golden", map}).exit_code, usage);  // never overwrite the map
+    // --check never writes the golden, even when -o names it: the golden is an input of the check.
+    const std::string golden_before = test::read_text_file(golden);
+    r = run_shprobe({"bake", map, "--order", "4", "--check", golden, "-o", golden});
+    EXPECT_EQ(r.exit_code, usage) << r.err;
+    EXPECT_NE(r.err.find("is the golden of --check"), std::string::npos) << r.err;
+    EXPECT_EQ(test::read_text_file(golden), golden_before);
 }
 
 TEST_F(Pipeline, ManifestMapsCarryTheirOwnOutputsAndFlags) {

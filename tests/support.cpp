@@ -72,6 +72,7 @@ ProcessResult run_shprobe(const std::vector<std::string>& args, const RunOptions
     int open_fds = 2;
     char buf[65536];
     bool signalled = options.signal <= 0;
+    double signalled_at = -1;
     double armed_at = options.signal_after_stderr.empty() ? 0.0 : -1.0;  // when the signal's delay began
     auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(); };
     while (open_fds > 0) {
@@ -90,6 +91,7 @@ ProcessResult run_shprobe(const std::vector<std::string>& args, const RunOptions
         if (!signalled && armed_at >= 0 && elapsed() >= armed_at + options.signal_after_seconds) {
             kill(pid, options.signal);
             signalled = true;
+            signalled_at = elapsed();
         }
         if (options.timeout_seconds > 0 && !r.timed_out && elapsed() >= options.timeout_seconds) {
             kill(pid, SIGKILL);
@@ -126,6 +128,7 @@ ProcessResult run_shprobe(const std::vector<std::string>& args, const RunOptions
         r.err.erase(at);
     }
     r.seconds = elapsed();
+    if (signalled_at >= 0) r.seconds_after_signal = r.seconds - signalled_at;
     return r;
 }
 

@@ -20,6 +20,7 @@ struct ProcessResult {
     long max_rss_kib = 0;  // peak resident set of the child
     bool timed_out = false;  // killed with SIGKILL after RunOptions::timeout_seconds
     double seconds = 0;      // wall time
+    double seconds_after_signal = -1;  // from RunOptions::signal being sent to the child's exit; -1: not sent
 };
 
 struct RunOptions {

@@ -100,8 +100,11 @@ struct BatchOptions {
     bool keep_going = false;
     bool skip_unchanged = false;  // leave a result whose provenance is unchanged (result_reader.h, stale_reason)
     std::string depfile;          // "" = none; written when no map failed and the batch was not stopped
-    // A batch's directory: it and the directory of every output are created when missing.
+    // A batch's directory: every output (but the depfile) must lie inside it; it and the directory of
+    // every output are created when missing.
     std::string output_dir;
+    // Files the run reads besides the jobs' own (a manifest): no output may be one of them.
+    std::vector<std::string> reads;
     std::function<bool()> cancelled;
     // Called from the threads that bake (they may run at once): a note (-v) or a warning about map
     // `job`, the fraction of its rows projected, and its report once it is done (or failed).
@@ -120,10 +123,16 @@ struct BatchReport {
     ExitCode status() const;
 };
 
-// Checks the batch before anything is baked: each job's options (validate) and its outputs; no output
-// is an input of its job, and no two outputs of the batch are one file (names that differ only in
-// case collide too). Throws Error(usage) naming the option and the paths.
-void check_batch(const std::vector<BakeJob>& jobs);
+
+
+// Plans the run before anything is read: each job's options (validate), and the OutputPlan
+// (output.h) of every file the run reads — maps, face files, lights, goldens compared with, the
+// manifest — and writes — results, exports, previews, maps, goldens updated, the depfile: no output is
+// an input, no two outputs are one file (and no two names that differ only in case), and with an
+// output_dir every output but the depfile lies inside it, symbolic links followed. Throws
+// Error(usage) naming the options and both paths (Error(bad_input) for a {face} pattern that finds no
+// complete set of faces).
+void check_batch(const std::vector<BakeJob>& jobs, const BatchOptions& options);
 
 // check_batch(), then bakes every job as described at the top. Throws only for what check_batch
 // refuses, and when the depfile cannot be written (Error(output_failed)); a map's own failure is in

@@ -37,6 +37,7 @@
 #include <shprobe/sh.h>
 
 #include <array>
+#include <functional>
 #include <cstdint>
 #include <optional>
 #include <string>
@@ -82,7 +83,8 @@ struct LightScene {
 LightScene parse_lights(const std::string& text, const std::string& path);
 // The largest lights file read_lights reads (a wrong path to a huge file is refused, not slurped).
 inline constexpr std::uintmax_t max_lights_bytes = std::uintmax_t{64} << 20;
-LightScene read_lights(const std::string& path);
+// `cancelled`, when given, is asked while a FIFO is waited on (true: Error(interrupted)).
+LightScene read_lights(const std::string& path, const std::function<bool()>& cancelled = nullptr);
 
 // What the light delivers at the probe (for ranking): RGB irradiance on a surface facing it.
 RGB received_rgb(const Light& light, const Vec3& probe);

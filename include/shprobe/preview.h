@@ -118,6 +118,8 @@ struct PreviewOptions {
     // The display's name, for the caption line ("sRGB" for the built-in one).
     std::string display_name = "sRGB";
     int threads = 1;  // 0 = every core; the picture does not depend on it
+    // Asked before every row of every panel: true stops with Error(interrupted).
+    std::function<bool()> cancelled;
 };
 
 // An 8-bit RGB picture, row-major, top row first.
@@ -153,7 +155,7 @@ struct PreviewSource {
 // The picture as PNG bytes, through OpenColorIO's display and view of the configuration, from the
 // working space. Throws Error(usage) when the configuration does not know the working space, the
 // display or the view.
-std::string preview_png(const PreviewSource& source, double exposure_ev, int threads);
+std::string preview_png(const PreviewSource& source, double exposure_ev, int threads, const std::function<bool()>& cancelled = nullptr);
 
 // A lat-long map of E(n) from the coefficients: width × height floats × 3, top row first, texel
 // (i, j) evaluated at the canonical direction through its centre, E at frame_matrix · direction.

@@ -117,11 +117,14 @@ private:
 // f at every texel centre (canonical directions; blank texels 0). Each texel is computed alone, so the
 // map does not depend on `threads` (0 = every core).
 using DirectionFunction = std::function<RGB(const Vec3& canonical)>;
-std::vector<std::vector<RGB>> sample_map(const MapSpec& spec, const DirectionFunction& f, int threads);
+// `cancelled`, when given, is asked before every row: true stops with Error(interrupted).
+std::vector<std::vector<RGB>> sample_map(const MapSpec& spec, const DirectionFunction& f, int threads,
+                                         const std::function<bool()>& cancelled = nullptr);
 EnvironmentMap to_map(const MapSpec& spec, const std::vector<std::vector<RGB>>& samples);
 
 // E at every texel: evaluate(irradiance, frame · d), `frame` the bake's frame matrix.
-EnvironmentMap irradiance_map(const SHCoefficients& irradiance, const Mat3& frame, const MapSpec& spec, int threads);
+EnvironmentMap irradiance_map(const SHCoefficients& irradiance, const Mat3& frame, const MapSpec& spec, int threads,
+                              const std::function<bool()>& cancelled = nullptr);
 
 // The files a map is written as: (path, OpenEXR bytes), one, or six for faces (`path` must then hold
 // {face}, replaced by px nx py ny pz nz). Throws Error(usage) naming `flag` for a path without .exr (or
@@ -130,6 +133,8 @@ EnvironmentMap irradiance_map(const SHCoefficients& irradiance, const Mat3& fram
 std::vector<std::pair<std::string, std::string>> encode_map_files(const EnvironmentMap& map, const std::string& path, const std::string& flag);
 // The path checks of encode_map_files alone, for use before a bake.
 void check_map_path(const MapSpec& spec, const std::string& path, const std::string& flag);
+// The files a map of `spec` at `path` is written as (six for faces, {face} replaced), in order.
+std::vector<std::string> map_file_paths(const MapSpec& spec, const std::string& path);
 
 // ---------------------------------------------------------------------------------------------
 // The reference
@@ -199,7 +204,8 @@ RGB relative_error(const RGB& sh, const RGB& reference, const RGB& floor);
 
 // E_ref at every texel of a map (with sample_map); the error map from it and the irradiance map's own
 // values.
-std::vector<std::vector<RGB>> reference_samples(const ReferenceIrradiance& reference, const MapSpec& spec, int threads);
+std::vector<std::vector<RGB>> reference_samples(const ReferenceIrradiance& reference, const MapSpec& spec, int threads,
+                                                const std::function<bool()>& cancelled = nullptr);
 EnvironmentMap error_map(const SHCoefficients& irradiance, const Mat3& frame, const MapSpec& spec,
                          const std::vector<std::vector<RGB>>& reference, const RGB& floor);
 

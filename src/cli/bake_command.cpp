@@ -82,15 +82,17 @@ BakeJob single_job(const BakeCommand& cmd) {
     if (cmd.jobs != 1) throw_usage(std::string(flag(Option::jobs)) + ": only a batch (" + flag(Option::output_dir) + ") bakes several maps");
     if (cmd.keep_going) throw_usage(std::string(flag(Option::keep_going)) + ": only a batch (" + flag(Option::output_dir) + ") bakes several maps");
     if (cmd.skip_unchanged && cmd.output == "-") throw_usage(skip + ": needs -o FILE (a result to compare with)");
-    if (!cmd.depfile.empty() && (cmd.output == "-" || !cmd.check.empty())) throw_usage(depfile + ": needs -o FILE (the target the depfile names)");
+    if (!cmd.depfile.empty() && (cmd.output == "-" || !cmd.check.empty() || !cmd.update_golden.empty()))
+        throw_usage(depfile + ": needs -o FILE (the target the depfile names)");
     BakeJob job;
     job.options = cmd.map.bake;
     job.options.inputs = cmd.inputs;
     job.label = cmd.inputs.empty() ? cmd.map.lights : cmd.inputs.front();
     job.output = cmd.output;
-    if (!cmd.check.empty()) {
-        if (cmd.skip_unchanged) throw_usage(skip + ": not with " + flag(Option::check) + " (a check always bakes)");
-        job.check = GoldenCheck{cmd.check, cmd.update_golden, resolve_comparison_flags(cmd.check_flags)};
+    if (!cmd.check.empty() || !cmd.update_golden.empty()) {
+        const bool update = !cmd.update_golden.empty();
+        if (cmd.skip_unchanged) throw_usage(skip + ": not with " + flag(update ? Option::update_golden : Option::check) + " (it always bakes)");
+        job.check = GoldenCheck{update ? cmd.update_golden : cmd.check, update, resolve_comparison_flags(cmd.check_flags)};
         if (cmd.output_option && cmd.output_option->count() == 0) job.output.clear();  // no result on stdout
     }
     job.exports = export_requests(cmd.exports, job.output.empty() ? "-" : job.output, false);
@@ -152,7 +154,9 @@ void add_manifest_jobs(const BakeCommand& cmd, std::vector<BakeJob>& jobs) {
 
 std::vector<BakeJob> batch_jobs(const BakeCommand& cmd) {
     const std::string output_dir = flag(Option::output_dir);
-    if (!cmd.check.empty()) throw_usage(std::string(flag(Option::check)) + ": one map at a time (a batch has no single golden result)");
+    if (!cmd.check.empty() || !cmd.update_golden.empty())
+        throw_usage(std::string(flag(cmd.check.empty() ? Option::update_golden : Option::check)) +
+                    ": one map at a time (a batch has no single golden result)");
     if (cmd.output_dir.empty()) throw_usage(std::string(flag(Option::manifest)) + ": needs " + output_dir + " DIR (where the results go)");
     {
         BakeJob none;
@@ -256,10 +260,13 @@ void setup_bake(CLI::App& app, BakeCommand& cmd) {
                    "(default PATH: the result's, .json replaced by the format's suffix); repeatable")
         ->type_name("FORMAT[=PATH]");
     app.add_option(flag(Option::check), cmd.check,
-                   "Compare the result with the golden result GOLDEN (exit 5 when they differ, with a table on stderr); the result itself "
-                   "is written only with -o")
+                   "Compare the result with the golden result GOLDEN, which is never written (exit 5 when they differ, with a table on "
+                   "stderr); the result itself is written only with -o")
         ->type_name("GOLDEN");
-    app.add_flag(flag(Option::update_golden), cmd.update_golden, "With --check: rewrite GOLDEN with the new result instead of failing");
+    app.add_option(flag(Option::update_golden), cmd.update_golden,
+                   "Bake and write the result to GOLDEN on purpose, saying how it changed (the --check-* tolerances judge that); not with "
+                   "--check")
+        ->type_name("GOLDEN");
     setup_comparison_flags(app, cmd.check_flags, true);
     setup_bake_map_flags(app, cmd.map_outputs);
     app.add_option(flag(Option::preview), cmd.preview,
@@ -283,8 +290,9 @@ int run_bake(BakeCommand& cmd) {
     resolve_map_flags(cmd.map);
     if (!cmd.exports.empty() && cmd.map.bake.order < 2)
         throw_usage(std::string(flag(Option::export_format)) + ": the exports need " + flag(Option::order) + " 2 or more");
-    if (cmd.update_golden && cmd.check.empty())
-        throw_usage(std::string(flag(Option::update_golden)) + ": needs " + flag(Option::check) + " GOLDEN (the file to rewrite)");
+    if (!cmd.update_golden.empty() && !cmd.check.empty())
+        throw_usage(std::string(flag(Option::check)) + " and " + flag(Option::update_golden) +
+                    ": choose one (a golden is compared with, or written on purpose, never both)");
     const std::vector<BakeJob> jobs = batch ? batch_jobs(cmd) : std::vector<BakeJob>{single_job(cmd)};
 
     Terminal terminal(!v.quiet);
@@ -295,6 +303,7 @@ int run_bake(BakeCommand& cmd) {
     options.skip_unchanged = cmd.skip_unchanged;
     options.depfile = cmd.depfile;
     if (batch) options.output_dir = cmd.output_dir;
+    if (!cmd.manifest.empty()) options.reads.push_back(cmd.manifest);
     options.cancelled = [] { return StopSignals::received() != 0; };
     if (v.verbose > 0)
         options.note = [&](std::size_t job, const std::string& s) { terminal.say(batch ? "bake: " + quote(jobs[job].label) + ": " + s : "bake: " + s); };

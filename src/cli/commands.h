@@ -35,9 +35,9 @@ struct BakeCommand {
     double preview_exposure = 0;
     CLI::Option* preview_exposure_option = nullptr;
     std::string preview_display, preview_view;
-    // --check GOLDEN: compare the result with a golden one; --update-golden rewrites it instead.
-    std::string check;
-    bool update_golden = false;
+    // --check GOLDEN compares the result with a golden one (never writing it); --update-golden GOLDEN
+    // rewrites it on purpose. One or the other.
+    std::string check, update_golden;
     ComparisonFlags check_flags;
     Verbosity verbosity;
 };

@@ -188,7 +188,7 @@ void resolve_map_flags(MapFlags& f) {
 }
 
 void setup_comparison_flags(CLI::App& app, ComparisonFlags& f, bool check) {
-    const std::string what = check ? "With --check: " : "";
+    const std::string what = check ? "With --check or --update-golden: " : "";
     const Option metric = check ? Option::check_metric : Option::metric, abs = check ? Option::check_abs : Option::abs,
                  rel = check ? Option::check_rel : Option::rel, ignore = check ? Option::check_ignore : Option::ignore;
     app.add_option(flag(metric), f.metric, what + "coefficients (each radiance coefficient) or irradiance (E(n) over 4096 fixed directions)")
