@@ -1,6 +1,7 @@
 // `shprobe render RESULT -o OUT.exr`: the irradiance map (and the preview) a saved result
 // reconstructs.
 #include "commands.h"
+#include "terminal.h"
 
 #include <shprobe/colour.h>
 #include <shprobe/error.h>
@@ -39,6 +40,36 @@ void setup_render(CLI::App& app, RenderCommand& cmd) {
         ->type_name("FILE");
 }
 
+namespace {
+
+// The map and the preview of a saved result, written together.
+void render_files(const RenderCommand& cmd, const MapRequests& maps, const std::function<bool()>& cancelled) {
+    const ResultDocument doc = read_result(cmd.result);
+    if (!doc.frame_matrix)
+        throw_bad_input("result: " + quote(doc.path) + ": /frame/matrix: missing (render needs the frame the coefficients are in)");
+    std::vector<std::pair<std::string, std::string>> files;
+    if (!maps.irradiance.empty())
+        files = encode_map_files(irradiance_map(doc.irradiance, *doc.frame_matrix, maps.spec, cmd.threads, cancelled), maps.irradiance,
+                                 flag(Option::output));
+    if (!cmd.preview.empty()) {
+        const auto* name = doc.colorspace.contains("name") ? &doc.colorspace.at("name") : nullptr;
+        if (!name || !name->is_string())
+            throw_bad_input("result: " + quote(doc.path) + ": /colorspace/name: expected the name of the coefficients' colour space");
+        const ColourConfig config =
+            ColourConfig::load(cmd.colour.config_path, cmd.colour.config_origin.empty() ? flag(Option::ocio_config) : cmd.colour.config_origin);
+        check_preview_display(config, name->get<std::string>(), cmd.preview_display, cmd.preview_view);
+        files.emplace_back(cmd.preview, preview_png(PreviewSource{doc.irradiance, *doc.frame_matrix, nullptr, false, &config, name->get<std::string>(),
+                                                                  cmd.preview_display, cmd.preview_view},
+                                                    cmd.preview_exposure, cmd.threads, cancelled));
+    }
+    std::error_code ec;
+    for (const auto& [path, bytes] : files)
+        if (std::filesystem::equivalent(path, cmd.result, ec)) throw_usage("-o: " + quote(path) + " is the result being rendered; refusing to overwrite it");
+    write_files_atomically(files, cancelled);
+}
+
+}  // namespace
+
 int run_render(RenderCommand& cmd) {
     if (!cmd.refused_reference.empty())
         throw_usage(std::string(flag(Option::reference)) + "/" + flag(Option::error_map) +
@@ -57,27 +88,16 @@ int run_render(RenderCommand& cmd) {
         if (cmd.preview == maps.irradiance) throw_usage(preview + ": " + quote(cmd.preview) + " is also the -o map");
     }
     resolve_colour_flags(cmd.colour);
-    const ResultDocument doc = read_result(cmd.result);
-    if (!doc.frame_matrix)
-        throw_bad_input("result: " + quote(doc.path) + ": /frame/matrix: missing (render needs the frame the coefficients are in)");
-    std::vector<std::pair<std::string, std::string>> files;
-    if (!maps.irradiance.empty())
-        files = encode_map_files(irradiance_map(doc.irradiance, *doc.frame_matrix, maps.spec, cmd.threads), maps.irradiance, flag(Option::output));
-    if (!cmd.preview.empty()) {
-        const auto* name = doc.colorspace.contains("name") ? &doc.colorspace.at("name") : nullptr;
-        if (!name || !name->is_string())
-            throw_bad_input("result: " + quote(doc.path) + ": /colorspace/name: expected the name of the coefficients' colour space");
-        const ColourConfig config =
-            ColourConfig::load(cmd.colour.config_path, cmd.colour.config_origin.empty() ? flag(Option::ocio_config) : cmd.colour.config_origin);
-        check_preview_display(config, name->get<std::string>(), cmd.preview_display, cmd.preview_view);
-        files.emplace_back(cmd.preview, preview_png(PreviewSource{doc.irradiance, *doc.frame_matrix, nullptr, false, &config, name->get<std::string>(),
-                                                                  cmd.preview_display, cmd.preview_view},
-                                                    cmd.preview_exposure, cmd.threads));
+    // SIGINT and SIGTERM stop the maps, the preview and the write, with nothing written.
+    const StopSignals stop_signals;
+    const auto cancelled = [] { return StopSignals::received() != 0; };
+    try {
+        render_files(cmd, maps, cancelled);
+    } catch (const Error& e) {
+        if (e.code() != ExitCode::interrupted) throw;
+        message(std::string(e.what()) + " by " + signal_name(StopSignals::received()) + "; nothing was written");
+        return 128 + StopSignals::received();
     }
-    std::error_code ec;
-    for (const auto& [path, bytes] : files)
-        if (std::filesystem::equivalent(path, cmd.result, ec)) throw_usage("-o: " + quote(path) + " is the result being rendered; refusing to overwrite it");
-    write_files_atomically(files);
     return 0;
 }
 
