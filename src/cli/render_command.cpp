@@ -11,7 +11,6 @@
 #include <shprobe/reconstruct.h>
 #include <shprobe/result_reader.h>
 
-#include <filesystem>
 
 namespace shprobe::cli {
 
@@ -62,9 +61,6 @@ void render_files(const RenderCommand& cmd, const MapRequests& maps, const std::
                                                                   cmd.preview_display, cmd.preview_view},
                                                     cmd.preview_exposure, cmd.threads, cancelled));
     }
-    std::error_code ec;
-    for (const auto& [path, bytes] : files)
-        if (std::filesystem::equivalent(path, cmd.result, ec)) throw_usage("-o: " + quote(path) + " is the result being rendered; refusing to overwrite it");
     write_files_atomically(files, cancelled);
 }
 
@@ -83,10 +79,14 @@ int run_render(RenderCommand& cmd) {
     if (cmd.preview.empty() && exposure_given) throw_usage(std::string(flag(Option::preview_exposure)) + ": needs " + preview + " PNG (the picture it exposes)");
     if (cmd.preview.empty() && !(cmd.preview_display.empty() && cmd.preview_view.empty()))
         throw_usage(std::string(flag(cmd.preview_display.empty() ? Option::preview_view : Option::preview_display)) + ": needs " + preview + " PNG");
-    if (!cmd.preview.empty()) {
-        check_preview_path(cmd.preview);
-        if (cmd.preview == maps.irradiance) throw_usage(preview + ": " + quote(cmd.preview) + " is also the -o map");
-    }
+    if (!cmd.preview.empty()) check_preview_path(cmd.preview);
+    // Nothing written may be the result read, nor two outputs one file.
+    OutputPlan plan;
+    plan.read(cmd.result, "the result being rendered");
+    if (!maps.irradiance.empty())
+        for (const std::string& p : map_file_paths(maps.spec, maps.irradiance)) plan.write(p, Option::output);
+    if (!cmd.preview.empty()) plan.write(cmd.preview, Option::preview);
+    plan.check();
     resolve_colour_flags(cmd.colour);
     // SIGINT and SIGTERM stop the maps, the preview and the write, with nothing written.
     const StopSignals stop_signals;
