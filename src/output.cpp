@@ -13,6 +13,8 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <mutex>
 #include <random>
 #include <sstream>
 #include <thread>
@@ -263,26 +265,63 @@ void finish_journal(const fs::path& journal, const struct stat& journal_stat, co
     ::unlink(journal.c_str());
 }
 
-// One pass over a target's directory: journals of processes that no longer exist are finished, and
-// stale temporaries of `name` removed (see output.h). Best effort: errors are ignored.
-void clean_directory(const fs::path& dir, const std::string& name, bool after_write) {
+// What a scan of a directory found: the stale temporaries (of processes that no longer exist, and
+// stale_temporary_seconds old), by entry name. Journals found are finished during the scan.
+struct DirectoryScan {
+    std::chrono::steady_clock::time_point at;
+    std::vector<std::string> stale;
+};
+
+// A directory is scanned at most once a second (a batch of many maps into one directory would
+// otherwise read the whole directory once per map, a cost quadratic in the batch); what a scan found
+// stays known until the next one.
+constexpr auto rescan_interval = std::chrono::seconds(1);
+std::mutex scans_mutex;
+std::map<std::string, DirectoryScan> scans;
+
+DirectoryScan& scan_directory(const fs::path& dir) {
+    const std::string key = dir.lexically_normal().string();
+    const auto now_steady = std::chrono::steady_clock::now();
+    auto found = scans.find(key);
+    if (found != scans.end() && now_steady - found->second.at < rescan_interval) return found->second;
+    DirectoryScan scan{now_steady, {}};
     std::error_code ec;
     const auto now = std::chrono::system_clock::now();
-    const auto [long_prefix, short_prefix] = temporary_prefixes(name);
     for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
         const std::string entry = it->path().filename().string();
         const bool journal = entry.compare(0, journal_prefix.size(), journal_prefix) == 0;
-        pid_t pid = journal ? temporary_owner(entry, journal_prefix) : temporary_owner(entry, long_prefix);
-        if (!journal && pid == 0) pid = temporary_owner(entry, short_prefix);
-        if (pid == 0 || (!journal && !after_write) || !process_gone(pid)) continue;
+        // ".NAME.tmp-PID-XXXXXXXX": the PID is what follows the last ".tmp-".
+        const std::size_t tmp = entry.rfind(".tmp-");
+        const pid_t pid = journal ? temporary_owner(entry, journal_prefix)
+                          : entry.size() > 1 && entry[0] == '.' && tmp != std::string::npos && tmp > 0 ? temporary_owner(entry, entry.substr(0, tmp + 5))
+                                                                                                      : 0;
+        if (pid == 0 || !process_gone(pid)) continue;
         struct stat st {};
         if (::lstat(it->path().c_str(), &st) != 0 || !S_ISREG(st.st_mode)) continue;
-        if (journal) {
+        if (journal)
             finish_journal(it->path(), st, now);
-        } else if (now - modified(st) >= std::chrono::seconds(stale_temporary_seconds)) {
-            ::unlink(it->path().c_str());
-        }
+        else if (now - modified(st) >= std::chrono::seconds(stale_temporary_seconds))
+            scan.stale.push_back(entry);
     }
+    return scans[key] = std::move(scan);
+}
+
+// Before a write into `dir`: journals of writers that died between their renames are finished.
+void recover_directory(const fs::path& dir) {
+    std::lock_guard lock(scans_mutex);
+    scan_directory(dir);
+}
+
+// After a successful write of `name` in `dir`: its stale temporaries go (see output.h). Best effort.
+void remove_stale_temporaries(const fs::path& dir, const std::string& name) {
+    std::lock_guard lock(scans_mutex);
+    DirectoryScan& scan = scan_directory(dir);
+    const auto [long_prefix, short_prefix] = temporary_prefixes(name);
+    std::erase_if(scan.stale, [&](const std::string& entry) {
+        if (temporary_owner(entry, long_prefix) == 0 && temporary_owner(entry, short_prefix) == 0) return false;
+        ::unlink((dir / entry).c_str());
+        return true;
+    });
 }
 
 fs::path directory_of(const std::string& path) {
@@ -363,7 +402,7 @@ void write_files_atomically(const std::vector<std::pair<std::string, std::string
     std::vector<fs::path> dirs;
     for (const auto& [path, content] : files)
         if (path != "-" && std::find(dirs.begin(), dirs.end(), directory_of(path)) == dirs.end()) dirs.push_back(directory_of(path));
-    for (const fs::path& d : dirs) clean_directory(d, "", false);
+    for (const fs::path& d : dirs) recover_directory(d);
     std::vector<Staged> staged;
     staged.reserve(files.size());
     std::string journal;
@@ -412,7 +451,7 @@ void write_files_atomically(const std::vector<std::pair<std::string, std::string
         if (!s.temporary.empty()) sync_directory(directory_of(s.path));
     if (!journal.empty()) ::unlink(journal.c_str());
     for (const Staged& s : staged)
-        if (!s.temporary.empty()) clean_directory(directory_of(s.path), fs::path(s.path).filename().string(), true);
+        if (!s.temporary.empty()) remove_stale_temporaries(directory_of(s.path), fs::path(s.path).filename().string());
 }
 
 void check_writable(const std::string& path) {

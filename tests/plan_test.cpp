@@ -204,16 +204,19 @@ TEST(FaultTransaction, ACrashBetweenRenamesIsFinishedByTheNextWrite) {
     EXPECT_FALSE(fs::exists(journal));
     EXPECT_FALSE(fs::exists(tmp_b));
 
-    // A journal whose target was written after it: the newer target stays.
-    write_text(dir.file("d.json"), "newest d");
-    const std::string tmp_d = dir.file(".d.json.tmp-" + pid + "-0000beef");
+    // A journal whose target was written after it: the newer target stays. (Another directory: a
+    // directory is read for journals at most once a second.)
+    test::TempDir dir2;
+    const auto file2 = [&](const std::string& name) { return (dir2.path() / name).string(); };
+    write_text(file2("d.json"), "newest d");
+    const std::string tmp_d = file2(".d.json.tmp-" + pid + "-0000beef");
     write_text(tmp_d, "stale d");
-    const std::string journal2 = dir.file(".shprobe-commit-" + pid + "-0000f00d");
-    write_text(journal2, "shprobe commit 1\n" + tmp_d + "\t" + dir.file("d.json") + "\nend\n");
+    const std::string journal2 = file2(".shprobe-commit-" + pid + "-0000f00d");
+    write_text(journal2, "shprobe commit 1\n" + tmp_d + "\t" + file2("d.json") + "\nend\n");
     backdate(tmp_d, 300);
     backdate(journal2, 200);
-    write_file_atomically(dir.file("c.json"), "c again");
-    EXPECT_EQ(test::read_text_file(dir.file("d.json")), "newest d");
+    write_file_atomically(file2("c.json"), "c again");
+    EXPECT_EQ(test::read_text_file(file2("d.json")), "newest d");
     EXPECT_FALSE(fs::exists(journal2));
     EXPECT_FALSE(fs::exists(tmp_d));
 }
