@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
 #include <csignal>
 #include <filesystem>
@@ -15,6 +16,7 @@
 #include <map>
 #include <thread>
 
+#include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 #include <utime.h>
@@ -311,14 +313,23 @@ TEST(FaultInput, AMapRewrittenDuringItsBakeFailsTheBake) {
     test::write_image(map, test::sky(2048, 1024));
     write_text(out, "previous");
     const std::string bytes = test::read_text_file(map);
-    // The same bytes written again while the bake reads the map (an order-28 bake of it on one thread
-    // takes seconds): the content hashed may not be the content baked, so the bake fails and writes
-    // nothing.
+    // The same bytes written over the map again and again, in place (never truncated, so that every
+    // read sees a whole file), while the bake reads it (an order-28 bake of it on one thread takes
+    // a large part of a second): the content hashed may not be the content baked, so the bake fails
+    // and writes nothing.
+    std::atomic<bool> baking{true};
     std::thread rewriter([&] {
-        std::this_thread::sleep_for(std::chrono::milliseconds(200));
-        write_text(map, bytes);
+        while (baking) {
+            const int fd = ::open(map.c_str(), O_WRONLY);
+            if (fd < 0) break;
+            const bool whole = ::pwrite(fd, bytes.data(), bytes.size(), 0) == static_cast<ssize_t>(bytes.size());
+            ::close(fd);
+            if (!whole) break;
+            std::this_thread::sleep_for(std::chrono::milliseconds(10));
+        }
     });
     const test::ProcessResult r = run_shprobe({"bake", map, "-o", out, "--order", "28", "--threads", "1"});
+    baking = false;
     rewriter.join();
     EXPECT_EQ(r.exit_code, bad_input) << r.err;
     EXPECT_NE(r.err.find("changed while it was baked"), std::string::npos) << r.err;
@@ -334,7 +345,7 @@ TEST(FaultInjection, ABatchUnderFaultsKeepsEveryPreviousOutput) {
     std::vector<std::string> maps;
     for (int i = 0; i < 3; ++i) {
         maps.push_back(dir.file("m" + std::to_string(i) + ".exr"));
-        test::Image sky = test::sky(64, 32);
+        test::Image sky = test::sky(256, 128);
         for (float& v : sky.texels) v *= 1.0f + static_cast<float>(i);
         test::write_image(maps.back(), sky);
     }
@@ -371,17 +382,22 @@ TEST(FaultInjection, ABatchUnderFaultsKeepsEveryPreviousOutput) {
         for (const auto& [f, bytes] : previous) write_text((out / f).string(), bytes);
     }
 
-    // A signal at each stage: reading the map, projecting it, drawing its maps, writing its outputs.
+    // A signal at each stage: while the second map is baked (once the first one's outputs are written:
+    // an order-28 bake on one thread of each map takes a tenth of a second or more, where the signal
+    // follows the line at once), and while its outputs are written (a FIFO with no reader blocks them).
     struct Stage {
         std::string name;
         std::vector<std::string> extra;
+        std::string after_stderr;
         double after;
     };
     const std::string fifo = (out / "m1.glsl").string();
-    const std::vector<Stage> stages = {{"projection", {"--order", "28"}, 0.3}, {"writing (a FIFO with no reader)", {}, 0.8}};
+    const std::vector<Stage> stages = {{"baking", {"--order", "28", "--threads", "1"}, "m0.json\"", 0.0},
+                                       {"writing (a FIFO with no reader)", {}, "layout:", 0.8}};
     for (const Stage& s : stages) {
         SCOPED_TRACE(s.name);
-        if (s.extra.empty()) {
+        const bool blocked_write = s.extra.empty();
+        if (blocked_write) {
             fs::remove(fifo);
             ASSERT_EQ(::mkfifo(fifo.c_str(), 0644), 0);
         }
@@ -390,7 +406,7 @@ TEST(FaultInjection, ABatchUnderFaultsKeepsEveryPreviousOutput) {
         a.push_back("-v");
         test::RunOptions o;
         o.signal = SIGTERM;
-        o.signal_after_stderr = "layout:";
+        o.signal_after_stderr = s.after_stderr;
         o.signal_after_seconds = s.after;
         o.timeout_seconds = 60;
         const test::ProcessResult r = run_shprobe(a, o);
@@ -404,7 +420,7 @@ TEST(FaultInjection, ABatchUnderFaultsKeepsEveryPreviousOutput) {
             EXPECT_EQ(now != bytes, map_new) << name;
         }
         EXPECT_EQ(leftovers(dir.path()), std::vector<std::string>{});
-        if (s.extra.empty()) fs::remove(fifo);
+        if (blocked_write) fs::remove(fifo);
         for (const auto& [f, bytes] : previous) write_text((out / f).string(), bytes);
     }
 }
