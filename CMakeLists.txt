@@ -122,6 +122,11 @@ set(SHPROBE_SRCS
   src/image_reading.cpp
   src/exr_source.h
   src/exr_source.cpp
+  src/radiance.h
+  src/radiance_source.cpp
+  src/band_prefetch.h
+  src/pfm.h
+  src/pfm_source.cpp
   src/oiio_module.h
   src/oiio_loader.cpp
   src/diagnostics.cpp

@@ -260,6 +260,8 @@ json to_json(const BakeResult& r) {
         j["channels_in_file"] = im.file_channels;
         j["channels_used"] = im.channels_used;
         j["pixel_type"] = im.pixel_type;
+        if (!im.decode_scale_origin.empty())
+            j["decode_scale"] = {{"rgb", {im.decode_scale[0], im.decode_scale[1], im.decode_scale[2]}}, {"from", im.decode_scale_origin}};
         j["colorspace"] = input_colour_json(f);
         files.push_back(j);
     }

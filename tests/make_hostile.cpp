@@ -244,6 +244,14 @@ void write_hdr_files() {
     write_bytes("hdr_bomb.hdr", hdr_header("-Y 30000 +X 30000") + std::string("\x80\x80\x80\x81\x80\x80\x80\x81", 8));
     write_bytes("hdr_zero_size.hdr", hdr_header("-Y 0 +X 0"));
     write_bytes("hdr_no_resolution.hdr", "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n\nthis line should give the resolution\n");
+    write_bytes("hdr_xyze.hdr", "#?RADIANCE\nFORMAT=32-bit_rle_xyze\n\n-Y 2 +X 2\n" + std::string(16, '\x80'));
+    write_bytes("hdr_no_header_end.hdr", "#?RADIANCE\nFORMAT=32-bit_rle_rgbe\n");
+    write_bytes("hdr_exposure_zero.hdr", "#?RADIANCE\nEXPOSURE=0\n\n-Y 2 +X 2\n" + std::string(16, '\x80'));
+    // Run-length-encoded scanlines of 8 texels: a literal run of 9, then a scanline that says it has 16.
+    write_bytes("hdr_rle_overrun.hdr", hdr_header("-Y 4 +X 8") + std::string("\x02\x02\x00\x08\x09", 5) + std::string(9, '\x40'));
+    write_bytes("hdr_rle_width.hdr", hdr_header("-Y 4 +X 8") + std::string("\x02\x02\x00\x10", 4) + std::string(32, '\x40'));
+    // Flat texels whose first is an old-style repeat (1 1 1 n): nothing to repeat.
+    write_bytes("hdr_repeat_first.hdr", hdr_header("-Y 2 +X 4") + std::string("\x01\x01\x01\x03", 4) + std::string(12, '\x80'));
 }
 
 void write_pfm_files() {

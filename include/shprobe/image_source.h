@@ -5,8 +5,9 @@
 // format allows it (OpenEXR decodes per channel). Memory is bounded by one band, not by the image:
 // a band is sized to about `band_bytes` and aligned to the file's tiles and compression chunks.
 //
-// OpenEXR files (told by their magic number, whatever their name) are read with OpenEXR itself; every
-// other format with OpenImageIO, which lives in a module loaded the first time such a file is opened
+// OpenEXR files (told by their magic number, whatever their name) are read with OpenEXR itself, Radiance
+// files (told by their "#?" signature) and PFM files (told by "PF" or "Pf") by shprobe's own streaming
+// readers (src/radiance.h, src/pfm.h); every other format with OpenImageIO, which lives in a module loaded the first time such a file is opened
 // (src/oiio_module.h): a program that reads only OpenEXR never loads OpenImageIO's 260 libraries.
 //
 // The map's geometry is the display window (OpenEXR) or the image size (other formats); texels outside
@@ -46,6 +47,11 @@ struct ImageInfo {
     // OpenEXR chromaticities attribute: x, y of red, green, blue and white.
     std::optional<std::array<float, 8>> chromaticities;
     std::string envmap;      // OpenEXR envmap attribute ("latlong", "cube") or ""
+    // A factor the reader applied to every texel's R, G and B to undo what the file says was applied
+    // to it (a Radiance file's EXPOSURE and COLORCORR lines, divided out), and the header lines it
+    // comes from ("" when none: the factor is 1).
+    std::array<double, 3> decode_scale{1, 1, 1};
+    std::string decode_scale_origin;
 };
 
 struct ReadOptions {
