@@ -44,11 +44,16 @@ Number rounded(double v) {
 struct GeneratedScene {
     shprobe::LightScene scene;
     std::vector<std::string> json;  // each light's object
+    // The shprobe.lights/1 document of those lights.
+    std::string text() const {
+        std::string out = R"({"format":"shprobe.lights/1","probe_position":[0,0,0],"lights":[)";
+        for (std::size_t i = 0; i < json.size(); ++i) out.append(i ? "," : "").append(json[i]);
+        return out + "\n]}\n";
+    }
 };
 
 GeneratedScene generate(int n) {
     GeneratedScene g;
-    g.scene.path = "generated";
     std::mt19937_64 rng(42);
     std::uniform_real_distribution<double> pos(-50, 50), unit(-1, 1), bright(1, 100);
     auto triple = [&](std::uniform_real_distribution<double>& d, shprobe::Vec3& v, std::string& text) {
@@ -63,40 +68,39 @@ GeneratedScene generate(int n) {
     for (int i = 0; i < n; ++i) {
         shprobe::Light l;
         l.index = i;
-        std::string p, d;
+        std::string p, d, json;
         const Number intensity = rounded(bright(rng));
         l.intensity = intensity.value;
         const int kind = i % 10;
         if (kind < 5) {
             l.type = shprobe::LightType::point;
             triple(pos, l.position, p);
-            l.source_json = R"({"type":"point","position":)" + p + R"(,"intensity":)" + intensity.text + "}";
+            json = R"({"type":"point","position":)" + p + R"(,"intensity":)" + intensity.text + "}";
         } else if (kind < 7) {
             l.type = shprobe::LightType::spot;
             triple(pos, l.position, p);
             direction(l.direction, d);
             l.direction = shprobe::normalized(l.direction);
-            l.source_json = R"({"type":"spot","position":)" + p + R"(,"direction":)" + d + R"(,"intensity":)" + intensity.text + "}";
+            json = R"({"type":"spot","position":)" + p + R"(,"direction":)" + d + R"(,"intensity":)" + intensity.text + "}";
         } else if (kind < 9) {
             l.type = shprobe::LightType::directional;
             direction(l.direction, d);
             l.direction = shprobe::normalized(l.direction);
             const Number irradiance = rounded(intensity.value / 100);  // lux, beside candela at 1–70 m
             l.intensity = irradiance.value;
-            l.source_json = R"({"type":"directional","direction":)" + d + R"(,"intensity":)" + irradiance.text + "}";
+            json = R"({"type":"directional","direction":)" + d + R"(,"intensity":)" + irradiance.text + "}";
         } else {
             l.type = shprobe::LightType::sphere;
             triple(pos, l.position, p);
             l.radius = 0.5;
-            l.source_json = R"({"type":"sphere","position":)" + p + R"(,"radius":0.5,"intensity":)" + intensity.text + "}";
+            json = R"({"type":"sphere","position":)" + p + R"(,"radius":0.5,"intensity":)" + intensity.text + "}";
         }
         // A light at the probe's own position would be refused by the parser: left out (so a scene
         // may hold a few lights fewer than asked for).
         if (l.type != shprobe::LightType::directional && l.position.x == 0 && l.position.y == 0 && l.position.z == 0) continue;
-        g.json.push_back(l.source_json);
-        g.scene.lights.push_back(std::move(l));
+        g.json.push_back(std::move(json));
     }
-    for (std::size_t i = 0; i < g.scene.lights.size(); ++i) g.scene.lights[i].index = static_cast<int>(i);
+    g.scene = shprobe::parse_lights(g.text(), "generated");
     return g;
 }
 
@@ -147,9 +151,7 @@ int main(int argc, char** argv) {
     if (argc == 4 && std::strcmp(argv[1], "--write-scene") == 0) {
         const GeneratedScene g = generate(std::atoi(argv[3]));
         std::ofstream out(argv[2], std::ios::binary);
-        out << R"({"format":"shprobe.lights/1","probe_position":[0,0,0],"lights":[)";
-        for (std::size_t i = 0; i < g.json.size(); ++i) out << (i ? "," : "") << g.json[i];
-        out << "\n]}\n";
+        out << g.text();
         return out ? 0 : 1;
     }
     benchmark::Initialize(&argc, argv);

@@ -532,18 +532,18 @@ BakeResult bake(const BakeOptions& options) {
     result.census = map.projection.census;
     result.frame_matrix = frame_matrix(options.frame);
     if (scene) {
-        LightsReport report;
         FoldedLights folded = fold_lights(*scene, std::move(full), options.importance_c1, options.importance_c2, options.keep);
         full = std::move(folded.coefficients);
-        report.ranking = std::move(folded.ranking);
-        report.mean_irradiance = std::move(folded.mean_irradiance);
-        report.scene = std::move(*scene);
-        result.lights = std::move(report);
+        result.lights = LightsReport{scene->path,          scene->sha256,
+                                     scene->probe_position, scene->count,
+                                     std::move(folded.ranking), std::move(folded.mean_irradiance),
+                                     std::move(scene->names),   std::move(folded.kept_json)};
+        scene.reset();  // its text: the result needs no more of it
     }
     result.radiance = full.truncated(options.order);
     result.irradiance = irradiance_from_radiance(result.radiance);
     if (result.lights && !(all_finite(result.radiance) && all_finite(result.irradiance)))
-        throw_bad_input("lights: " + quote(result.lights->scene.path) + ": the lights together: " + overflow_message);
+        throw_bad_input("lights: " + quote(result.lights->path) + ": the lights together: " + overflow_message);
     result.minimum = minimum_irradiance(result.irradiance);
     if (options.estimate_truncation) result.truncation = truncation_estimate(full, options.order);
     if (options.window.kind != WindowKind::none) apply_bake_window(result, full, ctx);

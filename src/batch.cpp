@@ -120,7 +120,7 @@ std::string why_stale(const BakeJob& job, const BakeOptions& options, const std:
 
 // The files of the requested maps (the reference and error maps need result.radiance_grid).
 void add_map_files(const MapRequests& maps, const BakeResult& result, int threads, const std::function<bool()>& cancelled,
-                   std::vector<std::pair<std::string, std::string>>& files) {
+                   std::vector<std::pair<std::string, FileContent>>& files) {
     auto append = [&](const EnvironmentMap& map, const std::string& path, Option option) {
         for (auto& f : encode_map_files(map, path, flag(option))) files.push_back(std::move(f));
     };
@@ -231,10 +231,12 @@ void bake_map(const BakeJob& job, std::size_t index, int threads, const BatchOpt
     std::optional<ResultDocument> golden;
     if (job.check && !job.check->update) golden = read_result(job.check->path);
     const BakeResult result = bake(options);
-    // Every text first, so that a failing export leaves no result behind it.
-    const std::string text = to_text(result);
-    std::vector<std::pair<std::string, std::string>> files;
-    if (!job.output.empty()) files.emplace_back(job.output, text);
+    // Every text first, so that a failing export leaves no result behind it. The result is made as it
+    // is written (a million lights make 270 MiB of it), and held whole only for a check.
+    const std::string text = job.check ? to_text(result) : std::string();
+    std::vector<std::pair<std::string, FileContent>> files;
+    if (!job.output.empty())
+        files.emplace_back(job.output, job.check ? FileContent(text) : FileContent([&result](const FileContent::Sink& sink) { write_result(result, sink); }));
     for (const ExportRequest& e : job.exports)
         files.emplace_back(e.path, export_text(e.format, result.radiance, {fs::path(job.output).filename().string(), result.colour.working}));
     add_map_files(job.maps, result, threads, options.cancelled, files);

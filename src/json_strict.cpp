@@ -2,6 +2,7 @@
 
 #include <shprobe/error.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -121,69 +122,225 @@ std::string number_text(double v) {
     return s.str();
 }
 
-// The DOM builder of nlohmann's SAX interface, watching every event for duplicate keys and depth.
-// (Not Json::parse with a callback: nlohmann 3.11's callback parser scans the whole parent container
-// for discarded values at the end of every object, so an array of N objects takes O(N²): an hour for
-// a million lights.)
-template <class Json>
-class StrictSax : public nlohmann::detail::json_sax_dom_parser<Json> {
-    using Base = nlohmann::detail::json_sax_dom_parser<Json>;
-    struct Frame {
-        bool array;
-        int next_index = 0;
-        std::string pointer, last_key;
-        std::set<std::string> keys;
-    };
+std::string JsonPath::pointer(std::size_t n) const {
+    std::string out;
+    for (std::size_t i = 0; i < n; ++i) out += "/" + (is_index(i) ? std::to_string(index(i)) : pointer_token(key(i)));
+    return out;
+}
 
+namespace {
+
+// An object's keys, remembered to refuse a duplicate: a short list searched in order (most objects
+// have a handful of keys), a set beyond it.
+class KeySet {
 public:
-    StrictSax(Json& result, const JsonSource& source) : Base(result, true), source_(source) {}
-
-    // The pointer of the value about to be parsed (the next element of an array, or the value of the
-    // key just read).
-    std::string value_pointer() const {
-        if (frames_.empty()) return "";
-        const Frame& p = frames_.back();
-        if (p.array) return p.pointer + "/" + std::to_string(p.next_index);
-        return p.pointer + "/" + pointer_token(p.last_key);
+    bool insert(const std::string& key) {
+        if (many_.empty()) {
+            for (const std::string& k : few_)
+                if (k == key) return false;
+            if (few_.size() < 16) {
+                few_.push_back(key);
+                return true;
+            }
+            many_.insert(few_.begin(), few_.end());
+            few_.clear();
+        }
+        return many_.insert(key).second;
     }
-
-    bool null() { return scalar(), Base::null(); }
-    bool boolean(bool v) { return scalar(), Base::boolean(v); }
-    bool number_integer(typename Json::number_integer_t v) { return scalar(), Base::number_integer(v); }
-    bool number_unsigned(typename Json::number_unsigned_t v) { return scalar(), Base::number_unsigned(v); }
-    bool number_float(typename Json::number_float_t v, const typename Json::string_t& text) { return scalar(), Base::number_float(v, text); }
-    bool string(typename Json::string_t& v) { return scalar(), Base::string(v); }
-    bool binary(typename Json::binary_t& v) { return scalar(), Base::binary(v); }
-    bool start_object(std::size_t n) { return open(false), Base::start_object(n); }
-    bool start_array(std::size_t n) { return open(true), Base::start_array(n); }
-    bool end_object() { return frames_.pop_back(), Base::end_object(); }
-    bool end_array() { return frames_.pop_back(), Base::end_array(); }
-    bool key(typename Json::string_t& k) {
-        Frame& f = frames_.back();
-        f.last_key = k;
-        if (!f.keys.insert(f.last_key).second) source_.fail(f.pointer + "/" + pointer_token(f.last_key), "duplicate key");
-        return Base::key(k);
+    std::size_t size() const { return few_.size() + many_.size(); }
+    void clear() {
+        few_.clear();
+        many_.clear();
     }
 
 private:
-    void scalar() {
-        if (!frames_.empty() && frames_.back().array) ++frames_.back().next_index;
-    }
-    void open(bool array) {
-        const std::string ptr = value_pointer();
-        scalar();
-        frames_.push_back({array, 0, ptr, "", {}});
-        if (frames_.size() > max_json_depth) source_.fail(ptr, "nested more than " + std::to_string(max_json_depth) + " levels deep");
+    std::vector<std::string> few_;
+    std::set<std::string> many_;
+};
+
+}  // namespace
+
+// The handler of nlohmann's SAX interface: builds what the plan keeps, and watches every event —
+// kept or not — for duplicate keys, depth and the values held. (Not Json::parse with a callback:
+// nlohmann 3.11's callback parser scans the whole parent container for discarded values at the end
+// of every object, so an array of N objects takes O(N²): an hour for a million lights. Nor
+// json_sax_dom_parser, which builds everything.)
+template <class Json>
+class StrictSax {
+    enum class Mode { build, filter, skip };
+    // An open container; its JsonLevel (the step into its current member) is levels_[depth].
+    struct Frame {
+        Mode mode = Mode::build;
+        Json* container = nullptr;  // where its members go; null when skipped
+        KeySet keys;
+        bool stream = false;        // a streamed element, handed over when it closes
+        std::size_t region = 0;     // steps in the path of the outermost value built or skipped with it
+        std::size_t held_before = 0;
+    };
+
+public:
+    StrictSax(Json& root, const JsonSource& source, const JsonPlan<Json>& plan) : root_(root), source_(source), plan_(plan) {}
+
+    // The pointer of the value about to be read (the next element of an array, or the value of the key
+    // just read).
+    std::string value_pointer() const {
+        if (depth_ == 0) return "";
+        const JsonLevel& l = levels_[depth_ - 1];
+        return path(depth_ - 1).pointer() + "/" + (l.array ? std::to_string(l.count) : pointer_token(l.last_key));
     }
 
+    bool null() { return scalar(Json(nullptr)); }
+    bool boolean(bool v) { return scalar(Json(v)); }
+    bool number_integer(typename Json::number_integer_t v) { return scalar(Json(v)); }
+    bool number_unsigned(typename Json::number_unsigned_t v) { return scalar(Json(v)); }
+    bool number_float(typename Json::number_float_t v, const typename Json::string_t&) { return scalar(Json(v)); }
+    bool string(typename Json::string_t& v) { return scalar(Json(std::move(v))); }
+    bool binary(typename Json::binary_t& v) { return scalar(Json(typename Json::binary_t(std::move(v)))); }
+    bool start_object(std::size_t) { return open(false); }
+    bool start_array(std::size_t) { return open(true); }
+    bool end_object() { return close(); }
+    bool end_array() { return close(); }
+    bool key(typename Json::string_t& k) {
+        JsonLevel& l = levels_[depth_ - 1];
+        Frame& f = frames_[depth_ - 1];
+        l.last_key = k;
+        if (!f.keys.insert(l.last_key)) source_.fail(path(depth_ - 1).pointer() + "/" + pointer_token(l.last_key), "duplicate key");
+        hold(1, f.region);
+        return true;
+    }
+    template <class Exception>
+    bool parse_error(std::size_t, const std::string&, const Exception& e) {
+        throw e;
+    }
+
+private:
+    JsonPath path(std::size_t n) const { return JsonPath(levels_.data(), n); }
+
+    // What the value about to be read becomes.
+    struct Start {
+        Mode mode;
+        Json* target;  // null: not built
+        bool stream;
+        std::size_t region;
+    };
+
+    Start begin() {
+        Start s{Mode::build, nullptr, false, depth_};
+        if (depth_ == 0) {
+            JsonRead read;
+            if (plan_.decide) read = plan_.decide(path(0));
+            s.mode = read.take == JsonTake::build ? Mode::build : read.take == JsonTake::filter ? Mode::filter : Mode::skip;
+            if (s.mode != Mode::skip) s.target = &root_;
+        } else {
+            JsonLevel& l = levels_[depth_ - 1];
+            Frame& f = frames_[depth_ - 1];
+            if (l.array) ++l.count;
+            if (f.mode != Mode::filter) {
+                s.mode = f.mode;
+                s.region = f.region;
+                if (f.container) s.target = place(f, l);
+            } else {
+                JsonRead read;
+                if (plan_.decide) read = plan_.decide(path(depth_));
+                s.stream = read.stream && l.array && !streaming_;
+                s.mode = read.take == JsonTake::build ? Mode::build : read.take == JsonTake::filter ? Mode::filter : Mode::skip;
+                if (s.stream) {
+                    scratch_ = Json();
+                    if (s.mode != Mode::skip) s.target = &scratch_;
+                } else if (read.take == JsonTake::name_only && !l.array) {
+                    (*f.container)[l.last_key] = nullptr;
+                    hold(1, s.region);
+                } else if (s.mode != Mode::skip) {
+                    s.target = place(f, l);
+                }
+            }
+        }
+        if (s.target) hold(1, s.region);
+        return s;
+    }
+
+    // A new member of a built container.
+    static Json* place(Frame& f, const JsonLevel& l) {
+        if (l.array) {
+            f.container->push_back(Json());
+            return &f.container->back();
+        }
+        return &(*f.container)[l.last_key];
+    }
+
+    bool scalar(Json&& v) {
+        const std::size_t held = held_;
+        const Start s = begin();
+        if (s.target) *s.target = std::move(v);
+        if (s.stream) hand_over(levels_[depth_ - 1].count - 1, held);
+        return true;
+    }
+
+    bool open(bool array) {
+        const std::size_t held = held_;
+        const Start s = begin();
+        if (depth_ + 1 > max_json_depth) source_.fail(path(depth_).pointer(), "nested more than " + std::to_string(max_json_depth) + " levels deep");
+        if (s.target) *s.target = Json(array ? Json::value_t::array : Json::value_t::object);
+        if (frames_.size() <= depth_) {
+            frames_.emplace_back();
+            levels_.emplace_back();
+        }
+        Frame& f = frames_[depth_];
+        JsonLevel& l = levels_[depth_];
+        ++depth_;
+        l.array = array;
+        l.count = 0;
+        l.last_key.clear();
+        f.mode = s.mode;
+        f.container = s.target;
+        f.keys.clear();
+        f.stream = s.stream;
+        f.region = s.region;
+        f.held_before = held;
+        if (s.stream) streaming_ = true;
+        return true;
+    }
+
+    bool close() {
+        Frame& f = frames_[--depth_];
+        held_ -= f.keys.size();
+        if (f.stream) {
+            streaming_ = false;
+            hand_over(levels_[depth_ - 1].count - 1, f.held_before);
+        }
+        return true;
+    }
+
+    // A streamed element is complete: hand it over, then drop it and what it held.
+    void hand_over(std::size_t index, std::size_t held_before) {
+        if (plan_.element) plan_.element(index, scratch_);
+        scratch_ = Json();
+        held_ = held_before;
+    }
+
+    void hold(std::size_t n, std::size_t region) {
+        held_ += n;
+        if (held_ > max_json_values)
+            source_.fail(path(region).pointer(), "more than " + std::to_string(max_json_values) +
+                                                      " JSON values to hold at once (keys counted); a JSON input may hold at most " +
+                                                      std::to_string(max_json_values));
+    }
+
+    Json& root_;
     const JsonSource& source_;
-    std::vector<Frame> frames_;
+    const JsonPlan<Json>& plan_;
+    std::vector<Frame> frames_;      // frames_[0 .. depth_) are open; the rest kept for their storage
+    std::vector<JsonLevel> levels_;  // beside frames_, so that a JsonPath can walk them
+    std::size_t depth_ = 0;
+    Json scratch_;  // the streamed element being read
+    bool streaming_ = false;
+    std::size_t held_ = 0;
 };
 
 template <class Json>
-Json parse_strict(const std::string& text, const JsonSource& source) {
+Json parse_strict(const std::string& text, const JsonSource& source, const JsonPlan<Json>& plan) {
     Json result;
-    StrictSax<Json> sax(result, source);
+    StrictSax<Json> sax(result, source, plan);
     try {
         Json::sax_parse(text, &sax);
         return result;
@@ -205,7 +362,7 @@ Fields<Json>::Fields(const Json& obj, std::string pointer, const JsonSource& sou
 
 template <class Json>
 const Json& Fields<Json>::at(const std::string& key) {
-    used_.insert(key);
+    if (std::find(used_.begin(), used_.end(), key) == used_.end()) used_.push_back(key);
     return obj_.at(key);
 }
 
@@ -286,7 +443,7 @@ std::string Fields<Json>::string(const std::string& key, std::optional<std::stri
 template <class Json>
 void Fields<Json>::reject_unknown(const std::string& what) const {
     for (auto it = obj_.begin(); it != obj_.end(); ++it)
-        if (!used_.count(it.key())) source_.fail(where(it.key()), "unknown field for " + what);
+        if (std::find(used_.begin(), used_.end(), it.key()) == used_.end()) source_.fail(where(it.key()), "unknown field for " + what);
 }
 
 namespace {
@@ -366,8 +523,8 @@ std::string read_json_text(const JsonSource& source, std::uintmax_t max_bytes, c
 
 template std::string describe(const nlohmann::json&);
 template std::string describe(const nlohmann::ordered_json&);
-template nlohmann::json parse_strict(const std::string&, const JsonSource&);
-template nlohmann::ordered_json parse_strict(const std::string&, const JsonSource&);
+template nlohmann::json parse_strict(const std::string&, const JsonSource&, const JsonPlan<nlohmann::json>&);
+template nlohmann::ordered_json parse_strict(const std::string&, const JsonSource&, const JsonPlan<nlohmann::ordered_json>&);
 template class Fields<nlohmann::json>;
 template class Fields<nlohmann::ordered_json>;
 

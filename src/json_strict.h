@@ -20,6 +20,8 @@
 #include <optional>
 #include <set>
 #include <string>
+#include <string_view>
+#include <vector>
 
 namespace shprobe::detail {
 
@@ -44,14 +46,72 @@ std::string number_text(double v);
 
 // The deepest nesting parse_strict accepts (objects and arrays, the root counted as 1).
 inline constexpr std::size_t max_json_depth = 64;
+// The most JSON values parse_strict holds at once: values built, and the keys of the objects still
+// open (remembered to refuse duplicates). What a plan skips is read, not built, and an element a plan
+// streams is dropped once handed over, so a valid document of any size within its reader's byte
+// limit stays far below; a bomb (`"extra": [{}, {}, …]` under a key a reader keeps) is refused here
+// at about 100 bytes a value (26 MiB), not built at 2 GiB.
+inline constexpr std::size_t max_json_values = std::size_t{1} << 18;
 
-// Parses JSON, refusing duplicate keys (naming their pointer) and nesting deeper than max_json_depth
-// (naming the pointer of the first container too deep), and reporting syntax errors by line and
-// column and number overflow (1e999) by pointer. Everything else nlohmann::json accepts is accepted,
-// including a leading UTF-8 byte-order mark; invalid UTF-8 inside strings is a syntax error.
-// Json is nlohmann::json or nlohmann::ordered_json.
+// An open container as parse_strict walks it: enough to name the step into its current member.
+struct JsonLevel {
+    bool array = false;
+    std::size_t count = 0;  // elements begun (arrays): the current one is count − 1
+    std::string last_key;   // objects: the current member's key
+};
+
+// Where a value sits: one step per level below the root, each an object key or an array index.
+// Valid only during the call it is passed to.
+class JsonPath {
+public:
+    JsonPath(const JsonLevel* levels, std::size_t size) : levels_(levels), size_(size) {}
+    std::size_t size() const { return size_; }
+    bool is_index(std::size_t i) const { return levels_[i].array; }
+    std::size_t index(std::size_t i) const { return levels_[i].count - 1; }
+    const std::string& key(std::size_t i) const { return levels_[i].last_key; }
+    // Step i is the object key k.
+    bool key_is(std::size_t i, std::string_view k) const { return !levels_[i].array && levels_[i].last_key == k; }
+    // The RFC 6901 pointer of the first n steps ("" for the root).
+    std::string pointer(std::size_t n) const;
+    std::string pointer() const { return pointer(size_); }
+
+private:
+    const JsonLevel* levels_;
+    std::size_t size_;
+};
+
+// What parse_strict makes of a value, decided before the value is read.
+enum class JsonTake {
+    build,      // the value and everything inside it
+    filter,     // a container whose members are decided one by one (a scalar: built)
+    name_only,  // an object member kept as its key with a null value: the value is read, not built
+    skip,       // read (syntax, duplicate keys, nesting), not built, not kept
+};
+
+struct JsonRead {
+    JsonTake take = JsonTake::build;
+    // An array element handed to JsonPlan::element once read, then dropped (the array stays empty).
+    bool stream = false;
+};
+
+// Which parts of a document a reader keeps: `decide` is asked for the root and for every member of
+// a filtered container (not inside what is built or skipped); `element` receives each streamed
+// element with its index, in document order, and may throw to stop the parse. Without a plan
+// everything is built.
 template <class Json>
-Json parse_strict(const std::string& text, const JsonSource& source);
+struct JsonPlan {
+    std::function<JsonRead(const JsonPath&)> decide;
+    std::function<void(std::size_t index, const Json& value)> element;
+};
+
+// Parses JSON, refusing duplicate keys (naming their pointer), nesting deeper than max_json_depth
+// (naming the pointer of the first container too deep) and more than max_json_values held at once
+// (naming the outermost value being built, or skipped, there), and reporting syntax errors by line
+// and column and number overflow (1e999) by pointer. These hold for skipped parts too. Everything
+// else nlohmann::json accepts is accepted, including a leading UTF-8 byte-order mark; invalid UTF-8
+// inside strings is a syntax error. Json is nlohmann::json or nlohmann::ordered_json.
+template <class Json>
+Json parse_strict(const std::string& text, const JsonSource& source, const JsonPlan<Json>& plan = {});
 
 // Reads the fields of one JSON object, remembering which were used; leftovers are unknown fields.
 // `obj` and `source` must outlive the Fields.
@@ -83,7 +143,7 @@ private:
     const Json& obj_;
     std::string pointer_;
     const JsonSource& source_;
-    std::set<std::string> used_;
+    std::vector<std::string> used_;  // a handful: searched in order
 };
 
 // Reads a JSON file's text for `source`: refuses a directory, a file (or FIFO) of more than `max_bytes`
@@ -94,8 +154,8 @@ std::string read_json_text(const JsonSource& source, std::uintmax_t max_bytes, c
 
 extern template std::string describe(const nlohmann::json&);
 extern template std::string describe(const nlohmann::ordered_json&);
-extern template nlohmann::json parse_strict(const std::string&, const JsonSource&);
-extern template nlohmann::ordered_json parse_strict(const std::string&, const JsonSource&);
+extern template nlohmann::json parse_strict(const std::string&, const JsonSource&, const JsonPlan<nlohmann::json>&);
+extern template nlohmann::ordered_json parse_strict(const std::string&, const JsonSource&, const JsonPlan<nlohmann::ordered_json>&);
 extern template class Fields<nlohmann::json>;
 extern template class Fields<nlohmann::ordered_json>;
 

@@ -17,6 +17,7 @@
 #include <mutex>
 #include <random>
 #include <sstream>
+#include <string_view>
 #include <thread>
 
 #include <fcntl.h>
@@ -92,7 +93,7 @@ namespace {
 
 constexpr int journal_guard_seconds = 60;  // a complete journal this old has no live writer
 
-bool write_all(int fd, const std::string& content) {
+bool write_all(int fd, std::string_view content) {
     const char* p = content.data();
     std::size_t left = content.size();
     while (left > 0) {
@@ -107,6 +108,13 @@ bool write_all(int fd, const std::string& content) {
     return true;
 }
 
+// Every piece of the content, until one fails (errno tells why).
+bool write_all(int fd, const FileContent& content) {
+    bool ok = true;
+    content.write([&](std::string_view piece) { ok = ok && write_all(fd, piece); });
+    return ok;
+}
+
 [[noreturn]] void fail_write(const std::string& path, int error) {
     throw_output_failed("write: " + (path == "-" ? std::string("standard output") : quote(path)) + ": " + std::strerror(error));
 }
@@ -119,7 +127,7 @@ void check_cancel(const CancelCheck& cancelled, const std::string& path) {
 // Writes to a stream (stdout, a FIFO, a device) in pieces no larger than PIPE_BUF, each when poll()
 // says there is room, so that a reader that stops reading leaves the write waiting in poll, where
 // `cancelled` is asked every 50 ms.
-void write_stream(int fd, const std::string& path, const std::string& content, const CancelCheck& cancelled) {
+void write_stream(int fd, const std::string& path, std::string_view content, const CancelCheck& cancelled) {
     const char* p = content.data();
     std::size_t left = content.size();
     while (left > 0) {
@@ -141,7 +149,11 @@ void write_stream(int fd, const std::string& path, const std::string& content, c
     }
 }
 
-void write_through(const std::string& path, const std::string& content, const CancelCheck& cancelled) {
+void write_stream(int fd, const std::string& path, const FileContent& content, const CancelCheck& cancelled) {
+    content.write([&](std::string_view piece) { write_stream(fd, path, piece, cancelled); });
+}
+
+void write_through(const std::string& path, const FileContent& content, const CancelCheck& cancelled) {
     if (path == "-") return write_stream(STDOUT_FILENO, path, content, cancelled);
     // O_NONBLOCK: opening a FIFO without a reader fails with ENXIO at once instead of blocking; it is
     // tried again every 50 ms until a reader comes or the write is cancelled.
@@ -365,7 +377,7 @@ void discard(const Staged& s) {
     if (!s.temporary.empty()) ::unlink(s.temporary.c_str());
 }
 
-Staged stage(const std::string& path, const std::string& content) {
+Staged stage(const std::string& path, const FileContent& content) {
     if (path == "-") return {path, ""};
     std::error_code ec;
     const fs::file_status st = fs::status(path, ec);
@@ -379,7 +391,14 @@ Staged stage(const std::string& path, const std::string& content) {
     // The long form, when its name fits what a file system takes (NAME_MAX, 255 on Linux).
     const std::string prefix = long_prefix.size() + 20 <= NAME_MAX ? long_prefix : short_prefix;
     const auto [fd, tmp] = create_beside(dir, prefix, path);
-    const bool ok = write_all(fd, content) && ::fsync(fd) == 0;
+    bool ok = false;
+    try {
+        ok = write_all(fd, content) && ::fsync(fd) == 0;
+    } catch (...) {  // the content failed to be made: no temporary left behind
+        ::close(fd);
+        ::unlink(tmp.c_str());
+        throw;
+    }
     const int saved = errno;
     if (::close(fd) != 0 || !ok) {
         const int e = ok ? errno : saved;
@@ -397,7 +416,7 @@ std::string absolute(const std::string& path) {
 
 }  // namespace
 
-void write_files_atomically(const std::vector<std::pair<std::string, std::string>>& files, const CancelCheck& cancelled) {
+void write_files_atomically(const std::vector<std::pair<std::string, FileContent>>& files, const CancelCheck& cancelled) {
     // Journals left by writers that died between their renames, in the directories written now.
     std::vector<fs::path> dirs;
     for (const auto& [path, content] : files)
@@ -426,7 +445,7 @@ void write_files_atomically(const std::vector<std::pair<std::string, std::string
             const fs::path dir = directory_of(renamed.front()->path);
             const auto [fd, name] = create_beside(dir, journal_prefix, renamed.front()->path);
             journal = name;
-            const bool ok = write_all(fd, text) && ::fsync(fd) == 0;
+            const bool ok = write_all(fd, std::string_view(text)) && ::fsync(fd) == 0;
             const int saved = errno;
             if (::close(fd) != 0 || !ok) fail_write(journal, ok ? errno : saved);
             sync_directory(dir);
@@ -465,8 +484,15 @@ void check_writable(const std::string& path) {
     ::unlink(name.c_str());
 }
 
+void write_files_atomically(const std::vector<std::pair<std::string, std::string>>& files, const CancelCheck& cancelled) {
+    std::vector<std::pair<std::string, FileContent>> contents;
+    contents.reserve(files.size());
+    for (const auto& [path, bytes] : files) contents.emplace_back(path, FileContent([&bytes = bytes](const FileContent::Sink& sink) { sink(bytes); }));
+    write_files_atomically(contents, cancelled);
+}
+
 void write_file_atomically(const std::string& path, const std::string& content, const CancelCheck& cancelled) {
-    write_files_atomically({{path, content}}, cancelled);
+    write_files_atomically(std::vector<std::pair<std::string, std::string>>{{path, content}}, cancelled);
 }
 
 }  // namespace shprobe

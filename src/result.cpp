@@ -5,6 +5,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <string_view>
+#include <vector>
 
 namespace shprobe {
 
@@ -162,6 +165,69 @@ json max_error_json(const MaxErrorReport& m) {
     return doc;
 }
 
+// lights.folded and lights.kept: one entry per light, the kept ones in rank order (the renderer
+// shades the first ones first).
+json light_entry(const LightsReport& lr, const RankedLight& k, const std::string* name, const std::string* kept_json) {
+    json entry = {{"index", k.index}, {"type", to_string(k.type)}};
+    if (name) entry["name"] = *name;
+    entry["rank"] = k.rank;
+    entry["score"] = k.score;
+    entry["received"] = rgb(k.received);
+    if (k.pin_keep || k.pin_fold) entry["pinned"] = k.pin_keep ? "keep" : "fold";
+    if (k.kept)
+        entry["light"] = json::parse(*kept_json);
+    else
+        entry["mean_irradiance"] = rgb(lr.mean_irradiance[static_cast<std::size_t>(k.index)]);
+    return entry;
+}
+
+// Each entry of lights.folded (kept = false) or lights.kept (kept = true), in the order the result
+// lists them, made one at a time.
+void for_each_light_entry(const LightsReport& lr, bool kept, const std::function<void(const json&)>& emit) {
+    if (!kept) {
+        auto name = lr.names.begin();
+        for (const RankedLight& k : lr.ranking) {
+            while (name != lr.names.end() && name->first < k.index) ++name;
+            const std::string* n = name != lr.names.end() && name->first == k.index ? &name->second : nullptr;
+            if (!k.kept) emit(light_entry(lr, k, n, nullptr));
+        }
+        return;
+    }
+    std::vector<std::size_t> order;  // positions in kept_json, by rank
+    for (std::size_t i = 0; i < lr.kept_json.size(); ++i) order.push_back(i);
+    const auto rank = [&](std::size_t i) { return lr.ranking[static_cast<std::size_t>(lr.kept_json[i].first)].rank; };
+    std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return rank(a) < rank(b); });
+    for (std::size_t i : order) {
+        const int index = lr.kept_json[i].first;
+        const auto name = std::lower_bound(lr.names.begin(), lr.names.end(), std::pair<int, std::string>(index, ""));
+        const std::string* n = name != lr.names.end() && name->first == index ? &name->second : nullptr;
+        emit(light_entry(lr, lr.ranking[static_cast<std::size_t>(index)], n, &lr.kept_json[i].second));
+    }
+}
+
+std::size_t light_entry_count(const LightsReport& lr, bool kept) { return kept ? lr.kept_json.size() : lr.count - lr.kept_json.size(); }
+
+// The result's lights section; with LightEntries::streamed its folded and kept arrays are left empty,
+// for write_result to fill as it writes them.
+enum class LightEntries { built, streamed };
+json lights_json(const BakeResult& r, LightEntries entries) {
+    if (!r.lights) return {{"folded", json::array()}, {"kept", json::array()}};
+    const LightsReport& lr = *r.lights;
+    json folded = json::array(), kept = json::array();
+    if (entries == LightEntries::built) {
+        for_each_light_entry(lr, false, [&](const json& e) { folded.push_back(e); });
+        for_each_light_entry(lr, true, [&](const json& e) { kept.push_back(e); });
+    }
+    return {{"file", {{"path", lr.path}, {"sha256", lr.sha256}}},
+            {"probe_position", vec(lr.probe_position)},
+            {"importance_weights", {r.options.importance_c1, r.options.importance_c2}},
+            {"keep", r.options.keep},
+            {"count", lr.count},
+            {"frame", "output frame: positions and directions as given, not moved by the frame options"},
+            {"folded", folded},
+            {"kept", kept}};
+}
+
 }  // namespace
 
 json options_json(const BakeOptions& o) {
@@ -195,7 +261,9 @@ json options_json(const BakeOptions& o) {
     return doc;
 }
 
-json to_json(const BakeResult& r) {
+namespace {
+
+json document_json(const BakeResult& r, LightEntries entries) {
     json doc;
     doc["format"] = result_format;
     doc["generator"] = {{"name", "shprobe"}, {"version", version}};
@@ -272,40 +340,7 @@ json to_json(const BakeResult& r) {
         doc["window"] = window_json(*r.window);
         doc["unwindowed"] = {{"radiance", coefficients(r.window->radiance)}, {"irradiance", coefficients(r.window->irradiance)}};
     }
-    if (r.lights) {
-        const LightsReport& lr = *r.lights;
-        json folded = json::array(), kept = json::array();
-        for (const Light& l : lr.scene.lights) {
-            const RankedLight& k = lr.ranking[static_cast<std::size_t>(l.index)];
-            json entry = {{"index", l.index}, {"type", to_string(l.type)}};
-            if (!l.name.empty()) entry["name"] = l.name;
-            entry["rank"] = k.rank;
-            entry["score"] = k.score;
-            entry["received"] = rgb(k.received);
-            if (l.pin_keep || l.pin_fold) entry["pinned"] = l.pin_keep ? "keep" : "fold";
-            if (k.kept) {
-                entry["light"] = json::parse(l.source_json);
-                kept.push_back(entry);
-            } else {
-                entry["mean_irradiance"] = rgb(lr.mean_irradiance[static_cast<std::size_t>(l.index)]);
-                folded.push_back(entry);
-            }
-        }
-        // Kept lights in rank order: the renderer shades the first ones first.
-        std::vector<json> sorted(kept.begin(), kept.end());
-        std::stable_sort(sorted.begin(), sorted.end(), [](const json& a, const json& b) { return a.at("rank").get<int>() < b.at("rank").get<int>(); });
-        doc["lights"] = {{"file", {{"path", lr.scene.path}, {"sha256", lr.scene.sha256}}},
-                         {"probe_position", vec(lr.scene.probe_position)},
-                         {"importance_weights", {r.options.importance_c1, r.options.importance_c2}},
-                         {"keep", r.options.keep},
-                         {"count", lr.scene.lights.size()},
-                         {"frame", "output frame: positions and directions as given, not moved by the frame options"},
-                         {"folded", folded},
-                         {"kept", json(sorted)}};
-    } else {
-        doc["lights"] = {{"folded", json::array()}, {"kept", json::array()}};
-    }
-
+    doc["lights"] = lights_json(r, entries);
     json diag = {{"texels", r.census.texels},
                  {"nonfinite_texels", r.census.nonfinite},
                  {"negative_texels", r.census.negative},
@@ -329,6 +364,10 @@ json to_json(const BakeResult& r) {
     return doc;
 }
 
+}  // namespace
+
+json to_json(const BakeResult& r) { return document_json(r, LightEntries::built); }
+
 namespace {
 
 bool is_flat(const json& j) {
@@ -338,51 +377,143 @@ bool is_flat(const json& j) {
     return true;
 }
 
-// One scalar or key as JSON text. Strings come from files too (channel names, attributes): bytes that
+// The text as it is made, handed to the sink a piece at a time (or all at once: no sink). Scalars
+// are written by one serializer into the text itself (json::dump makes a serializer, and looks up
+// the locale, for every number). Strings come from files too (channel names, attributes): bytes that
 // are not UTF-8 become U+FFFD, so that the result is valid JSON (nlohmann's default throws); valid
 // text is written as it is.
-std::string scalar_text(const json& j) { return j.dump(-1, ' ', false, json::error_handler_t::replace); }
+class TextOut {
+public:
+    explicit TextOut(const ResultSink* sink) : sink_(sink), serializer_(nlohmann::detail::output_adapter<char, std::string>(text_), ' ', json::error_handler_t::replace) {}
+    TextOut(const TextOut&) = delete;
+    TextOut& operator=(const TextOut&) = delete;
+
+    std::string& text() { return text_; }
+    void scalar(const json& j) { serializer_.dump(j, false, false, 0); }
+    // A key as JSON text: most are plain ASCII, written as they are; others as a JSON string.
+    void key(const std::string& k) {
+        const bool plain = std::all_of(k.begin(), k.end(), [](char c) { return c >= 0x20 && c < 0x7f && c != '"' && c != '\\'; });
+        if (plain) {
+            text_ += '"';
+            text_ += k;
+            text_ += '"';
+        } else {
+            scalar(json(k));
+        }
+    }
+    void flush_if_full() {
+        if (sink_ && text_.size() >= piece_bytes) flush();
+    }
+    void flush() {
+        if (sink_ && !text_.empty()) (*sink_)(text_);
+        if (sink_) text_.clear();
+    }
+
+private:
+    static constexpr std::size_t piece_bytes = std::size_t{1} << 20;
+    const ResultSink* sink_;
+    std::string text_;
+    nlohmann::detail::serializer<json> serializer_;
+};
+
+// A value written by a function of its indent instead of from the DOM (the lights' entries).
+struct Splice {
+    const json* at;
+    std::function<void(int indent, TextOut& out)> write;
+};
 
 // Like json::dump(2), but an array of scalars stays on one line: a coefficient row reads [r, g, b].
-void write_pretty(const json& j, int indent, std::string& out) {
-    const std::string pad(static_cast<std::size_t>(indent), ' ');
-    const std::string inner(static_cast<std::size_t>(indent + 2), ' ');
+void write_pretty(const json& j, int indent, TextOut& out, const std::vector<Splice>& splices = {}) {
+    for (const Splice& s : splices)
+        if (s.at == &j) return s.write(indent, out);
+    std::string& text = out.text();
+    const auto pad = [&](int n) { text.append(static_cast<std::size_t>(n), ' '); };
     if (is_flat(j)) {
-        out += '[';
-        for (std::size_t i = 0; i < j.size(); ++i) out += (i ? ", " : "") + scalar_text(j[i]);
-        out += ']';
-    } else if (j.is_array()) {
-        out += "[\n";
+        text += '[';
         for (std::size_t i = 0; i < j.size(); ++i) {
-            out += inner;
-            write_pretty(j[i], indent + 2, out);
-            out += i + 1 < j.size() ? ",\n" : "\n";
+            if (i) text += ", ";
+            out.scalar(j[i]);
         }
-        out += pad + ']';
+        text += ']';
+    } else if (j.is_array()) {
+        text += "[\n";
+        for (std::size_t i = 0; i < j.size(); ++i) {
+            pad(indent + 2);
+            write_pretty(j[i], indent + 2, out, splices);
+            text += i + 1 < j.size() ? ",\n" : "\n";
+        }
+        pad(indent);
+        text += ']';
     } else if (j.is_object()) {
         if (j.empty()) {
-            out += "{}";
+            text += "{}";
             return;
         }
-        out += "{\n";
+        text += "{\n";
         std::size_t i = 0;
         for (auto it = j.begin(); it != j.end(); ++it, ++i) {
-            out += inner + scalar_text(json(it.key())) + ": ";
-            write_pretty(it.value(), indent + 2, out);
-            out += i + 1 < j.size() ? ",\n" : "\n";
+            pad(indent + 2);
+            out.key(it.key());
+            text += ": ";
+            write_pretty(it.value(), indent + 2, out, splices);
+            text += i + 1 < j.size() ? ",\n" : "\n";
         }
-        out += pad + '}';
+        pad(indent);
+        text += '}';
     } else {
-        out += scalar_text(j);
+        out.scalar(j);
     }
+    out.flush_if_full();
+}
+
+// The entries of lights.folded or lights.kept, as write_pretty would write the array they make.
+void write_light_entries(const LightsReport& lr, bool kept, int indent, TextOut& out) {
+    const std::size_t n = light_entry_count(lr, kept);
+    if (n == 0) {
+        out.text() += "[]";
+        return;
+    }
+    const std::string inner(static_cast<std::size_t>(indent + 2), ' ');
+    out.text() += "[\n";
+    std::size_t i = 0;
+    for_each_light_entry(lr, kept, [&](const json& entry) {
+        out.text() += inner;
+        write_pretty(entry, indent + 2, out);
+        out.text() += ++i < n ? ",\n" : "\n";
+    });
+    out.text() += std::string(static_cast<std::size_t>(indent), ' ') + ']';
+}
+
+void write_document(const BakeResult& r, TextOut& out) {
+    const json doc = document_json(r, LightEntries::streamed);
+    std::vector<Splice> splices;
+    if (r.lights) {
+        const json& lights = doc.at("lights");
+        splices.push_back({&lights.at("folded"), [&](int indent, TextOut& o) { write_light_entries(*r.lights, false, indent, o); }});
+        splices.push_back({&lights.at("kept"), [&](int indent, TextOut& o) { write_light_entries(*r.lights, true, indent, o); }});
+    }
+    write_pretty(doc, 0, out, splices);
+    out.text() += "\n";
 }
 
 }  // namespace
 
+void write_result(const BakeResult& r, const ResultSink& sink) {
+    TextOut out(&sink);
+    write_document(r, out);
+    out.flush();
+}
+
 std::string to_text(const BakeResult& r) {
-    std::string out;
-    write_pretty(to_json(r), 0, out);
-    return out + "\n";
+    TextOut out(nullptr);
+    write_document(r, out);
+    return std::move(out.text());
+}
+
+std::string pretty_text(const json& document) {
+    TextOut out(nullptr);
+    write_pretty(document, 0, out);
+    return std::move(out.text()) + "\n";
 }
 
 }  // namespace shprobe

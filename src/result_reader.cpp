@@ -11,6 +11,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <set>
 
 namespace shprobe {
 
@@ -161,12 +162,11 @@ std::string string_or_empty(const json& object, const char* key) {
     return object.at(key).get<std::string>();
 }
 
-ResultProvenance provenance_of(const ResultDocument& r) {
+ResultProvenance provenance_of(const ResultDocument& r, const json& doc) {
     ResultProvenance p;
     p.generator_version = r.generator_version;
     p.options = r.options;
     for (const auto& [path, sha] : r.source_files) p.maps.push_back({path, sha});
-    const json& doc = r.document;
     if (doc.contains("lights") && doc.at("lights").is_object() && doc.at("lights").contains("file")) {
         const json& file = doc.at("lights").at("file");
         p.lights = FileRecord{string_or_empty(file, "path"), r.lights_sha256.value_or("")};
@@ -181,12 +181,40 @@ ResultProvenance provenance_of(const ResultDocument& r) {
 
 }  // namespace
 
+namespace {
+
+// What parse_result builds: the keys it reads or keeps as written. The rest — diagnostics, the lights'
+// entries (a million lights are some 270 MiB of them), keys a later writer adds — is read for its
+// syntax and structure, never built.
+detail::JsonRead result_part(const detail::JsonPath& p) {
+    using detail::JsonTake;
+    if (p.size() == 0) return {JsonTake::filter};
+    if (p.is_index(0)) return {JsonTake::build};  // not an object: built for the message
+    const std::string& top = p.key(0);
+    if (p.size() == 1) {
+        static const std::set<std::string, std::less<>> built = {"format", "generator", "basis",      "frame",     "colorspace", "options",
+                                                                 "radiance", "irradiance", "window", "unwindowed"};
+        if (built.count(top)) return {JsonTake::build};
+        return {top == "source" || top == "lights" ? JsonTake::filter : JsonTake::skip};
+    }
+    // Inside source or lights: an object is filtered; anything else is built for its message.
+    if (p.is_index(1)) return {JsonTake::build};
+    if (top == "lights") return {p.key_is(1, "file") ? JsonTake::build : JsonTake::skip};
+    if (!p.key_is(1, "files")) return {JsonTake::skip};
+    if (p.size() == 2) return {JsonTake::filter};
+    if (p.size() == 3) return {p.is_index(2) ? JsonTake::filter : JsonTake::build};
+    return {p.is_index(3) || p.key_is(3, "path") || p.key_is(3, "sha256") ? JsonTake::build : JsonTake::skip};
+}
+
+}  // namespace
+
 ResultDocument parse_result(const std::string& text, const std::string& path) {
     const detail::JsonSource source{"result", path};
     ResultDocument r;
     r.path = path;
-    r.document = detail::parse_strict<json>(text, source);
-    const json& doc = r.document;
+    detail::JsonPlan<json> plan;
+    plan.decide = result_part;
+    const json doc = detail::parse_strict<json>(text, source, plan);
     if (!doc.is_object()) source.fail("", "not a shprobe result: expected a JSON object, got " + describe(doc));
     check_format(doc, source);
     r.format = result_format;
@@ -219,7 +247,7 @@ ResultDocument parse_result(const std::string& text, const std::string& path) {
         }
     }
     if (doc.contains("options")) r.options = object_field(doc, "", "options", source);
-    r.provenance = provenance_of(r);
+    r.provenance = provenance_of(r, doc);
 
     r.radiance = read_coefficients(doc, "radiance", r.order, source);
     r.irradiance = read_coefficients(doc, "irradiance", r.order, source);

@@ -20,7 +20,7 @@ constexpr double pi = std::numbers::pi;
 Light parse_one(const std::string& light_json, Vec3* probe = nullptr) {
     const LightScene s = parse_lights(R"({"format": "shprobe.lights/1", "probe_position": [0, 0, 0], "lights": [)" + light_json + "]}", "t.json");
     if (probe) *probe = s.probe_position;
-    return s.lights.at(0);
+    return all_lights(s).at(0);
 }
 
 using test::max_abs_difference;

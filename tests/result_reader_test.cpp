@@ -137,7 +137,6 @@ TEST(ResultReader, ReadsTheMetadataAsWritten) {
     EXPECT_EQ(d.frame["up"], "z");
     EXPECT_EQ(d.colorspace["name"], "ACEScg");
     EXPECT_EQ(d.options, written["options"]);
-    EXPECT_EQ(d.document, written);
     ASSERT_EQ(d.source_files.size(), 1u);
     EXPECT_EQ(d.source_files[0].first, "ciel é.exr");
     EXPECT_EQ(d.source_files[0].second, std::string(64, 'a'));

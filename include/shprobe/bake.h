@@ -104,10 +104,15 @@ struct SourceDescription {
     std::array<Mat3, 6> face_frames{};  // cube layouts: R_f of each face as stored
 };
 
+// The lights of a bake as its result lists them (the file's text is not kept).
 struct LightsReport {
-    LightScene scene;
+    std::string path, sha256;  // the lights file
+    Vec3 probe_position{};
+    std::size_t count = 0;             // lights in the file
     std::vector<RankedLight> ranking;  // in file order
     std::vector<RGB> mean_irradiance;  // per light: its folded contribution to the mean irradiance
+    std::vector<std::pair<int, std::string>> names;      // LightScene's
+    std::vector<std::pair<int, std::string>> kept_json;  // FoldedLights'
 };
 
 struct BakeResult {

@@ -37,10 +37,12 @@
 #include <shprobe/sh.h>
 
 #include <array>
-#include <functional>
+#include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace shprobe {
@@ -66,25 +68,50 @@ struct Light {
     double inner_cone_angle = 0, outer_cone_angle = 0.7853981633974483;
     bool pin_keep = false, pin_fold = false;
     int index = 0;              // position in the file
-    std::string source_json;    // the light's object as given, compact, for the result
 };
 
+// What the ranking needs of a light at one probe position: 32 bytes.
+struct LightAtProbe {
+    RGB received{};  // received_rgb
+    LightType type = LightType::directional;
+    bool pin_keep = false, pin_fold = false;  // the light's "keep" and "fold"
+};
+
+// A checked shprobe.lights/1 document whose lights stay in its text: every pass over them
+// (for_each_light) reads them from it again, in file order, one at a time. So a scene takes the memory
+// of its text and of what is kept of each light (at_probe, 32 bytes; names), whatever the number of
+// lights — a Light value is about 300 bytes, its JSON about 60 — and a pass costs one parse of the
+// text (about a second for 64 MiB).
 struct LightScene {
     std::string path;
-    std::string sha256;
+    std::string sha256;  // of `text` (read_lights; empty from parse_lights)
     Vec3 probe_position{};
-    std::vector<Light> lights;
+    std::size_t count = 0;  // lights in the file
+    std::string text;       // the document as read
+    // Per light in file order, at probe_position, as the lights were checked: ranking them there
+    // takes no pass over the text.
+    std::vector<LightAtProbe> at_probe;
+    std::vector<std::pair<int, std::string>> names;  // (index, name) of the named lights, in file order
 };
 
 // Parses and checks a shprobe.lights/1 document. Throws Error(bad_input) naming the file and the JSON
 // pointer (`/lights/3/intensity`) or line and column, with what was expected. Unknown keys, unknown
 // types, duplicate keys, wrong types, non-finite numbers, zero-length vectors, negative intensities or
 // radii, inner ≥ outer cone angles and point/spot lights at the probe's own position are errors.
-LightScene parse_lights(const std::string& text, const std::string& path);
+// The structure is bounded as for every JSON input (nesting, values held at once: man/shprobe.1,
+// LIMITS); an unknown key's value is read, never built. Errors come in the document's order of
+// checks: syntax and structure anywhere, then format, probe_position, lights and the top level's
+// unknown keys, then each light in file order.
+LightScene parse_lights(std::string text, const std::string& path);
 // The largest lights file read_lights reads (a wrong path to a huge file is refused, not slurped).
 inline constexpr std::uintmax_t max_lights_bytes = std::uintmax_t{64} << 20;
 // `cancelled`, when given, is asked while a FIFO is waited on (true: Error(interrupted)).
 LightScene read_lights(const std::string& path, const std::function<bool()>& cancelled = nullptr);
+
+// Every light of the scene, in file order, read from its text again (one parse of it per call).
+void for_each_light(const LightScene& scene, const std::function<void(const Light&)>& visit);
+// All of them at once, for small scenes (about 300 bytes a light).
+std::vector<Light> all_lights(const LightScene& scene);
 
 // What the light delivers at the probe (for ranking): RGB irradiance on a surface facing it.
 RGB received_rgb(const Light& light, const Vec3& probe);
@@ -93,28 +120,40 @@ double importance(const RGB& received, double c1, double c2);
 // The light's radiance coefficients, to `order`, in the canonical frame.
 SHCoefficients project_light(const Light& light, const Vec3& probe, int order);
 
+// A light's place in the selection at one probe position: what the ranking needs of it, and the
+// outcome. 48 bytes, so that a million lights (or a light list per probe) rank without their Light
+// values.
 struct RankedLight {
     int index = 0;  // in the file
+    int rank = 0;   // 1 = most important (select_lights)
     double score = 0;
-    int rank = 0;   // 1 = most important
     RGB received{};
-    bool kept = false;
+    LightType type = LightType::directional;
+    bool pin_keep = false, pin_fold = false;  // the light's "keep" and "fold"
+    bool kept = false;                        // (select_lights)
 };
 
-// Ranks by score (ties: file order), then keeps the lights pinned with "keep" and, up to `keep` kept
-// in all, the highest-ranked lights not pinned with "fold".
+LightAtProbe light_at_probe(const Light& light, const Vec3& probe);
+// Light `index` seen as `at` describes it: its score (rank and kept are select_lights').
+RankedLight score_light(const LightAtProbe& at, int index, double c1, double c2);
+// Ranks lights (in file order) by score (ties: file order), then keeps the lights pinned with "keep"
+// and, up to `keep` kept in all, the highest-ranked lights not pinned with "fold".
+void select_lights(std::vector<RankedLight>& lights, int keep);
+// score_light for every light of the scene at its probe_position (from at_probe), then select_lights.
 std::vector<RankedLight> rank_lights(const LightScene& scene, double c1, double c2, int keep);
 
 // The lights of a scene folded into SH coefficients: ranked (rank_lights), then every light not kept
 // projected to base.order and added to `base`, light by light in file order (so the bits do not
-// depend on anything but the scene and base). The cost is O(lights · (order + 1)²) once, at bake time;
-// what is stored is (order + 1)² coefficients whatever the number of lights. Throws
-// Error(bad_input) naming the file and /lights/N when a light's coefficients overflow a double, or
-// the file when the lights together do.
+// depend on anything but the scene and base): one pass over the text. The cost is
+// O(lights · (order + 1)²) once, at bake time; what is stored is (order + 1)² coefficients whatever the
+// number of lights, and what the result lists of each light (72 bytes a light, and the kept lights'
+// JSON). Throws Error(bad_input) naming the file and /lights/N when a light's
+// coefficients overflow a double, or the file when the lights together do.
 struct FoldedLights {
     SHCoefficients coefficients;       // base + the folded lights
     std::vector<RankedLight> ranking;  // in file order
     std::vector<RGB> mean_irradiance;  // per light in file order: its folded contribution to the mean irradiance (0 when kept)
+    std::vector<std::pair<int, std::string>> kept_json;  // (index, object) of the kept lights, in file order: compact, keys sorted
 };
 FoldedLights fold_lights(const LightScene& scene, SHCoefficients base, double c1, double c2, int keep);
 

@@ -7,6 +7,8 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <string_view>
+#include <type_traits>
 #include <utility>
 #include <vector>
 
@@ -56,6 +58,29 @@ private:
 // Error(interrupted) — the way out of a write that would otherwise block for ever.
 using CancelCheck = std::function<bool()>;
 
+// What a file holds: bytes in memory, or a function that hands them over a piece at a time as it
+// makes them (a result of a million lights, some 270 MiB, is never held whole). The function may be
+// called more than once and must give the same bytes each time.
+class FileContent {
+public:
+    using Sink = std::function<void(std::string_view piece)>;
+    // From a std::string only (not from a C string), so that a braced list of strings still names the
+    // std::string overload of write_files_atomically.
+    template <class S, std::enable_if_t<std::is_same_v<std::decay_t<S>, std::string>, int> = 0>
+    FileContent(S&& bytes) : bytes_(std::forward<S>(bytes)) {}
+    explicit FileContent(std::function<void(const Sink&)> write) : write_(std::move(write)) {}
+    void write(const Sink& sink) const {
+        if (write_)
+            write_(sink);
+        else
+            sink(bytes_);
+    }
+
+private:
+    std::string bytes_;
+    std::function<void(const Sink&)> write_;
+};
+
 // Writes several files (path, content) as one: either every target is replaced, or none is.
 //
 //   1. Each content is written to a temporary beside its target (same directory, so the rename stays
@@ -84,6 +109,7 @@ using CancelCheck = std::function<bool()>;
 // stale_temporary_seconds ago are removed. The age guard keeps a writer in another PID namespace or on
 // another host sharing the directory safe: nothing holds a temporary that long.
 void write_files_atomically(const std::vector<std::pair<std::string, std::string>>& files, const CancelCheck& cancelled = nullptr);
+void write_files_atomically(const std::vector<std::pair<std::string, FileContent>>& files, const CancelCheck& cancelled = nullptr);
 void write_file_atomically(const std::string& path, const std::string& content, const CancelCheck& cancelled = nullptr);
 
 // Throws Error(output_failed), as a write would, when no file can be created beside `path` (its

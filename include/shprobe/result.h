@@ -13,12 +13,15 @@
 
 #include <nlohmann/json.hpp>
 
+#include <functional>
 #include <string>
+#include <string_view>
 
 namespace shprobe {
 
 inline constexpr const char* result_format = "shprobe.sh/1";
 
+// The whole document as a DOM (a million lights make a DOM of some 2 GiB: write_result streams them).
 nlohmann::ordered_json to_json(const BakeResult& r);
 
 // Every option that can change a bake's numbers, as the result's `options` object records it (the
@@ -26,7 +29,17 @@ nlohmann::ordered_json to_json(const BakeResult& r);
 // options_json give identical results: `--skip-unchanged` relies on it.
 nlohmann::ordered_json options_json(const BakeOptions& o);
 
-// The document as text: two-space indented, with a final newline.
+// The document as text: pretty_text(to_json(r)), byte for byte, made without the DOM of the lights:
+// their entries are made and written one at a time.
 std::string to_text(const BakeResult& r);
+
+// The same text handed to `sink` a piece at a time (pieces of about 1 MiB), as it is made: memory for
+// the document without its lights' entries, whatever their number.
+using ResultSink = std::function<void(std::string_view piece)>;
+void write_result(const BakeResult& r, const ResultSink& sink);
+
+// A document in the result's layout: two-space indented, an array of scalars on one line ([r, g, b]),
+// with a final newline.
+std::string pretty_text(const nlohmann::ordered_json& document);
 
 }  // namespace shprobe

@@ -4,7 +4,10 @@
 //  * The text is JSON (RFC 8259) as nlohmann::json reads it. A leading UTF-8 byte-order mark is
 //    skipped (editors on Windows add one); a BOM anywhere else, a UTF-16/32 BOM, and bytes that are
 //    not well-formed UTF-8 inside strings are syntax errors. NaN, Infinity and comments are not JSON
-//    and are syntax errors. Duplicate keys anywhere are refused, and nesting deeper than 64 levels.
+//    and are syntax errors. Duplicate keys anywhere are refused, nesting deeper than 64 levels, and
+//    more than 262144 JSON values held at once (man/shprobe.1, LIMITS). Only the parts listed below
+//    are built; the rest (diagnostics, the lights' entries, unknown keys) is read, not kept, so a
+//    result as large as max_result_bytes (some 250 000 lights) reads without a DOM of its lights.
 //  * The top level must be an object whose "format" is exactly "shprobe.sh/1". "shprobe.sh/<other>"
 //    is an unsupported version; anything else (absent, not a string, "shprobe.lights/1", …) is "not a
 //    shprobe result".
@@ -109,7 +112,6 @@ struct ResultDocument {
     nlohmann::ordered_json options;                                 // as written; null when absent (for --skip-unchanged)
     std::optional<ResultWindow> window;                             // absent: no window (none)
     ResultProvenance provenance;
-    nlohmann::ordered_json document;                                // the whole document
 };
 
 // Parses and checks a document; `path` is only used in messages and stored in the result.
