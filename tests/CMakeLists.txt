@@ -22,6 +22,7 @@ add_executable(shprobe_tests
   faults_test.cpp
   plan_test.cpp
   hostile_test.cpp
+  json_bounds_test.cpp
   fuzz_regressions_test.cpp
   reconstruct_test.cpp
   window_test.cpp
