@@ -101,8 +101,13 @@ int main(int argc, char** argv) {
         else if (a == "--runs" && i + 1 < argc) runs = std::atoi(argv[++i]);
         else if (a == "--large") heights = {2048, 4096};
         else if (a == "--generate") generate_only = true;
+        else if (a == "--decode" && i + 1 < argc) {
+            // A process that only decodes one file with OpenImageIO (bench/readers.sh measures it).
+            std::printf("%.3f\n", decode(argv[i + 1]));
+            return 0;
+        }
         else {
-            std::fprintf(stderr, "usage: bench_bake [--dir DIR] [--csv FILE] [--runs N] [--large] [--generate]\n");
+            std::fprintf(stderr, "usage: bench_bake [--dir DIR] [--csv FILE] [--runs N] [--large] [--generate] | --decode FILE\n");
             return 2;
         }
     }

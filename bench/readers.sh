@@ -2,7 +2,8 @@
 # The direct readers against OpenImageIO, process against process: for a lat-long Radiance .hdr and
 # PFM map at 4096x2048 and 8192x4096, the wall time and peak RSS (median of READERS_RUNS, default 3,
 # the commands taking turns) of
-#   - decode: `iinfo --stats MAP`, a process that only decodes the file with OpenImageIO (and sums it);
+#   - decode: `bench_bake --decode MAP`, a process that only decodes the file with OpenImageIO
+#     (ImageInput::open and read_image of R, G, B as float);
 #   - bake:   `shprobe bake MAP -o /dev/null -q` (order 2 + the truncation estimate, every core);
 #   - before: the same bake by SHPROBE_BASELINE, when set (a build that reads both with OpenImageIO).
 # Writes bench/results/readers.md and readers.csv. Maps are made by build/bench/make_layouts into
@@ -16,7 +17,6 @@ maps=${BENCH_MAPS:-build/bench-maps}/readers
 out=bench/results
 mkdir -p "$out" "$maps"
 command -v /usr/bin/time >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q time >&2; }
-command -v iinfo >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q openimageio-tools >&2; }
 
 for w in 4096 8192; do
   for f in hdr pfm; do
@@ -40,7 +40,7 @@ for w in 4096 8192; do
     map=$maps/$w/$f/latlong.$f
     d=() b=() o=()
     for ((i = 0; i < runs; i++)); do
-      d+=("$(once iinfo --stats "$map")")
+      d+=("$(once build/bench/bench_bake --decode "$map")")
       b+=("$(once "$bin" bake "$map" -o /dev/null -q)")
       [ -n "$baseline" ] && o+=("$(once "$baseline" bake "$map" -o /dev/null -q)")
     done

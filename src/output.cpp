@@ -328,9 +328,9 @@ void recover_directory(const fs::path& dir) {
 void remove_stale_temporaries(const fs::path& dir, const std::string& name) {
     std::lock_guard lock(scans_mutex);
     DirectoryScan& scan = scan_directory(dir);
-    const auto [long_prefix, short_prefix] = temporary_prefixes(name);
+    const std::pair<std::string, std::string> prefixes = temporary_prefixes(name);
     std::erase_if(scan.stale, [&](const std::string& entry) {
-        if (temporary_owner(entry, long_prefix) == 0 && temporary_owner(entry, short_prefix) == 0) return false;
+        if (temporary_owner(entry, prefixes.first) == 0 && temporary_owner(entry, prefixes.second) == 0) return false;
         ::unlink((dir / entry).c_str());
         return true;
     });
