@@ -266,9 +266,12 @@ std::string depfile_escape(const std::string& path) {
     return out;
 }
 
+// One rule per result on disk (baked, or unchanged and skipped), naming what it was baked from. A map
+// that failed wrote nothing, so it has no rule: nothing claims that its old result is up to date.
 void write_depfile(const std::string& path, const std::vector<BakeJob>& jobs, const std::vector<MapReport>& reports) {
     std::string text;
     for (std::size_t i = 0; i < jobs.size(); ++i) {
+        if (reports[i].outcome != MapOutcome::baked && reports[i].outcome != MapOutcome::skipped) continue;
         text += depfile_escape(jobs[i].output) + ":";
         for (const std::string& f : reports[i].inputs) text += " \\\n  " + depfile_escape(f);
         text += "\n";
@@ -357,7 +360,8 @@ BatchReport run_batch(const std::vector<BakeJob>& jobs, const BatchOptions& opti
         }
     out.cancelled = cancelled();
     out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    if (out.failed == 0 && !out.cancelled && !options.depfile.empty()) write_depfile(options.depfile, jobs, out.maps);
+    // A batch stopped by its first failure (or a signal) writes none: the maps it did not run would be missing.
+    if (!options.depfile.empty() && !out.cancelled && (out.failed == 0 || options.keep_going)) write_depfile(options.depfile, jobs, out.maps);
     return out;
 }
 

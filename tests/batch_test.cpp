@@ -200,6 +200,29 @@ TEST(Batch, DepfileNamesEveryFileEachResultRead) {
     EXPECT_FALSE(fs::exists(failed_dep));
 }
 
+// With --keep-going a depfile names every result that was written, and leaves out the maps that
+// failed; without it, the first failure stops the batch and no depfile is written.
+TEST(Batch, KeepGoingWritesTheDepfileOfTheMapsThatWereBaked) {
+    test::TempDir dir;
+    const std::string a = dir.file("a.exr"), bad = dir.file("b.exr"), c = dir.file("c.exr"), out = dir.file("out");
+    test::write_image(a, gradient(32, 16, 1));
+    write_text(bad, "not an image");
+    test::write_image(c, gradient(32, 16, 3));
+    const std::string dep = dir.file("bake.d");
+    const test::ProcessResult r = run_shprobe({"bake", a, bad, c, "--output-dir", out, "--keep-going", "--depfile", dep, "-q"});
+    EXPECT_EQ(r.exit_code, bad_input) << r.err;
+    ASSERT_TRUE(fs::exists(dep));
+    EXPECT_EQ(test::read_text_file(dep), out + "/a.json: \\\n  " + a + "\n" + out + "/c.json: \\\n  " + c + "\n");
+    // Skipped results are on disk and up to date: they keep their rule.
+    const test::ProcessResult again =
+        run_shprobe({"bake", a, bad, c, "--output-dir", out, "--keep-going", "--skip-unchanged", "--depfile", dep, "-q"});
+    EXPECT_EQ(again.exit_code, bad_input) << again.err;
+    EXPECT_EQ(test::read_text_file(dep), out + "/a.json: \\\n  " + a + "\n" + out + "/c.json: \\\n  " + c + "\n");
+    const std::string stopped = dir.file("stopped.d");
+    EXPECT_EQ(run_shprobe({"bake", a, bad, c, "--output-dir", dir.file("out2"), "--jobs", "1", "--depfile", stopped, "-q"}).exit_code, bad_input);
+    EXPECT_FALSE(fs::exists(stopped));
+}
+
 // SIGINT and SIGTERM: the batch stops cleanly, says what finished, exits 128 + the signal, and leaves
 // complete results only. Order 28 makes every map take seconds, so the signal lands mid-batch.
 TEST(Batch, SignalsStopTheBatchCleanly) {

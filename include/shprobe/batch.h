@@ -99,7 +99,9 @@ struct BatchOptions {
     int threads = 0;  // threads in all, shared equally by the jobs; 0 = every core
     bool keep_going = false;
     bool skip_unchanged = false;  // leave a result whose provenance is unchanged (result_reader.h, stale_reason)
-    std::string depfile;          // "" = none; written when no map failed and the batch was not stopped
+    // "" = none. Written when no map failed, or with keep_going, and the batch was not stopped: one rule
+    // per result baked or skipped; a failed map has none.
+    std::string depfile;
     // A batch's directory: it and the directory of every output are created when missing.
     std::string output_dir;
     std::function<bool()> cancelled;
