@@ -308,6 +308,37 @@ TEST(ReconstructCli, BakeMapEqualsJsonCoefficientsAndRenderMatchesByteForByte) {
     EXPECT_TRUE(test::read_text_file(dir.file("rendered.exr")) == test::read_text_file(dir.file("irr.exr"))) << "render and bake differ";
 }
 
+// A result that declares another basis (Condon–Shortley signs, complex SH) would be drawn wrong by
+// render, which evaluates shprobe's: it is refused, naming the field, and nothing is written.
+TEST(ReconstructCli, RenderRefusesAResultInAnotherBasis) {
+    test::TempDir dir;
+    const std::string src = dir.file("sky.exr");
+    test::write_image(src, test::sky(32, 16));
+    ASSERT_EQ(run_shprobe({"bake", src, "-o", dir.file("r.json")}).exit_code, 0);
+    const nlohmann::json good = test::read_json_file(dir.file("r.json"));
+    const std::pair<const char*, nlohmann::json> declared[] = {
+        {"condon_shortley_phase", true}, {"type", "complex"}, {"normalization", "4pi"}, {"ordering", "m-major"}};
+    for (const auto& [key, value] : declared) {
+        SCOPED_TRACE(key);
+        nlohmann::json doc = good;
+        doc["basis"][key] = value;
+        const std::string path = dir.file("other.json"), out = dir.file("other.exr");
+        std::ofstream(path) << doc.dump(2);
+        const auto r = run_shprobe({"render", path, "-o", out});
+        EXPECT_EQ(r.exit_code, static_cast<int>(ExitCode::bad_input)) << r.err;
+        EXPECT_NE(r.err.find(std::string("/basis/") + key + ": expected " + good.at("basis").at(key).dump() + ", got " + value.dump()),
+                  std::string::npos)
+            << r.err;
+        EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << r.err;
+        EXPECT_FALSE(std::filesystem::exists(out));
+    }
+    // A result that leaves the basis keys out declares nothing, and renders.
+    nlohmann::json bare = good;
+    for (const auto& [key, value] : declared) bare["basis"].erase(key);
+    std::ofstream(dir.file("bare.json")) << bare.dump(2);
+    EXPECT_EQ(run_shprobe({"render", dir.file("bare.json"), "-o", dir.file("bare.exr")}).exit_code, 0);
+}
+
 TEST(ReconstructCli, RebakingAnIrradianceMapGivesTheIrradianceCoefficients) {
     // bake → irradiance map → bake the map: the radiance SH of E is E_lm (E is band-limited to l ≤ 2),
     // up to the map's piecewise-constant sampling, second order in the texel size.
