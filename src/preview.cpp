@@ -473,6 +473,11 @@ PreviewImage render_preview(const PreviewInputs& in, const PreviewOptions& optio
     const int order = in.irradiance.order;
     auto label = [&](const PreviewRect& r, const std::string& s) { canvas.text(r.x + 2, r.y + 6, s, 2, ink); };
     label(preview_label_rect(PreviewPanel::source), "source");
+    {
+        const PreviewRect r = preview_label_rect(PreviewPanel::source);
+        const std::string legend = "ticks: max E; hatched: <0";
+        canvas.text(r.x + r.width - 2 - text_width(legend, 2), r.y + 6, legend, 2, ink);
+    }
     label(preview_label_rect(PreviewPanel::irradiance), "irradiance E/pi, SH order " + std::to_string(order));
     label(preview_group_label_rect(false), "diffuse sphere lit by the SH");
     label(preview_group_label_rect(true), "diffuse sphere lit by the reference");
@@ -494,9 +499,15 @@ PreviewImage render_preview(const PreviewInputs& in, const PreviewOptions& optio
         const PreviewRect r = preview_panel_rect(panel);
         canvas.crosshair(r.x + bx, r.y + by, r);
     }
-    const std::string footer = format("%+.2f EV", options.exposure_ev) + "; 18% = mean radiance " + format("%.4g", mean_radiance(in.irradiance)) +
-                               "; albedo 0.8; " + options.display_name + "; ticks: max E; hatched: <0";
-    canvas.text(margin, footer_y + 4, footer, 2, ink);
+    // At 2x when it fits the width, else at 1x (a configuration's long display and view names), cut
+    // short only beyond that.
+    std::string footer = format("%+.2f EV", options.exposure_ev) + "; 18% = mean radiance " + format("%.4g", mean_radiance(in.irradiance)) +
+                         "; albedo 0.8; " + options.display_name;
+    const int footer_room = preview_width - 2 * margin;
+    const int footer_scale = text_width(footer, 2) <= footer_room ? 2 : 1;
+    const std::size_t most = static_cast<std::size_t>((footer_room + 1) / glyph_advance);
+    if (footer.size() > most) footer = footer.substr(0, most - 3) + "...";
+    canvas.text(margin, footer_y + (footer_scale == 2 ? 4 : 8), footer, footer_scale, ink);
 
     PreviewImage image{preview_width, preview_height, std::vector<unsigned char>(canvas.rgb.size())};
     for (std::size_t i = 0; i < canvas.rgb.size(); ++i)
@@ -544,6 +555,8 @@ std::string encode_png(const PreviewImage& image) {
     return png;
 }
 
+std::string preview_display_name(const DisplayProcessor& display) { return display.display() + " / " + display.view(); }
+
 std::string preview_png(const PreviewSource& source, double exposure_ev, int threads) {
     PreviewInputs inputs;
     inputs.irradiance = source.irradiance;
@@ -562,7 +575,7 @@ std::string preview_png(const PreviewSource& source, double exposure_ev, int thr
     const ColourConfig config = source.config ? *source.config : ColourConfig::builtin();
     const auto display = std::make_shared<const DisplayProcessor>(config, source.working_space, 0.0, source.display, source.view);
     options.display = [display](float* rgb, std::size_t n) { display->apply(rgb, n); };
-    options.display_name = display->display() == "sRGB - Display" ? "sRGB" : display->display();
+    options.display_name = preview_display_name(*display);
     return encode_png(render_preview(inputs, options));
 }
 

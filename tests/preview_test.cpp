@@ -554,6 +554,40 @@ TEST(PreviewCli, DisplayAndViewChooseTheTransform) {
     EXPECT_FALSE(fs::exists(dir.file("d.png")));
 }
 
+// The footer names the display and view the picture went through: the ACES view's preview has the
+// footer render_preview draws for "sRGB - Display / ACES 1.0 - SDR Video", not the default's.
+TEST(PreviewCli, TheFooterNamesTheDisplayAndViewUsed) {
+    const ColourConfig builtin = ColourConfig::builtin();
+    const std::string working = resolve_working_space(builtin, "");
+    EXPECT_EQ(preview_display_name(DisplayProcessor(builtin, working, 0.0)), "sRGB - Display / Un-tone-mapped");
+    const DisplayProcessor aces(builtin, working, 0.0, "", "ACES 1.0 - SDR Video");
+    EXPECT_EQ(preview_display_name(aces), "sRGB - Display / ACES 1.0 - SDR Video");
+
+    test::TempDir dir;
+    const std::string png = dir.file("aces.png"), result = dir.file("r.json");
+    ASSERT_EQ(run_shprobe({"bake", sample, "-o", result, "--preview", png, "--preview-view", "ACES 1.0 - SDR Video", "-q"}).exit_code, 0);
+    const nlohmann::json j = test::read_json_file(result);
+    PreviewInputs in;
+    in.irradiance = test::coefficients_from_json(j.at("irradiance"), j.at("basis").at("order").get<int>());
+    auto footer_of = [&](const std::string& name) {
+        PreviewOptions o;
+        o.display = [&aces](float* rgb, std::size_t n) { aces.apply(rgb, n); };
+        o.display_name = name;
+        return render_preview(in, o);
+    };
+    const PreviewImage baked = decode_png_file(png), named = footer_of("sRGB - Display / ACES 1.0 - SDR Video"), srgb = footer_of("sRGB");
+    const int footer_top = 612;
+    int differ_named = 0, differ_srgb = 0;
+    for (int y = footer_top; y < preview_height; ++y)
+        for (int x = 0; x < preview_width; ++x)
+            for (int c = 0; c < 3; ++c) {
+                differ_named += baked.at(x, y, c) != named.at(x, y, c);
+                differ_srgb += baked.at(x, y, c) != srgb.at(x, y, c);
+            }
+    EXPECT_EQ(differ_named, 0);
+    EXPECT_GT(differ_srgb, 0);
+}
+
 // A refused command leaves neither the result nor the picture, nor a temporary.
 void expect_refused(const std::vector<std::string>& extra, int code, const std::string& fragment) {
     test::TempDir dir;

@@ -4,7 +4,7 @@
 //
 //   preview_width × preview_height = 1072 × 640, 8-bit RGB, background dark grey (display value 0.12).
 //
-//     y   8 ┌ label ───────────────────────┐  ┌ label ───────────────────────┐
+//     y   8 ┌ label ─────────────── legend ┐  ┌ label ───────────────────────┐
 //     y  32 │ source (lat-long, 512×256)    │  │ irradiance (SH, lat-long,     │
 //           │ x 16 … 527                    │  │ 512×256) x 544 … 1055         │
 //     y 288 └───────────────────────────────┘  └───────────────────────────────┘
@@ -14,14 +14,16 @@
 //           │front │ │back  │                  │front │ │back  │
 //     y 576 └──────┘ └──────┘                  └──────┘ └──────┘
 //     y 582   captions "front, from +Z" / "back, from -Z" under each sphere
-//     y 612   one line: the exposure, the key, the albedo and the display
+//     y 612   one line: the exposure, the key, the albedo, and the display and view used
 //
 //  * The two maps are lat-long panels in the map's own (canonical) frame, the DESIGN.md cell
 //    convention: the centre column looks along +Z, three quarters across along +X, the top row is +Y.
 //    Marks name the output frame's six axes where they fall (for the default frame options: +Z in the
 //    middle, +X right of it, −X left, −Z at the edges, +Y and −Y on the top and bottom rows); four ticks
 //    point at the direction of the brightest irradiance (luminance), on both maps, from 7 to 15 px
-//    away (the direction itself stays in view).
+//    away (the direction itself stays in view). The legend "ticks: max E; hatched: <0" is at the
+//    right end of the source's label.
+//  * The footer is drawn at 2x when it fits the width, else at 1x.
 //  * Without a source grid the source panel is dark and says "source not available"; without a
 //    reference the reference spheres are, with "reference not computed": the layout never changes.
 //  * Spheres: an orthographic view of a unit sphere of radius 112 px centred in its 248×248 panel.
@@ -115,7 +117,7 @@ struct PreviewOptions {
     double exposure_ev = 0.0;
     // Empty: srgb_display_transform. Called once per panel, from the calling thread.
     DisplayTransform display;
-    // The display's name, for the caption line ("sRGB" for the built-in one).
+    // The display and view, for the footer (preview_display_name; "sRGB" names the built-in transform).
     std::string display_name = "sRGB";
     int threads = 1;  // 0 = every core; the picture does not depend on it
 };
@@ -150,8 +152,12 @@ struct PreviewSource {
     std::string display, view;             // "" = the configuration's default display, its default view
 };
 
+// How the footer names a display transform: "<display> / <view>" ("sRGB - Display / Un-tone-mapped"
+// for the built-in configuration's default).
+std::string preview_display_name(const DisplayProcessor& display);
+
 // The picture as PNG bytes, through OpenColorIO's display and view of the configuration, from the
-// working space. Throws Error(usage) when the configuration does not know the working space, the
+// working space, the footer naming them (preview_display_name). Throws Error(usage) when the configuration does not know the working space, the
 // display or the view.
 std::string preview_png(const PreviewSource& source, double exposure_ev, int threads);
 
