@@ -504,6 +504,25 @@ BakeResult bake(const BakeOptions& options) {
         report.scene = std::move(*scene);
         result.lights = std::move(report);
     }
+    // The exports' coefficients are in the frame without --up (exports.h): with up = y the stored
+    // ones; with up = z the map's projection turned by the environment transforms alone, plus the
+    // lights (given in the output frame) turned back out of it.
+    const int export_order = std::min(options.order, 2);
+    std::optional<SHCoefficients> y_up;
+    if (options.frame.up != UpAxis::y) {
+        FrameOptions environment = options.frame;
+        environment.up = UpAxis::y;
+        y_up = options.inputs.empty() ? SHCoefficients(export_order) : to_output_frame(map.projection, environment).truncated(export_order);
+        for (RGB& v : y_up->values)
+            for (double& x : v) x *= result.colour.factor;
+        if (result.lights) {
+            const SHCoefficients lights =
+                fold_lights(result.lights->scene, SHCoefficients(export_order), options.importance_c1, options.importance_c2, options.keep).coefficients;
+            const SHCoefficients turned = SHRotation(export_order, transpose(frame_matrix({0.0, false, options.frame.up}))).apply(lights);
+            for (std::size_t i = 0; i < turned.values.size(); ++i)
+                for (std::size_t c = 0; c < 3; ++c) y_up->values[i][c] += turned.values[i][c];
+        }
+    }
     result.radiance = full.truncated(options.order);
     result.irradiance = irradiance_from_radiance(result.radiance);
     if (result.lights && !(all_finite(result.radiance) && all_finite(result.irradiance)))
@@ -511,6 +530,7 @@ BakeResult bake(const BakeOptions& options) {
     result.minimum = minimum_irradiance(result.irradiance);
     if (options.estimate_truncation) result.truncation = truncation_estimate(full, options.order);
     if (options.window.kind != WindowKind::none) apply_bake_window(result, full, ctx);
+    result.export_radiance = y_up ? (result.window ? apply_window(*y_up, result.window->factors) : *y_up) : result.radiance.truncated(export_order);
     if (map.grid) {
         result.radiance_grid = map.grid->finish();
         // The grid saw the texels before exposure and scale, as the projection did.

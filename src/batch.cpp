@@ -226,7 +226,9 @@ void bake_map(const BakeJob& job, std::size_t index, int threads, const BatchOpt
     std::vector<std::pair<std::string, std::string>> files;
     if (!job.output.empty()) files.emplace_back(job.output, text);
     for (const ExportRequest& e : job.exports)
-        files.emplace_back(e.path, export_text(e.format, result.radiance, {fs::path(job.output).filename().string(), result.colour.working}));
+        files.emplace_back(e.path, export_text(e.format, result.export_radiance,
+                                               {fs::path(job.output).filename().string(), result.colour.working, options.frame.yaw_degrees,
+                                                options.frame.mirror_x, options.face_transforms}));
     add_map_files(job.maps, result, threads, files);
     if (job.preview) files.emplace_back(job.preview->path, preview_png(result, *job.preview, threads));
     // The result and everything beside it as one write: any that cannot be written leaves all as they were.

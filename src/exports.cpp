@@ -1,6 +1,8 @@
 #include <shprobe/exports.h>
 
+#include <shprobe/cube.h>
 #include <shprobe/error.h>
+#include <shprobe/version.h>
 
 #include <nlohmann/json.hpp>
 
@@ -96,6 +98,42 @@ json source_json(const ExportSource& src) {
     return {{"result", printable(src.result_name)}, {"colorspace", printable(colorspace_of(src))}};
 }
 
+// The environment transforms, as the result's options record them (result.h).
+json environment_json(const ExportSource& src) {
+    json faces = json::object();
+    for (std::size_t f = 0; f < 6; ++f) {
+        const FaceTransform& t = src.face_transforms[f];
+        if (!t.is_identity()) faces[cube_face_names[f]] = {{"rotate_cw", t.rotate_cw}, {"flip_x", t.flip_x}, {"flip_y", t.flip_y}};
+    }
+    return {{"yaw_degrees", tidy(src.yaw_degrees)},
+            {"mirror_x", src.mirror_x},
+            {"face_transforms", faces},
+            {"note",
+             "the environment as baked was turned by these (--yaw about +Y carrying +Z toward +X, then --mirror-x; the face "
+             "transforms fix how cube faces were stored); \"frame\" is the engine's, whatever the result's --up"}};
+}
+
+// The same in words, for the exports that are comments and code.
+std::string environment_text(const ExportSource& src) {
+    char yaw[64];
+    const auto [end, ec] = std::to_chars(yaw, yaw + sizeof yaw, tidy(src.yaw_degrees));
+    std::string text = "yaw " + std::string(yaw, ec == std::errc() ? end : yaw) + " degrees, " + (src.mirror_x ? "mirrored in x" : "no mirror");
+    std::string faces;
+    for (std::size_t f = 0; f < 6; ++f) {
+        const FaceTransform& t = src.face_transforms[f];
+        if (t.is_identity()) continue;
+        faces += (faces.empty() ? "" : ", ") + std::string(cube_face_names[f]);
+        if (t.rotate_cw != 0) faces += " rotated " + std::to_string(t.rotate_cw) + " cw";
+        if (t.flip_x || t.flip_y) faces += std::string(" flipped ") + (t.flip_x ? "x" : "") + (t.flip_y ? "y" : "");
+    }
+    return text + ", " + (faces.empty() ? "no face transforms" : "faces " + faces);
+}
+
+// The two lines every comment header carries: who made it, and what was turned.
+std::string provenance_comment(const ExportSource& src) {
+    return std::string("// Made by shprobe ") + version + ". Environment transforms applied: " + environment_text(src) + ".\n";
+}
+
 std::string dump(const json& doc) { return doc.dump(2) + "\n"; }
 
 // ---- glsl / hlsl -------------------------------------------------------------------------------
@@ -141,14 +179,16 @@ std::string shader_text(ExportFormat format, const Coefficients9& l, const Expor
     out << "// shprobe export (" << to_string(format) << "): order-2 spherical-harmonics irradiance as one polynomial.\n"
         << "// Source: " << printable(src.result_name)
         << " (shprobe.sh/1); colour space of the numbers: " << printable(colorspace_of(src)) << ".\n"
+        << provenance_comment(src)
         << "//\n"
         << "// shprobe_irradiance_over_pi(n) returns E(n)/pi, the irradiance divided by pi: multiplied by the\n"
         << "// albedo it is the Lambertian outgoing radiance. E(n) = sum over l <= 2 of A_l L_lm Y_lm(n), with\n"
         << "// A = (pi, 2pi/3, pi/4) and L_lm the radiance coefficients (real orthonormal SH, no Condon-Shortley\n"
         << "// phase); a constant radiance of 1 gives E = pi, so the function returns 1.\n"
         << "//\n"
-        << "// n must be a unit normal in shprobe's output frame: +Y up, +Z the centre of the lat-long map, +X to\n"
-        << "// its right (a left-handed view). Transform world normals into that frame first.\n"
+        << "// n must be a unit normal in shprobe's canonical frame: +Y up, +Z the centre of the lat-long map, +X\n"
+        << "// to its right (a left-handed view), whatever the result's --up. Transform world normals into that\n"
+        << "// frame first.\n"
         << "//\n"
         << "//   E(n)/pi = C0 + CX x + CY y + CZ z + CXY xy + CYZ yz + CXZ xz + CZZ z^2 + CXXYY (x^2 - y^2)\n"
         << "//\n"
@@ -180,8 +220,10 @@ std::string gltf_text(const Coefficients9& l, const ExportSource& src) {
         for (std::size_t k = 0; k < 3; ++k) c[i][k] = condon_shortley_sign[i] * irradiance_factor(band_of[i]) * l[i][k];
     json extras = {
         {"generator", "shprobe"},
+        {"generator_version", version},
         {"format", "shprobe.export.gltf/1"},
         {"source", source_json(src)},
+        {"environment", environment_json(src)},
         {"description",
          "EXT_lights_image_based light: irradianceCoefficients are the order-2 SH irradiance coefficients E_i = A_l L_i "
          "(A = pi, 2pi/3, pi/4; not divided by pi), in the Condon-Shortley-signed real SH basis Babylon.js evaluates, "
@@ -191,7 +233,7 @@ std::string gltf_text(const Coefficients9& l, const ExportSource& src) {
          "k = sqrt(1/4pi), sqrt(3/4pi), sqrt(15/4pi), sqrt(5/16pi), sqrt(15/16pi); Babylon.js shades with E/pi times "
          "albedo."},
         {"frame",
-         "d is in the extension's cube-map frame (the OpenGL cube-map table, which is shprobe's output frame). A glTF "
+         "d is in the extension's cube-map frame (the OpenGL cube-map table, which is shprobe's canonical frame). A glTF "
          "world normal n (right-handed, +Y up, +Z forward, -X right) is d = (-n.x, n.y, n.z), as Babylon.js's glTF loader "
          "maps glTF into its left-handed world. A light to the right of the lat-long centre arrives from glTF -X."},
         {"to_complete", "add specularImages and specularImageSize (required by EXT_lights_image_based)"}};
@@ -227,7 +269,9 @@ std::string three_text(const Coefficients9& l, const ExportSource& src) {
     }
     json doc = {{"format", "shprobe.export.three/1"},
                 {"generator", "shprobe"},
+                {"generator_version", version},
                 {"source", source_json(src)},
+                {"environment", environment_json(src)},
                 {"description",
                  "three.js SphericalHarmonics3 coefficients: order-2 SH RADIANCE coefficients (real orthonormal, no "
                  "Condon-Shortley phase, index l(l+1)+m: y, z, x, xy, yz, 3z^2-1, xz, x^2-y^2), each [r, g, b]."},
@@ -251,7 +295,9 @@ std::string unity_text(const Coefficients9& l, const ExportSource& src) {
     const Coefficients9 p = prescaled(irradiance_over_pi(l));
     json doc = {{"format", "shprobe.export.unity/1"},
                 {"generator", "shprobe"},
+                {"generator_version", version},
                 {"source", source_json(src)},
+                {"environment", environment_json(src)},
                 {"description",
                  "Unity shader constants unity_SHAr/g/b, unity_SHBr/g/b, unity_SHC as UnityCG.cginc's ShadeSH9 consumes "
                  "them. ShadeSH9(n) returns E(n)/pi (irradiance over pi; Unity multiplies it by albedo only)."},
@@ -260,7 +306,7 @@ std::string unity_text(const Coefficients9& l, const ExportSource& src) {
                  "unit normal n; SHC.w is unused."},
                 {"frame",
                  "Unity world as Unity samples a cube map: left-handed, +Y up, +Z forward, +X right, which is shprobe's "
-                 "output frame unchanged. (Skybox/Panoramic puts a lat-long map's centre at +X: to match that material, bake "
+                 "canonical frame unchanged. (Skybox/Panoramic puts a lat-long map's centre at +X: to match that material, bake "
                  "with a frame yaw of +90 degrees, shprobe's yaw carrying +Z toward +X.)"}};
     static constexpr const char* channel[3] = {"r", "g", "b"};
     for (std::size_t c = 0; c < 3; ++c)
@@ -290,13 +336,14 @@ std::string filament_text(const Coefficients9& l, const ExportSource& src) {
     out << "// shprobe export (filament): the nine lines above in the style of cmgen --sh-shader's sh.txt.\n"
         << "// Source: " << printable(src.result_name)
         << " (shprobe.sh/1); colour space of the numbers: " << printable(colorspace_of(src)) << ".\n"
+        << provenance_comment(src)
         << "// Filament's shader evaluates E(n)/pi, the irradiance over pi (times albedo: Lambertian radiance):\n"
         << "//   E/pi = sh0 + sh1 y + sh2 z + sh3 x + sh4 yx + sh5 yz + sh6 (3z^2 - 1) + sh7 zx + sh8 (x^2 - y^2)\n"
         << "// with sh_i = k_i A_l L_i / pi, A = (pi, 2pi/3, pi/4), k_0 = sqrt(1/4pi), k_1..3 = sqrt(3/4pi),\n"
         << "// k_4,5,7 = sqrt(15/4pi), k_6 = sqrt(5/16pi), k_8 = sqrt(15/16pi), L the radiance coefficients (real\n"
         << "// orthonormal SH; cmgen's computeIrradianceSH3Bands uses the unsigned polynomials above).\n"
-        << "// Frame: cmgen's default, mirrored cube map: n = (-x, y, z) of shprobe's output frame, so sh3, sh4 and\n"
-        << "// sh7 are negated; for cmgen --no-mirror assets negate them back.\n";
+        << "// Frame: cmgen's default, mirrored cube map: n = (-x, y, z) of shprobe's canonical frame (whatever the\n"
+        << "// result's --up), so sh3, sh4 and sh7 are negated; for cmgen --no-mirror assets negate them back.\n";
     return out.str();
 }
 
@@ -321,7 +368,9 @@ std::string rh_matrix_text(const Coefficients9& l, const ExportSource& src) {
     }
     json doc = {{"format", "shprobe.export.rh-matrix/1"},
                 {"generator", "shprobe"},
+                {"generator_version", version},
                 {"source", source_json(src)},
+                {"environment", environment_json(src)},
                 {"description",
                  "Ramamoorthi & Hanrahan 2001, eq. 12: per channel a symmetric 4x4 matrix M with E(n) = n^T M n, "
                  "n = (x, y, z, 1) for a unit normal; E is the irradiance (a constant radiance of 1 gives pi)."},
@@ -338,8 +387,8 @@ std::string rh_matrix_text(const Coefficients9& l, const ExportSource& src) {
                    "c1 = (pi/4) sqrt(15/16pi), c2 = (pi/3) sqrt(3/4pi), c3 = (3pi/4) sqrt(5/16pi), c4 = pi sqrt(1/4pi), "
                    "c5 = (pi/4) sqrt(5/16pi)"}}},
                 {"frame",
-                 "shprobe's output frame, which is prefilter.c's: +Y up, +Z the centre of the lat-long map, +X to its "
-                 "right (a left-handed view)"},
+                 "shprobe's canonical frame, which is prefilter.c's: +Y up, +Z the centre of the lat-long map, +X to its "
+                 "right (a left-handed view), whatever the result's --up"},
                 {"matrices", matrices}};
     return dump(doc);
 }

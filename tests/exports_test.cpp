@@ -3,7 +3,9 @@
 // shprobe's evaluate(irradiance_from_radiance(L), n).
 #include <shprobe/error.h>
 #include <shprobe/exports.h>
+#include <shprobe/frame.h>
 #include <shprobe/sh.h>
+#include <shprobe/version.h>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -11,12 +13,15 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <functional>
 #include <map>
 #include <numbers>
 #include <random>
 #include <set>
 #include <sstream>
+
+#include "support.h"
 
 namespace shprobe {
 namespace {
@@ -564,7 +569,7 @@ TEST(Export, ShaderHeadersStateWhatTheFunctionReturns) {
     for (ExportFormat f : {ExportFormat::glsl, ExportFormat::hlsl}) {
         const std::string text = export_text(f, random_radiance(4), test_source);
         EXPECT_NE(text.find("returns E(n)/pi"), std::string::npos) << to_string(f);
-        EXPECT_NE(text.find("shprobe's output frame"), std::string::npos) << to_string(f);
+        EXPECT_NE(text.find("shprobe's canonical frame"), std::string::npos) << to_string(f);
     }
 }
 
@@ -601,6 +606,124 @@ TEST(Export, RejectsLowOrderAndNonFiniteInput) {
     } catch (const Error& e) {
         EXPECT_EQ(e.code(), ExitCode::bad_input);
         EXPECT_STREQ(e.what(), "export unity: radiance coefficient L21 (blue) is not finite");
+    }
+}
+
+// ---- exports baked through the command line -------------------------------------------------------
+
+// Bakes `map` into dir/SUBDIR/sky.json with every export and the extra flags; returns each export's text.
+std::map<ExportFormat, std::string> baked_exports(const test::TempDir& dir, const std::string& map, const std::vector<std::string>& flags,
+                                                  const std::string& subdir) {
+    std::filesystem::create_directories(dir.path() / subdir);
+    const std::string stem = dir.file(subdir + "/sky");
+    std::vector<std::string> args = {"bake", map, "-o", stem + ".json", "-q"};
+    for (ExportFormat f : all_export_formats) args.insert(args.end(), {"--export", to_string(f)});
+    args.insert(args.end(), flags.begin(), flags.end());
+    const test::ProcessResult r = test::run_shprobe(args);
+    EXPECT_EQ(r.exit_code, 0) << r.err;
+    std::map<ExportFormat, std::string> out;
+    for (ExportFormat f : all_export_formats) out[f] = test::read_text_file(stem + default_export_suffix(f));
+    return out;
+}
+
+// An export is in its engine's frame: --up, which changes the output frame of the JSON result, never
+// changes an export's bytes, alone or with the environment transforms.
+TEST(ExportCli, UpChangesTheResultButNoExport) {
+    test::TempDir dir;
+    const std::string map = dir.file("sky.exr");
+    test::write_image(map, test::sky(64, 32));
+    for (const std::vector<std::string>& frame : {std::vector<std::string>{}, {"--yaw", "30", "--mirror-x"}, {"--window", "hann", "--order", "4"}}) {
+        std::vector<std::string> up = frame;
+        up.insert(up.end(), {"--up", "z"});
+        const auto plain = baked_exports(dir, map, frame, "plain"), zup = baked_exports(dir, map, up, "zup");
+        for (ExportFormat f : all_export_formats) EXPECT_EQ(zup.at(f), plain.at(f)) << to_string(f) << (frame.empty() ? "" : " with " + frame[0]);
+        EXPECT_NE(test::read_json_file(dir.file("zup/sky.json")).at("radiance"), test::read_json_file(dir.file("plain/sky.json")).at("radiance"));
+    }
+}
+
+// Lights are given in the output frame: with --up z a light travelling along -Z falls from above, so
+// the exports of a map and that light with --up z are those of the map and a light along -Y without it
+// (to rounding: the lights are turned out of the Z-up frame by an SH rotation).
+TEST(ExportCli, LightsInAZUpFrameReachTheExportsTurnedBack) {
+    test::TempDir dir;
+    const std::string map = dir.file("sky.exr"), zup = dir.file("zup.json"), yup = dir.file("yup.json");
+    test::write_image(map, test::sky(64, 32));
+    // The same lights in both frames: U (frame.h) takes a Y-up (x, y, z) to the Z-up (x, -z, y).
+    auto lights = [](const char* direction, const char* position) {
+        return std::string(R"({"format": "shprobe.lights/1", "lights": [{"type": "directional", "direction": )") + direction +
+               R"(, "color": [1, 0.9, 0.8], "intensity": 3}, {"type": "point", "position": )" + position +
+               R"(, "color": [0.2, 0.4, 1], "intensity": 5}]})";
+    };
+    std::ofstream(zup) << lights("[0.3, 0.1, -1]", "[0.5, -3, 1]");
+    std::ofstream(yup) << lights("[0.3, -1, -0.1]", "[0.5, 1, 3]");
+    const auto a = baked_exports(dir, map, {"--lights", zup, "--up", "z"}, "a"), b = baked_exports(dir, map, {"--lights", yup}, "b");
+    for (ExportFormat f : all_export_formats) {
+        SCOPED_TRACE(to_string(f));
+        const Reconstruction ea = reconstruction(f, a.at(f)), eb = reconstruction(f, b.at(f));
+        double worst = 0, scale = 0;
+        for (const Vec3& n : test_directions()) {
+            const RGB x = ea(to_engine(f, n)), y = eb(to_engine(f, n));
+            for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(x[c] - y[c])), scale = std::max(scale, std::abs(y[c]));
+        }
+        EXPECT_LT(worst, relative_tolerance * scale);
+    }
+}
+
+// --yaw turns the environment in every output alike: each export's own reconstruction, in its engine's
+// frame, of the map baked with --yaw 90 is that of the map baked without it turned by the yaw
+// (frame.h: +Z toward +X), with or without --up z.
+TEST(ExportCli, YawTurnsTheReconstructedIrradianceInTheEngineFrame) {
+    test::TempDir dir;
+    const std::string map = dir.file("sky.exr");
+    test::write_image(map, test::sky(64, 32));
+    const auto plain = baked_exports(dir, map, {}, "plain");
+    FrameOptions yaw;
+    yaw.yaw_degrees = 90;
+    const Mat3 turn = frame_matrix(yaw);
+    for (const std::vector<std::string>& flags : {std::vector<std::string>{"--yaw", "90"}, {"--yaw", "90", "--up", "z"}}) {
+        const auto turned = baked_exports(dir, map, flags, "turned");
+        for (ExportFormat f : all_export_formats) {
+            SCOPED_TRACE(to_string(f) + (flags.size() > 2 ? " with --up z" : ""));
+            const Reconstruction e0 = reconstruction(f, plain.at(f)), e90 = reconstruction(f, turned.at(f));
+            double worst = 0, scale = 0;
+            for (const Vec3& n : test_directions()) {
+                const RGB want = e0(to_engine(f, n)), got = e90(to_engine(f, turn * n));
+                for (int c = 0; c < 3; ++c) {
+                    worst = std::max(worst, std::abs(got[c] - want[c]));
+                    scale = std::max(scale, std::abs(want[c]));
+                }
+            }
+            // A 90-degree SH rotation is exact to rounding; the rest is the reconstructions' own.
+            EXPECT_LT(worst, relative_tolerance * scale);
+        }
+    }
+}
+
+// Every export says which shprobe made it and which environment transforms its numbers carry.
+TEST(ExportCli, EveryExportRecordsTheVersionAndTheEnvironmentTransforms) {
+    test::TempDir dir;
+    const std::string cross = dir.file("cross.exr");
+    test::write_image(cross, test::constant_image(64, 48, 1.0f));
+    const auto texts = baked_exports(dir, cross, {"--yaw", "12.5", "--mirror-x", "--face-rotate", "+X=90", "--face-flip", "-Y=x"}, "cross");
+    for (ExportFormat f : all_export_formats) {
+        SCOPED_TRACE(to_string(f));
+        const std::string& text = texts.at(f);
+        if (f == ExportFormat::glsl || f == ExportFormat::hlsl || f == ExportFormat::filament) {
+            EXPECT_NE(text.find(std::string("// Made by shprobe ") + version +
+                                ". Environment transforms applied: yaw 12.5 degrees, mirrored in x, faces +X rotated 90 cw, -Y flipped x.\n"),
+                      std::string::npos)
+                << text;
+            continue;
+        }
+        const nlohmann::json doc = nlohmann::json::parse(text);
+        const nlohmann::json& meta = f == ExportFormat::gltf ? doc.at("extensions").at("EXT_lights_image_based").at("lights").at(0).at("extras") : doc;
+        EXPECT_EQ(meta.at("generator_version"), version);
+        const nlohmann::json& env = meta.at("environment");
+        EXPECT_EQ(env.at("yaw_degrees"), 12.5);
+        EXPECT_EQ(env.at("mirror_x"), true);
+        EXPECT_EQ(env.at("face_transforms"), nlohmann::json::parse(R"({"+X": {"rotate_cw": 90, "flip_x": false, "flip_y": false},
+                                                                        "-Y": {"rotate_cw": 0, "flip_x": true, "flip_y": false}})"));
+        EXPECT_NE(meta.at("frame").get<std::string>().find("+Y up"), std::string::npos);
     }
 }
 

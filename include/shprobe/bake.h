@@ -116,6 +116,9 @@ struct BakeResult {
     SourceDescription source;
     SHCoefficients radiance;    // order = options.order, output frame; windowed (options.window)
     SHCoefficients irradiance;  // Â_l · radiance
+    // What the engine exports take (exports.h): `radiance` up to l = min(order, 2) in the frame of the
+    // environment transforms alone, X · R_y(yaw) (+Y up): --up changes the result, never an export.
+    SHCoefficients export_radiance;
     TexelCensus census;
     std::array<ChannelMinimum, 3> minimum{};      // of `irradiance` (windowed)
     std::optional<TruncationEstimate> truncation;  // of the un-windowed projection

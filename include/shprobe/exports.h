@@ -1,13 +1,17 @@
 // shprobe — engine-ready exports of order-2 SH lighting, written beside the canonical JSON.
 //
 // Input: RADIANCE coefficients L_lm in shprobe's convention (sh.h: real orthonormal SH, no
-// Condon–Shortley phase, index l(l+1)+m, Y1−1 ∝ y, Y10 ∝ z, Y11 ∝ x) in the output frame (+Y up, +Z the
-// centre of a lat-long map, +X to its right: a left-handed view). Only l ≤ 2 is used; the order must be
-// at least 2. Irradiance is E(n) = Σ Â_l L_lm Y_lm(n), Â = (π, 2π/3, π/4), so radiance 1 gives E = π.
+// Condon–Shortley phase, index l(l+1)+m, Y1−1 ∝ y, Y10 ∝ z, Y11 ∝ x) in shprobe's canonical frame (+Y
+// up, +Z the centre of a lat-long map, +X to its right: a left-handed view), the environment turned by
+// --yaw, --mirror-x and the face transforms (BakeResult::export_radiance). An export is defined by its
+// engine: each is in the frame its engine documents, so the output frame's --up, which changes the
+// shprobe.sh/1 result, never changes an export. Only l ≤ 2 is used; the order must be at least 2.
+// Irradiance is E(n) = Σ Â_l L_lm Y_lm(n), Â = (π, 2π/3, π/4), so radiance 1 gives E = π.
 //
 // Every export is deterministic text (same input → same bytes), its numbers the shortest decimals that
 // read back to the same doubles, with a header (a comment, or descriptive JSON keys) that says what the
-// numbers are, the exact reconstruction formula and the frame. Per format (k0..k4 = √(1/4π), √(3/4π),
+// numbers are, the exact reconstruction formula, the engine frame, the environment transforms applied
+// (yaw, mirror, face transforms; ExportSource) and the shprobe version. Per format (k0..k4 = √(1/4π), √(3/4π),
 // √(15/4π), √(5/16π), √(15/16π), the constants of Y00, Y1m, Y2−2/Y2−1/Y21, Y20, Y22):
 //
 //  glsl, hlsl  A function shprobe_irradiance_over_pi(n) returning E(n)/π (times albedo: Lambertian
@@ -53,6 +57,7 @@
 // Efficient Representation for Irradiance Environment Maps", SIGGRAPH 2001.
 #pragma once
 
+#include <shprobe/layout.h>
 #include <shprobe/sh.h>
 
 #include <array>
@@ -76,10 +81,13 @@ std::string to_string(ExportFormat format);
 // ".glsl", ".hlsl", ".gltf.json", ".three.json", ".unity.json", ".filament.txt", ".rh.json".
 std::string default_export_suffix(ExportFormat format);
 
-// What the header says about where the numbers came from.
+// What the header says about where the numbers came from, and the environment transforms they carry.
 struct ExportSource {
     std::string result_name;  // file name of the canonical shprobe.sh/1 JSON
     std::string colorspace;   // colour space of the numbers; empty = "unspecified"
+    double yaw_degrees = 0;   // --yaw
+    bool mirror_x = false;    // --mirror-x
+    std::array<FaceTransform, 6> face_transforms{};  // --face-rotate, --face-flip (+X … −Z)
 };
 
 // The export as text, ending in a newline. `radiance` must have order ≥ 2 (throws a usage Error

@@ -133,7 +133,7 @@ void setup_map_flags(CLI::App& app, MapFlags& f) {
         ->capture_default_str()
         ->check(rule(check_yaw));
     app.add_flag(flag(Option::mirror_x), f.bake.frame.mirror_x, "Mirror the environment left to right (X -> -X)");
-    app.add_option(flag(Option::up), f.up, "Up axis of the output frame: y (canonical) or z ((x, y, z) -> (x, -z, y))")
+    app.add_option(flag(Option::up), f.up, "Up axis of the result's output frame: y (canonical) or z ((x, y, z) -> (x, -z, y)); exports stay in their engine's frame")
         ->type_name("AXIS")
         ->check(CLI::IsMember({to_string(UpAxis::y), to_string(UpAxis::z)}))
         ->capture_default_str();

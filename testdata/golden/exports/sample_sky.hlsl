@@ -1,13 +1,15 @@
 // shprobe export (hlsl): order-2 spherical-harmonics irradiance as one polynomial.
 // Source: sample_sky.json (shprobe.sh/1); colour space of the numbers: Linear Rec.709 (sRGB).
+// Made by shprobe 0.1.0. Environment transforms applied: yaw 0 degrees, no mirror, no face transforms.
 //
 // shprobe_irradiance_over_pi(n) returns E(n)/pi, the irradiance divided by pi: multiplied by the
 // albedo it is the Lambertian outgoing radiance. E(n) = sum over l <= 2 of A_l L_lm Y_lm(n), with
 // A = (pi, 2pi/3, pi/4) and L_lm the radiance coefficients (real orthonormal SH, no Condon-Shortley
 // phase); a constant radiance of 1 gives E = pi, so the function returns 1.
 //
-// n must be a unit normal in shprobe's output frame: +Y up, +Z the centre of the lat-long map, +X to
-// its right (a left-handed view). Transform world normals into that frame first.
+// n must be a unit normal in shprobe's canonical frame: +Y up, +Z the centre of the lat-long map, +X
+// to its right (a left-handed view), whatever the result's --up. Transform world normals into that
+// frame first.
 //
 //   E(n)/pi = C0 + CX x + CY y + CZ z + CXY xy + CYZ yz + CXZ xz + CZZ z^2 + CXXYY (x^2 - y^2)
 //
