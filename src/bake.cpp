@@ -61,6 +61,14 @@ void validate(const BakeOptions& o) {
     if (transformed && o.layout != Layout::automatic && !is_cube_layout(o.layout))
         throw_usage(std::string(flag(Option::face_rotate)) + "/" + flag(Option::face_flip) + ": only for cube layouts, not " + layout + " " +
                     to_string(o.layout));
+    const bool face_files = o.inputs.size() == 6 || (o.inputs.size() == 1 && has_face_placeholder(o.inputs[0]));
+    if (transformed && o.inputs.empty())
+        throw_usage(std::string(flag(Option::face_rotate)) + "/" + flag(Option::face_flip) + ": a lights-only bake has no cube faces");
+    if (o.latlong_convention && (o.inputs.empty() || face_files || (o.layout != Layout::automatic && o.layout != Layout::latlong)))
+        throw_usage(std::string(flag(Option::latlong_convention)) + ": only for lat-long maps, not " +
+                    (o.inputs.empty() ? std::string("a lights-only bake") : face_files ? std::string("face files") : layout + " " + to_string(o.layout)));
+    if (o.force_layout && (o.layout == Layout::automatic || face_files))
+        throw_usage(std::string(flag(Option::force_layout)) + ": needs " + layout + " LAYOUT for a map with an envmap attribute (the layout that overrides it)");
     if (o.max_error) check_max_error(*o.max_error);
     validate(o.window);
 }
@@ -252,7 +260,10 @@ SourceDescription describe(const LayoutPlan& plan) {
     SourceDescription d;
     d.layout = plan.layout;
     d.layout_reason = plan.reason;
-    if (plan.layout == Layout::latlong) d.convention = plan.convention;
+    if (plan.layout == Layout::latlong) {
+        d.convention = plan.convention;
+        d.convention_reason = plan.convention_reason;
+    }
     if (is_cube_layout(plan.layout)) {
         d.face_size = plan.face_size;
         d.grid = plan.grid;
@@ -280,7 +291,8 @@ public:
 
     PassBound project(const Coarsening& c) override {
         if (c.kind == Coarsening::Kind::mip) {
-            const LayoutPlan level_plan = detail::plan_image(plan_.layout, plan_.reason, level_files_.sources[0]->info(), ctx_.options.face_transforms);
+            const LayoutPlan level_plan = detail::plan_image(plan_.layout, plan_.reason, level_files_.sources[0]->info(), ctx_.options.face_transforms,
+                                                             ctx_.options.latlong_convention);
             last = run_pass(ctx_, level_files_, level_plan, c);
         } else {
             if (read_) reopen_(files_);
@@ -368,6 +380,39 @@ void check_unchanged(const std::string& path, const FileStamp& before) {
                         ": the file changed while it was baked (its size, modification time or inode differ); nothing was written");
 }
 
+// The options that only some maps take, refused (Error(usage)) once the header has told the layout.
+void refuse_options_without_effect(const BakeOptions& o, Layout layout, const ImageInfo& info) {
+    const std::string& path = info.path;
+    const std::string named = quote(path) + " is a " + to_string(layout) + " map";
+    const bool overrides = (info.envmap == "latlong" && layout != Layout::latlong) || (info.envmap == "cube" && layout != Layout::exr_cube) ||
+                           (layout == Layout::exr_cube && info.envmap != "cube");
+    if (o.force_layout && !overrides)
+        throw_usage(std::string(flag(Option::force_layout)) + ": " + flag(Option::layout) + " " + to_string(layout) + " needs no override: " +
+                    quote(path) + (info.envmap.empty() ? " has no environment-map attribute" : " is tagged " + info.envmap + " too"));
+    if (o.latlong_convention && layout != Layout::latlong)
+        throw_usage(std::string(flag(Option::latlong_convention)) + ": only for lat-long maps; " + named);
+    const bool transformed = std::any_of(o.face_transforms.begin(), o.face_transforms.end(), [](const FaceTransform& t) { return !t.is_identity(); });
+    if (transformed && !is_cube_layout(layout))
+        throw_usage(std::string(flag(Option::face_rotate)) + "/" + flag(Option::face_flip) + ": only for cube layouts; " + named);
+}
+
+// A mapping the file's metadata (or a shape two layouts share) chose, said at normal verbosity: it
+// decides where the light lands, and a studio's maketx copy of a map carries a tag its texels may
+// not follow.
+void warn_mapping_from_metadata(const BakeContext& ctx, const LayoutPlan& plan, Layout asked, const std::string& path) {
+    const std::string file = quote(path) + ": ";
+    if (plan.layout == Layout::latlong && plan.convention == LatLongConvention::openexr && plan.convention_reason != flag(Option::latlong_convention))
+        ctx.warning(file + "its " + plan.convention_reason +
+                    " declares OpenEXR's lat-long mapping (Imf::LatLongMap: +X left of +Z, the mirror image of shprobe's); baked so. " +
+                    flag(Option::latlong_convention) + " shprobe reads it in shprobe's convention (a maketx copy of a map keeps its texels)");
+    else if (plan.layout == Layout::exr_cube && asked == Layout::automatic)
+        ctx.warning(file + "its " + plan.reason + " declares an OpenEXR cube (Imf::CubeMap: six faces stacked vertically, OpenEXR's orientation); baked so. " +
+                    flag(Option::layout) + " vstrip " + flag(Option::force_layout) + " reads it as a strip of OpenGL-oriented faces");
+    else if (plan.layout == Layout::vstrip && asked == Layout::automatic)
+        ctx.warning(file + "its aspect ratio 1:6 is taken as a vertical strip of OpenGL-oriented faces (vstrip); an OpenEXR cube without its envmap "
+                    "attribute has the same shape: " + flag(Option::layout) + " exr-cube " + flag(Option::force_layout) + " reads it so");
+}
+
 // One image file: its layout from --layout, its OpenEXR envmap attribute or its aspect ratio.
 MapProjection project_image(const BakeContext& ctx) {
     const BakeOptions& o = ctx.options;
@@ -381,7 +426,7 @@ MapProjection project_image(const BakeContext& ctx) {
         Layout layout = o.layout;
         std::string reason = flag(Option::layout);
         if (layout == Layout::automatic) {
-            std::tie(layout, reason) = detect_layout(info.width, info.height, info.envmap, path);
+            std::tie(layout, reason) = detect_layout(info.width, info.height, info.envmap, path, info.format);
         } else {
             const bool contradicts = (info.envmap == "latlong" && layout != Layout::latlong) || (info.envmap == "cube" && layout != Layout::exr_cube);
             if (contradicts && !o.force_layout)
@@ -393,10 +438,10 @@ MapProjection project_image(const BakeContext& ctx) {
                                 " exr-cube needs an OpenEXR file whose envmap attribute is cube; add " + flag(Option::force_layout) + " to read it so anyway");
         }
         ctx.note("layout: " + to_string(layout) + " (" + reason + ")");
+        refuse_options_without_effect(o, layout, info);
         files.colours.push_back(file_colour(ctx, info));
-        const LayoutPlan plan = detail::plan_image(layout, reason, info, o.face_transforms);
-        if (plan.layout == Layout::latlong && plan.convention == LatLongConvention::openexr)
-            ctx.note("layout: OpenEXR envmap attribute is latlong: using Imf::LatLongMap's mapping (+X left of +Z)");
+        const LayoutPlan plan = detail::plan_image(layout, reason, info, o.face_transforms, o.latlong_convention);
+        warn_mapping_from_metadata(ctx, plan, o.layout, path);
         out = project_plan(ctx, files, plan, [&](MapFiles& f) { f.sources[0] = ImageSource::open(path, ctx.read); });
     });
     check_unchanged(path, stamp);

@@ -46,9 +46,14 @@ bool is_cube_layout(Layout l) {
            l == Layout::exr_cube;
 }
 
-std::pair<Layout, std::string> detect_layout(int width, int height, const std::string& envmap, const std::string& path) {
-    if (envmap == "latlong") return {Layout::latlong, "OpenEXR envmap attribute (latlong)"};
-    if (envmap == "cube") return {Layout::exr_cube, "OpenEXR envmap attribute (cube)"};
+std::string envmap_metadata(const std::string& envmap, const std::string& format) {
+    if (format == "openexr") return "OpenEXR envmap attribute (" + envmap + ")";
+    return std::string("textureformat \"") + (envmap == "cube" ? "CubeFace" : "LatLong") + " Environment\" (maketx)";
+}
+
+std::pair<Layout, std::string> detect_layout(int width, int height, const std::string& envmap, const std::string& path, const std::string& format) {
+    if (envmap == "latlong") return {Layout::latlong, envmap_metadata(envmap, format)};
+    if (envmap == "cube") return {Layout::exr_cube, envmap_metadata(envmap, format)};
     if (width == 2 * height) return {Layout::latlong, "aspect ratio 2:1"};
     if (3 * width == 4 * height) return {Layout::hcross, "aspect ratio 4:3"};
     if (4 * width == 3 * height) return {Layout::vcross, "aspect ratio 3:4"};

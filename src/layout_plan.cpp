@@ -1,6 +1,7 @@
 #include "layout_plan.h"
 
 #include <shprobe/error.h>
+#include <shprobe/options.h>
 
 namespace shprobe::detail {
 
@@ -14,7 +15,8 @@ bool whole_data_window(const ImageInfo& info) {
 
 }  // namespace
 
-LayoutPlan plan_image(Layout layout, std::string reason, const ImageInfo& info, const std::array<FaceTransform, 6>& transforms) {
+LayoutPlan plan_image(Layout layout, std::string reason, const ImageInfo& info, const std::array<FaceTransform, 6>& transforms,
+                      std::optional<LatLongConvention> convention) {
     LayoutPlan plan;
     plan.layout = layout;
     plan.reason = std::move(reason);
@@ -22,7 +24,13 @@ LayoutPlan plan_image(Layout layout, std::string reason, const ImageInfo& info, 
     plan.height = info.height;
     const std::string& path = info.path;
     if (layout == Layout::latlong) {
-        plan.convention = info.envmap == "latlong" ? LatLongConvention::openexr : LatLongConvention::cells;
+        if (convention) {
+            plan.convention = *convention;
+            plan.convention_reason = flag(Option::latlong_convention);
+        } else if (info.envmap == "latlong") {
+            plan.convention = LatLongConvention::openexr;
+            plan.convention_reason = envmap_metadata(info.envmap, info.format);
+        }
         if (info.width != 2 * info.height)
             throw_bad_input("read: " + quote(path) + ": " + size_text(info.width, info.height) +
                             " is not a 2:1 lat-long map (width must be twice the height)");

@@ -21,6 +21,7 @@ struct LayoutPlan {
     std::string reason;                // "--layout", "aspect ratio 4:3", "{face} placeholder", …
     int width = 0, height = 0;         // of the image; of one face for face files
     LatLongConvention convention = LatLongConvention::cells;  // latlong
+    std::string convention_reason;  // latlong: what chose `convention`; "" = the default (cells)
     DiscMapping mapping = DiscMapping::angular;               // angular, mirrorball
     // Cube layouts: the face size, texel grid and R_f of each face as stored; for the layouts stored
     // in one image, where each face and each blank region lies.
@@ -34,8 +35,11 @@ struct LayoutPlan {
 };
 
 // A map in one image file, in `layout` (decided by the caller: the flag, the envmap attribute or the
-// aspect ratio). Throws Error(bad_input) naming the file when the image does not fit the layout.
-LayoutPlan plan_image(Layout layout, std::string reason, const ImageInfo& info, const std::array<FaceTransform, 6>& transforms);
+// aspect ratio). A lat-long map's convention is `convention` (--latlong-convention) when given, else
+// OpenEXR's for a file whose metadata declares a lat-long environment map (envmap_metadata), else
+// cells. Throws Error(bad_input) naming the file when the image does not fit the layout.
+LayoutPlan plan_image(Layout layout, std::string reason, const ImageInfo& info, const std::array<FaceTransform, 6>& transforms,
+                      std::optional<LatLongConvention> convention = std::nullopt);
 
 // Checks face `face` of six face files as soon as it is opened (square, the size of face +X, its data
 // window whole). Throws Error(bad_input) naming the file.

@@ -28,6 +28,7 @@ constexpr OptionName option_names[] = {
     {Option::up, "--up"},
     {Option::layout, "--layout"},
     {Option::force_layout, "--force-layout"},
+    {Option::latlong_convention, "--latlong-convention"},
     {Option::face_rotate, "--face-rotate"},
     {Option::face_flip, "--face-flip"},
     {Option::face_names, "--face-names"},

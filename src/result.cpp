@@ -183,7 +183,8 @@ json options_json(const BakeOptions& o) {
                 {"estimate_truncation", o.estimate_truncation},
                 {"keep", o.keep},
                 {"importance_weights", {o.importance_c1, o.importance_c2}}};
-    // Only when set, so that results baked without it keep their bytes.
+    // Only when set, so that results baked without them keep their bytes.
+    if (o.latlong_convention) doc["latlong_convention"] = *o.latlong_convention == LatLongConvention::openexr ? "openexr" : "shprobe";
     if (o.measure_error) doc["measure_error"] = true;
     if (o.window.kind != WindowKind::none) {
         json w = {{"name", to_string(o.window.kind)}};
@@ -222,8 +223,9 @@ json to_json(const BakeResult& r) {
     json source = {{"layout", to_string(src.layout)}, {"layout_decided_by", src.layout_reason}};
     if (src.layout == Layout::latlong) {
         json mapping = {{"convention", convention_name(src.convention)}};
+        if (!src.convention_reason.empty()) mapping["decided_by"] = src.convention_reason;
         if (src.convention == LatLongConvention::openexr)
-            mapping["note"] = "OpenEXR envmap=latlong: Imf::LatLongMap, the mirror image of the canonical frame (+X left of +Z)";
+            mapping["note"] = "Imf::LatLongMap, the mirror image of the canonical frame (+X left of +Z)";
         source["mapping"] = mapping;
     }
     if (is_cube_layout(src.layout)) {

@@ -198,6 +198,53 @@ TEST(Cli, OpenExrLatLongFileFollowsOpenExrsMapping) {
     EXPECT_LT(std::abs(l10), 0.05 * l11);
 }
 
+// A maketx copy of a shprobe-convention map is tagged "LatLong Environment": shprobe reads it in
+// OpenEXR's convention, says so in one warning at normal verbosity and records what decided it;
+// --latlong-convention shprobe gives the untagged original's coefficients, and openexr turns the
+// original into the tagged copy's. The map is not symmetric, so the two conventions differ.
+TEST(Cli, MaketxCopyWarnsOfItsConventionAndTheFlagOverridesIt) {
+    test::TempDir dir;
+    const std::string map = dir.file("sky.exr"), tx = dir.file("sky.tx");
+    test::write_image(map, sky(128, 64), {"float", "zip", 0, {}});
+    ASSERT_EQ(std::system(("maketx --envlatl '" + map + "' -o '" + tx + "' >/dev/null 2>&1").c_str()), 0) << "maketx";
+    const auto bake = [](const std::vector<std::string>& args) {
+        const test::ProcessResult r = run_shprobe(args);
+        EXPECT_EQ(r.exit_code, 0) << r.err;
+        return std::make_pair(r.err, nlohmann::json::parse(r.out));
+    };
+    const auto [original_err, original] = bake({"bake", map});
+    EXPECT_TRUE(original_err.empty()) << original_err;
+    EXPECT_EQ(original.at("source").at("mapping"), nlohmann::json({{"convention", "cells"}}));
+
+    const auto [tagged_err, tagged] = bake({"bake", tx});
+    EXPECT_EQ(std::count(tagged_err.begin(), tagged_err.end(), '\n'), 1) << tagged_err;
+    EXPECT_NE(tagged_err.find("shprobe: warning: \"" + tx + "\": its textureformat \"LatLong Environment\" (maketx) declares OpenEXR's"),
+              std::string::npos)
+        << tagged_err;
+    EXPECT_NE(tagged_err.find("--latlong-convention shprobe"), std::string::npos) << tagged_err;
+    EXPECT_EQ(tagged.at("source").at("mapping").at("convention"), "openexr");
+    EXPECT_EQ(tagged.at("source").at("mapping").at("decided_by"), "textureformat \"LatLong Environment\" (maketx)");
+    EXPECT_NE(tagged.at("radiance"), original.at("radiance"));
+
+    const auto [overridden_err, overridden] = bake({"bake", tx, "--latlong-convention", "shprobe"});
+    EXPECT_TRUE(overridden_err.empty()) << overridden_err;
+    EXPECT_EQ(overridden.at("source").at("mapping"), nlohmann::json({{"convention", "cells"}, {"decided_by", "--latlong-convention"}}));
+    EXPECT_EQ(overridden.at("options").at("latlong_convention"), "shprobe");
+    // The same texels in the same convention: the same sums, to the last bit.
+    EXPECT_EQ(overridden.at("radiance"), original.at("radiance"));
+
+    const auto [forced_err, forced] = bake({"bake", map, "--latlong-convention", "openexr"});
+    EXPECT_TRUE(forced_err.empty()) << forced_err;
+    EXPECT_EQ(forced.at("radiance"), tagged.at("radiance"));
+
+    // Not a lat-long map: the flag has nothing to choose.
+    const std::string cross = dir.file("cross.exr");
+    test::write_image(cross, test::constant_image(64, 48, 1.0f));
+    const test::ProcessResult refused = run_shprobe({"bake", cross, "--latlong-convention", "shprobe"});
+    EXPECT_EQ(refused.exit_code, usage) << refused.err;
+    EXPECT_NE(refused.err.find("--latlong-convention: only for lat-long maps; \"" + cross + "\" is a hcross map"), std::string::npos) << refused.err;
+}
+
 // Layouts through the CLI: the automatic decision is told with -v and recorded; six face files need
 // --layout faces; warnings for data in a cross's blank regions go to stderr.
 TEST(Cli, LayoutsAreDetectedReportedAndRecorded) {

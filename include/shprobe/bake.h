@@ -36,6 +36,9 @@ struct BakeOptions {
     int keep = 0;  // lights kept out of the SH for full shading
     double importance_c1 = default_importance_chroma, importance_c2 = default_importance_intensity;
     bool force_layout = false;  // let `layout` contradict an OpenEXR envmap attribute
+    // A lat-long map's texel convention, over what its metadata says (an OpenEXR envmap attribute or
+    // maketx's textureformat choose OpenEXR's); unset: the metadata, else cells. Lat-long maps only.
+    std::optional<LatLongConvention> latlong_convention;
     std::array<FaceTransform, 6> face_transforms{};
     std::optional<std::array<std::string, 6>> face_names;  // spellings for the {face} placeholder
     int order = default_order;  // 0 … max_bake_order
@@ -97,6 +100,7 @@ struct SourceDescription {
     std::string layout_reason;  // "--layout", "aspect ratio 4:3", "OpenEXR envmap attribute (cube)", …
     std::vector<SourceFile> files;
     LatLongConvention convention = LatLongConvention::cells;  // latlong
+    std::string convention_reason;  // latlong: what chose `convention` (metadata, the flag); "" = the default
     int face_size = 0;                                          // cube layouts
     CubeGrid grid = CubeGrid::cells;
     std::string face_spelling;          // how {face} was spelled

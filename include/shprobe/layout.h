@@ -63,10 +63,17 @@ struct CubeArrangement {
 CubeArrangement cube_arrangement(Layout layout, int width, int height, const std::string& path,
                                  const std::array<FaceTransform, 6>& transforms = {});
 
-// The layout an image's size (and OpenEXR envmap attribute) implies, with the reason, e.g.
+// The metadata that declared an image an environment map (ImageInfo::envmap "latlong" or "cube"), as
+// messages name it: "OpenEXR envmap attribute (latlong)" for an OpenEXR file (`format` "openexr"),
+// "textureformat \"LatLong Environment\" (maketx)" (or "CubeFace Environment") for another (a TIFF
+// made by maketx).
+std::string envmap_metadata(const std::string& envmap, const std::string& format);
+
+// The layout an image's size (and environment-map metadata) implies, with the reason, e.g.
 // {hcross, "aspect ratio 4:3"}; throws Error(bad_input) naming the file for a square image
 // (angular or mirror ball?) or a size no layout has.
-std::pair<Layout, std::string> detect_layout(int width, int height, const std::string& envmap, const std::string& path);
+std::pair<Layout, std::string> detect_layout(int width, int height, const std::string& envmap, const std::string& path,
+                                             const std::string& format = "openexr");
 
 // A path with a {face} placeholder → the six existing files, in face order, with the spelling found.
 // Accepted spellings: px nx py ny pz nz; posx negx posy negy posz negz; +x -x +y -y +z -z (either case),

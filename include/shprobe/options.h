@@ -29,6 +29,7 @@ enum class Option {
     up,
     layout,
     force_layout,
+    latlong_convention,
     face_rotate,
     face_flip,
     face_names,

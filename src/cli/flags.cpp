@@ -112,6 +112,11 @@ void setup_map_flags(CLI::App& app, MapFlags& f) {
         ->capture_default_str()
         ->check(parsed(parse_layout));
     app.add_flag(flag(Option::force_layout), f.bake.force_layout, "Let --layout contradict the file's OpenEXR envmap attribute");
+    app.add_option(flag(Option::latlong_convention), f.latlong_convention,
+                   "A lat-long map's texels: shprobe (the cells of shprobe(1), +X right of +Z) or openexr (Imf::LatLongMap, +X left of "
+                   "+Z), over what its metadata says (an OpenEXR envmap attribute or maketx's textureformat choose openexr)")
+        ->type_name("CONVENTION")
+        ->check(CLI::IsMember({"shprobe", "openexr"}));
     app.add_option(flag(Option::face_rotate), f.face_rotate,
                    "FACE=DEGREES: the face as stored is the standard (OpenGL) face turned 90, 180 or 270 degrees clockwise; repeatable")
         ->type_name("FACE=DEG")
@@ -167,6 +172,9 @@ void resolve_map_flags(MapFlags& f) {
     f.bake.importance_c2 = default_importance_intensity;
     if (!f.importance_weights.empty()) std::tie(f.bake.importance_c1, f.bake.importance_c2) = parse_importance_weights(f.importance_weights);
     f.bake.layout = parse_layout(f.layout);
+    f.bake.latlong_convention.reset();
+    if (!f.latlong_convention.empty())
+        f.bake.latlong_convention = f.latlong_convention == "openexr" ? LatLongConvention::openexr : LatLongConvention::cells;
     f.bake.face_transforms = {};
     for (const std::string& spec : f.face_rotate) {
         const auto [face, value] = parse_face_value(spec, Option::face_rotate);

@@ -22,6 +22,7 @@ struct MapFlags {
     std::string nonfinite = "error";
     std::string up = "y";
     std::string layout = "auto";
+    std::string latlong_convention;  // "", shprobe or openexr
     std::vector<std::string> face_rotate, face_flip;
     std::string face_names;
     std::string lights;
