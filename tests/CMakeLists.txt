@@ -29,6 +29,7 @@ add_executable(shprobe_tests
   colour_test.cpp
   max_error_test.cpp
   parallel_test.cpp
+  option_effect_test.cpp
   ../fuzz/targets.cpp
   ../fuzz/targets.h
 

@@ -226,6 +226,7 @@ void report_map(Terminal& terminal, const Verbosity& v, const BakeJob& job, cons
 }  // namespace
 
 void setup_bake(CLI::App& app, BakeCommand& cmd) {
+    cmd.app = &app;
     app.add_option("map", cmd.inputs,
                    "The environment map, in any format OpenImageIO reads; or one path with a {face} placeholder; or six face "
                    "files (+X -X +Y -Y +Z -Z) with --layout faces; none with --lights for a lights-only bake. With --output-dir, "
@@ -287,6 +288,13 @@ int run_bake(BakeCommand& cmd) {
     const Verbosity& v = cmd.verbosity;
     if (v.quiet && v.verbose > 0) throw_usage("--quiet and --verbose: choose one");
     const bool batch = !cmd.output_dir.empty() || !cmd.manifest.empty();
+    if (cmd.check.empty() && cmd.update_golden.empty())
+        refuse_given(*cmd.app, {Option::check_metric, Option::check_abs, Option::check_rel, Option::check_ignore},
+                     std::string(flag(Option::check)) + " GOLDEN or " + flag(Option::update_golden) + " GOLDEN (the comparison it tunes)");
+    if (cmd.map_outputs.irradiance.empty() && cmd.map_outputs.reference.empty() && cmd.map_outputs.error.empty())
+        refuse_given(*cmd.app, {Option::irradiance_layout, Option::irradiance_size, Option::irradiance_format},
+                     std::string(flag(Option::irradiance_map)) + ", " + flag(Option::reference) + " or " + flag(Option::error_map) +
+                         " FILE (the maps it shapes)");
     resolve_map_flags(cmd.map);
     if (!cmd.exports.empty() && cmd.map.bake.order < 2)
         throw_usage(std::string(flag(Option::export_format)) + ": the exports need " + flag(Option::order) + " 2 or more");

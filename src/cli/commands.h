@@ -17,6 +17,7 @@ struct Verbosity {
 };
 
 struct BakeCommand {
+    const CLI::App* app = nullptr;  // the subcommand's options: which were given
     MapFlags map;
     std::vector<std::string> inputs;
     std::string output = "-";
@@ -43,6 +44,7 @@ struct BakeCommand {
 };
 
 struct RenderCommand {
+    const CLI::App* app = nullptr;  // the subcommand's options: which were given
     std::string result;
     MapOutputFlags maps;  // maps.irradiance is -o
     int threads = 0;

@@ -271,6 +271,13 @@ MapRequests resolve_map_outputs(const MapOutputFlags& f, bool render) {
     return m;
 }
 
+void refuse_given(const CLI::App& app, std::initializer_list<Option> options, const std::string& needs) {
+    for (const Option o : options) {
+        const CLI::Option* given = app.get_option_no_throw(flag(o));
+        if (given && given->count() > 0) throw_usage(std::string(flag(o)) + ": needs " + needs);
+    }
+}
+
 void setup_preview_display_flags(CLI::App& app, std::string& display, std::string& view) {
     app.add_option(flag(Option::preview_display), display,
                    "OpenColorIO display of the preview (default: the configuration's default; built-in: \"sRGB - Display\")")

@@ -67,6 +67,11 @@ void setup_render_map_flags(CLI::App& app, MapOutputFlags& flags);
 // Throws Error(usage) naming the flag (bake's or render's spelling).
 MapRequests resolve_map_outputs(const MapOutputFlags& flags, bool render);
 
+// Refuses (Error(usage), naming the first one given) any of `options` given on `app`'s command line:
+// they have no effect without `needs`, e.g. "--check GOLDEN or --update-golden GOLDEN (the comparison
+// they tune)". Options are told apart by whether they were given, not by their values.
+void refuse_given(const CLI::App& app, std::initializer_list<Option> options, const std::string& needs);
+
 // --preview-display NAME and --preview-view NAME.
 void setup_preview_display_flags(CLI::App& app, std::string& display, std::string& view);
 // Throws Error(usage) naming the flag when `config` has no such display or view (for the working

@@ -15,6 +15,7 @@
 namespace shprobe::cli {
 
 void setup_render(CLI::App& app, RenderCommand& cmd) {
+    cmd.app = &app;
     app.add_option("result", cmd.result, "A shprobe.sh/1 result (from shprobe bake)")->type_name("RESULT")->required();
     app.add_option("-o,--output", cmd.maps.irradiance, "Where to write the irradiance map (an OpenEXR file; {face} in the path for --layout faces)")
         ->type_name("FILE.exr");
@@ -86,6 +87,9 @@ int run_render(RenderCommand& cmd) {
         throw_usage(std::string(flag(Option::reference)) + "/" + flag(Option::error_map) +
                     ": render has no source map to integrate (a result holds only coefficients); bake with " + flag(Option::reference) + " or " +
                     flag(Option::error_map) + " instead");
+    if (cmd.maps.irradiance.empty())
+        refuse_given(*cmd.app, {Option::render_layout, Option::render_size, Option::render_format}, "-o FILE.exr (the map it shapes)");
+    if (cmd.preview.empty()) refuse_given(*cmd.app, {Option::ocio_config}, std::string(flag(Option::preview)) + " PNG (the picture it colours)");
     const MapRequests maps = resolve_map_outputs(cmd.maps, true);
     if (maps.irradiance.empty() && cmd.preview.empty()) throw_usage("render: nothing to write: give -o FILE.exr, --preview FILE.png or both");
     if (!maps.irradiance.empty()) check_map_path(maps.spec, maps.irradiance, flag(Option::output));
