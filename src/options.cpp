@@ -141,7 +141,10 @@ void check_max_error(double e) {
 void check_nonfinite(const NonFiniteOptions& o, const std::string& given) {
     if (o.policy != NonFinitePolicy::clamp) return;
     const double v = o.clamp_value;
-    if (!(std::isfinite(v) && v >= 0 && v <= std::numeric_limits<float>::max()))
+    // Compared as the float texels get: the largest value that rounds to the largest float (the
+    // printed 3.4028235e38 is a little above it), half its ulp of 2^104 above it, exclusive.
+    const double largest = std::nextafter(static_cast<double>(std::numeric_limits<float>::max()) + std::ldexp(1.0, 103), 0.0);
+    if (!(std::isfinite(v) && v >= 0 && v <= largest))
         refuse(Option::nonfinite, "clamp=V needs a number 0 <= V <= 3.4028235e38, got " + (given.empty() ? shortest(v) : quote(given)));
 }
 

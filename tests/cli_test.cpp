@@ -429,7 +429,6 @@ TEST(Cli, UsageErrorsExitTwoAndNameTheFlag) {
     expect_failure({"bake", map, "-o", out, "--yaw", "north"}, usage, "--yaw", out);
     expect_failure({"bake", "-o", out}, usage, "MAP is required", out);
     expect_failure({"frobnicate"}, usage, "frobnicate", out);
-    expect_failure({}, usage, "subcommand", out);
     expect_failure({"bake", map, "-o", out, "-q", "-v"}, usage, "--quiet", out);
     expect_failure({"bake", map, "-o", out, "--threads", "100000"}, usage, "--threads", out);
     expect_failure({"bake", map, "-o", out, "--nonfinite", "clamp=1e39"}, usage, "--nonfinite", out);
@@ -467,6 +466,49 @@ TEST(Cli, NamesWholeFlagMatchesWholeFlagsOnly) {
 }
 
 // Every long flag that --help shows is documented in the man page, as a whole flag.
+// The command line's own mistakes, each in one line of shprobe's own: the nearest flag or command,
+// what a number flag expects (an empty value is not 0), a short usage for a bare shprobe; -j is
+// --jobs; the documented largest clamp is accepted; help fits 80 columns off a terminal.
+TEST(Cli, CommandLineMistakesAreNamedWithTheFix) {
+    test::TempDir dir;
+    const std::string map = dir.file("sky.exr");
+    test::write_image(map, sky(32, 16));
+    const auto refused = [&](const std::vector<std::string>& args, const std::string& text) {
+        const test::ProcessResult r = run_shprobe(args);
+        EXPECT_EQ(r.exit_code, usage) << args.back() << ": " << r.err;
+        EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "one line: " << r.err;
+        EXPECT_NE(r.err.find(text), std::string::npos) << r.err;
+        EXPECT_TRUE(r.out.empty());
+    };
+    refused({"bake", map, "--ordr", "3"}, "shprobe: usage: bake: unknown option --ordr; did you mean --order? (see shprobe bake --help)");
+    refused({"bake", map, "--exposur=1"}, "unknown option --exposur; did you mean --exposure?");
+    refused({"bake", map, "--frobnicate"}, "unknown option --frobnicate (see shprobe bake --help)");
+    refused({"rendr", "r.json"}, "unknown command \"rendr\"; did you mean render?");
+    refused({"bake", map, "--order", "abc"}, "--order: expected a whole number (N), got \"abc\"");
+    refused({"bake", map, "--yaw", "east"}, "--yaw: expected a number (DEGREES), got \"east\"");
+    for (const char* f : {"--order", "--threads", "--keep", "--yaw", "--exposure", "--jobs", "--max-error"})
+        refused({"bake", map, f, ""}, std::string(f) + ": expected ");
+    refused({"compare", map, map, "--abs", ""}, "--abs: expected a number (A), got an empty value");
+    refused({"bake", map, "-j", "2"}, "--jobs: only a batch");
+
+    const test::ProcessResult bare = run_shprobe({});
+    EXPECT_EQ(bare.exit_code, usage);
+    EXPECT_EQ(bare.err.rfind("usage: shprobe bake MAP", 0), 0u) << bare.err;
+    EXPECT_NE(bare.err.find("shprobe render RESULT"), std::string::npos) << bare.err;
+
+    const std::string largest = "clamp=3.4028235e38";  // as documented, a little above FLT_MAX
+    const test::ProcessResult clamped = run_shprobe({"bake", map, "--nonfinite", largest});
+    ASSERT_EQ(clamped.exit_code, 0) << clamped.err;
+    EXPECT_EQ(nlohmann::json::parse(clamped.out).at("options").at("nonfinite"), "clamp=3.4028234663852886e+38");
+    refused({"bake", map, "--nonfinite", "clamp=3.4028236e38"}, "--nonfinite: clamp=V needs a number 0 <= V <= 3.4028235e38");
+
+    for (const std::vector<std::string>& args : {std::vector<std::string>{"--help"}, {"bake", "--help"}, {"compare", "--help"}, {"render", "--help"}}) {
+        const test::ProcessResult help = run_shprobe(args);
+        std::istringstream lines(help.out);
+        for (std::string line; std::getline(lines, line);) EXPECT_LE(line.size(), 80u) << args.front() << ": " << line;
+    }
+}
+
 TEST(Cli, EveryLongFlagInHelpIsInTheManPage) {
     const std::string man = test::read_text_file(std::string(SHPROBE_SOURCE_DIR) + "/man/shprobe.1");
     ASSERT_FALSE(man.empty());

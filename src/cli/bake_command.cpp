@@ -247,7 +247,7 @@ void setup_bake(CLI::App& app, BakeCommand& cmd) {
         ->type_name("DIR");
     app.add_option(flag(Option::manifest), cmd.manifest, "Batch: a shprobe.batch/1 JSON file listing the maps, with per-map outputs and flags")
         ->type_name("FILE");
-    app.add_option(flag(Option::jobs), cmd.jobs, "Batch: bake N maps at once (0 = one per core), sharing --threads between them")
+    app.add_option(std::string("-j,") + flag(Option::jobs), cmd.jobs, "Batch: bake N maps at once (0 = one per core), sharing --threads between them")
         ->type_name("N")
         ->capture_default_str()
         ->check(rule_for(Option::jobs, check_threads));

@@ -6,6 +6,7 @@
 #include <iostream>
 #include <mutex>
 
+#include <sys/ioctl.h>
 #include <unistd.h>
 
 namespace shprobe::cli {
@@ -29,6 +30,12 @@ extern "C" void on_stop_signal(int sig) {
 void message(const std::string& line) {
     std::lock_guard lock(stderr_mutex);
     std::cerr << "shprobe: " << line << "\n";
+}
+
+int help_columns() {
+    struct winsize size {};
+    if (::isatty(STDOUT_FILENO) && ::ioctl(STDOUT_FILENO, TIOCGWINSZ, &size) == 0 && size.ws_col >= 40) return size.ws_col;
+    return 80;
 }
 
 Terminal::Terminal(bool progress) : progress_(progress && ::isatty(STDERR_FILENO)) {}

@@ -11,6 +11,10 @@ namespace shprobe::cli {
 // "shprobe: <line>" on stderr, serialised across threads.
 void message(const std::string& line);
 
+// The width help is wrapped to: standard output's terminal's columns, 80 when it is not a terminal
+// (or says less than 40).
+int help_columns();
+
 // stderr as a run uses it: messages, and one line of progress that is redrawn in place — only when
 // stderr is a terminal and progress is wanted. A message clears the progress line first.
 class Terminal {
