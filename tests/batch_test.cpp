@@ -35,6 +35,18 @@ std::vector<std::string> files_in(const fs::path& dir) {
 
 void write_text(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
 
+// Maps a.exr and c.exr around b.exr, which is not an image, and the batch's directory "out".
+struct OneBadMap {
+    std::string a, bad, c, out;
+};
+OneBadMap write_one_bad_map(const test::TempDir& dir) {
+    const OneBadMap m{dir.file("a.exr"), dir.file("b.exr"), dir.file("c.exr"), dir.file("out")};
+    test::write_image(m.a, gradient(32, 16, 1));
+    write_text(m.bad, "not an image");
+    test::write_image(m.c, gradient(32, 16, 3));
+    return m;
+}
+
 TEST(Batch, NamesResultsAfterTheirMapsAndWritesNothingOnStdout) {
     test::TempDir dir;
     fs::create_directories(dir.path() / "maps" / "pisa");
@@ -76,10 +88,7 @@ TEST(Batch, CollidingNamesAreRefusedBeforeAnythingIsBaked) {
 
 TEST(Batch, TheFirstFailureStopsTheBatchCleanly) {
     test::TempDir dir;
-    const std::string a = dir.file("a.exr"), bad = dir.file("b.exr"), c = dir.file("c.exr"), out = dir.file("out");
-    test::write_image(a, gradient(32, 16, 1));
-    write_text(bad, "not an image");
-    test::write_image(c, gradient(32, 16, 3));
+    const auto [a, bad, c, out] = write_one_bad_map(dir);
     const test::ProcessResult r = run_shprobe({"bake", a, bad, c, "--output-dir", out, "--jobs", "1"});
     EXPECT_EQ(r.exit_code, bad_input) << r.err;
     EXPECT_NE(r.err.find("\"" + bad + "\""), std::string::npos) << r.err;
@@ -89,10 +98,7 @@ TEST(Batch, TheFirstFailureStopsTheBatchCleanly) {
 
 TEST(Batch, KeepGoingBakesEveryMapThenListsTheFailures) {
     test::TempDir dir;
-    const std::string a = dir.file("a.exr"), bad = dir.file("b.exr"), c = dir.file("c.exr"), out = dir.file("out");
-    test::write_image(a, gradient(32, 16, 1));
-    write_text(bad, "not an image");
-    test::write_image(c, gradient(32, 16, 3));
+    const auto [a, bad, c, out] = write_one_bad_map(dir);
     const test::ProcessResult r = run_shprobe({"bake", a, bad, c, dir.file("missing.exr"), "--output-dir", out, "--keep-going", "--jobs", "2"});
     EXPECT_EQ(r.exit_code, bad_input) << r.err;
     EXPECT_NE(r.err.find("batch: failed: \"" + bad + "\", \"" + dir.file("missing.exr") + "\""), std::string::npos) << r.err;
@@ -204,10 +210,7 @@ TEST(Batch, DepfileNamesEveryFileEachResultRead) {
 // failed; without it, the first failure stops the batch and no depfile is written.
 TEST(Batch, KeepGoingWritesTheDepfileOfTheMapsThatWereBaked) {
     test::TempDir dir;
-    const std::string a = dir.file("a.exr"), bad = dir.file("b.exr"), c = dir.file("c.exr"), out = dir.file("out");
-    test::write_image(a, gradient(32, 16, 1));
-    write_text(bad, "not an image");
-    test::write_image(c, gradient(32, 16, 3));
+    const auto [a, bad, c, out] = write_one_bad_map(dir);
     const std::string dep = dir.file("bake.d");
     const test::ProcessResult r = run_shprobe({"bake", a, bad, c, "--output-dir", out, "--keep-going", "--depfile", dep, "-q"});
     EXPECT_EQ(r.exit_code, bad_input) << r.err;
