@@ -576,7 +576,11 @@ BakeResult bake(const BakeOptions& options) {
             for (double& x : v) x *= result.colour.factor;
     result.census = map.projection.census;
     result.frame_matrix = frame_matrix(options.frame);
+    const int export_order = std::min(options.order, 2);
+    std::optional<SHCoefficients> export_lights;  // the lights alone, for the exports when up is not y
     if (scene) {
+        if (options.frame.up != UpAxis::y)
+            export_lights = fold_lights(*scene, SHCoefficients(export_order), options.importance_c1, options.importance_c2, options.keep).coefficients;
         FoldedLights folded = fold_lights(*scene, std::move(full), options.importance_c1, options.importance_c2, options.keep);
         full = std::move(folded.coefficients);
         result.lights = LightsReport{scene->path,          scene->sha256,
@@ -588,7 +592,6 @@ BakeResult bake(const BakeOptions& options) {
     // The exports' coefficients are in the frame without --up (exports.h): with up = y the stored
     // ones; with up = z the map's projection turned by the environment transforms alone, plus the
     // lights (given in the output frame) turned back out of it.
-    const int export_order = std::min(options.order, 2);
     std::optional<SHCoefficients> y_up;
     if (options.frame.up != UpAxis::y) {
         FrameOptions environment = options.frame;
@@ -596,10 +599,8 @@ BakeResult bake(const BakeOptions& options) {
         y_up = options.inputs.empty() ? SHCoefficients(export_order) : to_output_frame(map.projection, environment).truncated(export_order);
         for (RGB& v : y_up->values)
             for (double& x : v) x *= result.colour.factor;
-        if (result.lights) {
-            const SHCoefficients lights =
-                fold_lights(result.lights->scene, SHCoefficients(export_order), options.importance_c1, options.importance_c2, options.keep).coefficients;
-            const SHCoefficients turned = SHRotation(export_order, transpose(frame_matrix({0.0, false, options.frame.up}))).apply(lights);
+        if (export_lights) {
+            const SHCoefficients turned = SHRotation(export_order, transpose(frame_matrix({0.0, false, options.frame.up}))).apply(*export_lights);
             for (std::size_t i = 0; i < turned.values.size(); ++i)
                 for (std::size_t c = 0; c < 3; ++c) y_up->values[i][c] += turned.values[i][c];
         }
