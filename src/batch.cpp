@@ -202,9 +202,12 @@ std::string depfile_rule(const std::string& output, const std::vector<std::strin
     return text + "\n";
 }
 
+// One rule per result on disk (baked, or unchanged and skipped). A map that failed wrote nothing, so it
+// has no rule: nothing claims that its old result is up to date.
 std::string depfile_text(const std::vector<BakeJob>& jobs, const std::vector<MapReport>& reports) {
     std::string text;
-    for (std::size_t i = 0; i < jobs.size(); ++i) text += depfile_rule(jobs[i].output, reports[i].inputs);
+    for (std::size_t i = 0; i < jobs.size(); ++i)
+        if (reports[i].outcome == MapOutcome::baked || reports[i].outcome == MapOutcome::skipped) text += depfile_rule(jobs[i].output, reports[i].inputs);
     return text;
 }
 
@@ -238,7 +241,9 @@ void bake_map(const BakeJob& job, std::size_t index, int threads, const BatchOpt
     if (!job.output.empty())
         files.emplace_back(job.output, job.check ? FileContent(text) : FileContent([&result](const FileContent::Sink& sink) { write_result(result, sink); }));
     for (const ExportRequest& e : job.exports)
-        files.emplace_back(e.path, export_text(e.format, result.radiance, {fs::path(job.output).filename().string(), result.colour.working}));
+        files.emplace_back(e.path, export_text(e.format, result.export_radiance,
+                                               {fs::path(job.output).filename().string(), result.colour.working, options.frame.yaw_degrees,
+                                                options.frame.mirror_x, options.face_transforms}));
     add_map_files(job.maps, result, threads, options.cancelled, files);
     if (job.preview) files.emplace_back(job.preview->path, preview_png(result, *job.preview, threads, options.cancelled));
     std::optional<ResultDocument> actual;
@@ -372,8 +377,9 @@ BatchReport run_batch(const std::vector<BakeJob>& jobs, const BatchOptions& opti
         }
     out.cancelled = cancelled();
     out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    // A batch of one map wrote its depfile with its outputs.
-    if (out.failed == 0 && out.not_run == 0 && !options.depfile.empty() && jobs.size() > 1)
+    // A batch of one map wrote its depfile with its outputs. One stopped by its first failure (or a
+    // signal) writes none: the maps it did not run would be missing.
+    if (!options.depfile.empty() && jobs.size() > 1 && !out.cancelled && (options.keep_going || (out.failed == 0 && out.not_run == 0)))
         write_file_atomically(options.depfile, depfile_text(jobs, out.maps), options.cancelled);
     return out;
 }

@@ -35,6 +35,18 @@ std::vector<std::string> files_in(const fs::path& dir) {
 
 void write_text(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
 
+// Maps a.exr and c.exr around b.exr, which is not an image, and the batch's directory "out".
+struct OneBadMap {
+    std::string a, bad, c, out;
+};
+OneBadMap write_one_bad_map(const test::TempDir& dir) {
+    const OneBadMap m{dir.file("a.exr"), dir.file("b.exr"), dir.file("c.exr"), dir.file("out")};
+    test::write_image(m.a, gradient(32, 16, 1));
+    write_text(m.bad, "not an image");
+    test::write_image(m.c, gradient(32, 16, 3));
+    return m;
+}
+
 TEST(Batch, NamesResultsAfterTheirMapsAndWritesNothingOnStdout) {
     test::TempDir dir;
     fs::create_directories(dir.path() / "maps" / "pisa");
@@ -76,10 +88,7 @@ TEST(Batch, CollidingNamesAreRefusedBeforeAnythingIsBaked) {
 
 TEST(Batch, TheFirstFailureStopsTheBatchCleanly) {
     test::TempDir dir;
-    const std::string a = dir.file("a.exr"), bad = dir.file("b.exr"), c = dir.file("c.exr"), out = dir.file("out");
-    test::write_image(a, gradient(32, 16, 1));
-    write_text(bad, "not an image");
-    test::write_image(c, gradient(32, 16, 3));
+    const auto [a, bad, c, out] = write_one_bad_map(dir);
     const test::ProcessResult r = run_shprobe({"bake", a, bad, c, "--output-dir", out, "--jobs", "1"});
     EXPECT_EQ(r.exit_code, bad_input) << r.err;
     EXPECT_NE(r.err.find("\"" + bad + "\""), std::string::npos) << r.err;
@@ -89,10 +98,7 @@ TEST(Batch, TheFirstFailureStopsTheBatchCleanly) {
 
 TEST(Batch, KeepGoingBakesEveryMapThenListsTheFailures) {
     test::TempDir dir;
-    const std::string a = dir.file("a.exr"), bad = dir.file("b.exr"), c = dir.file("c.exr"), out = dir.file("out");
-    test::write_image(a, gradient(32, 16, 1));
-    write_text(bad, "not an image");
-    test::write_image(c, gradient(32, 16, 3));
+    const auto [a, bad, c, out] = write_one_bad_map(dir);
     const test::ProcessResult r = run_shprobe({"bake", a, bad, c, dir.file("missing.exr"), "--output-dir", out, "--keep-going", "--jobs", "2"});
     EXPECT_EQ(r.exit_code, bad_input) << r.err;
     EXPECT_NE(r.err.find("batch: failed: \"" + bad + "\", \"" + dir.file("missing.exr") + "\""), std::string::npos) << r.err;
@@ -198,6 +204,26 @@ TEST(Batch, DepfileNamesEveryFileEachResultRead) {
     const std::string failed_dep = dir.file("failed.d");
     EXPECT_EQ(run_shprobe({"bake", dir.file("missing.exr"), "-o", dir.file("two.json"), "--depfile", failed_dep}).exit_code, bad_input);
     EXPECT_FALSE(fs::exists(failed_dep));
+}
+
+// With --keep-going a depfile names every result that was written, and leaves out the maps that
+// failed; without it, the first failure stops the batch and no depfile is written.
+TEST(Batch, KeepGoingWritesTheDepfileOfTheMapsThatWereBaked) {
+    test::TempDir dir;
+    const auto [a, bad, c, out] = write_one_bad_map(dir);
+    const std::string dep = dir.file("bake.d");
+    const test::ProcessResult r = run_shprobe({"bake", a, bad, c, "--output-dir", out, "--keep-going", "--depfile", dep, "-q"});
+    EXPECT_EQ(r.exit_code, bad_input) << r.err;
+    ASSERT_TRUE(fs::exists(dep));
+    EXPECT_EQ(test::read_text_file(dep), out + "/a.json: \\\n  " + a + "\n" + out + "/c.json: \\\n  " + c + "\n");
+    // Skipped results are on disk and up to date: they keep their rule.
+    const test::ProcessResult again =
+        run_shprobe({"bake", a, bad, c, "--output-dir", out, "--keep-going", "--skip-unchanged", "--depfile", dep, "-q"});
+    EXPECT_EQ(again.exit_code, bad_input) << again.err;
+    EXPECT_EQ(test::read_text_file(dep), out + "/a.json: \\\n  " + a + "\n" + out + "/c.json: \\\n  " + c + "\n");
+    const std::string stopped = dir.file("stopped.d");
+    EXPECT_EQ(run_shprobe({"bake", a, bad, c, "--output-dir", dir.file("out2"), "--jobs", "1", "--depfile", stopped, "-q"}).exit_code, bad_input);
+    EXPECT_FALSE(fs::exists(stopped));
 }
 
 // SIGINT and SIGTERM: the batch stops cleanly, says what finished, exits 128 + the signal, and leaves

@@ -112,6 +112,11 @@ void setup_map_flags(CLI::App& app, MapFlags& f) {
         ->capture_default_str()
         ->check(parsed(parse_layout));
     app.add_flag(flag(Option::force_layout), f.bake.force_layout, "Let --layout contradict the file's OpenEXR envmap attribute");
+    app.add_option(flag(Option::latlong_convention), f.latlong_convention,
+                   "A lat-long map's texels: shprobe (the cells of shprobe(1), +X right of +Z) or openexr (Imf::LatLongMap, +X left of "
+                   "+Z), over what its metadata says (an OpenEXR envmap attribute or maketx's textureformat choose openexr)")
+        ->type_name("CONVENTION")
+        ->check(CLI::IsMember({"shprobe", "openexr"}));
     app.add_option(flag(Option::face_rotate), f.face_rotate,
                    "FACE=DEGREES: the face as stored is the standard (OpenGL) face turned 90, 180 or 270 degrees clockwise; repeatable")
         ->type_name("FACE=DEG")
@@ -133,7 +138,7 @@ void setup_map_flags(CLI::App& app, MapFlags& f) {
         ->capture_default_str()
         ->check(rule(check_yaw));
     app.add_flag(flag(Option::mirror_x), f.bake.frame.mirror_x, "Mirror the environment left to right (X -> -X)");
-    app.add_option(flag(Option::up), f.up, "Up axis of the output frame: y (canonical) or z ((x, y, z) -> (x, -z, y))")
+    app.add_option(flag(Option::up), f.up, "Up axis of the result's output frame: y (canonical) or z ((x, y, z) -> (x, -z, y)); exports stay in their engine's frame")
         ->type_name("AXIS")
         ->check(CLI::IsMember({to_string(UpAxis::y), to_string(UpAxis::z)}))
         ->capture_default_str();
@@ -167,6 +172,9 @@ void resolve_map_flags(MapFlags& f) {
     f.bake.importance_c2 = default_importance_intensity;
     if (!f.importance_weights.empty()) std::tie(f.bake.importance_c1, f.bake.importance_c2) = parse_importance_weights(f.importance_weights);
     f.bake.layout = parse_layout(f.layout);
+    f.bake.latlong_convention.reset();
+    if (!f.latlong_convention.empty())
+        f.bake.latlong_convention = f.latlong_convention == "openexr" ? LatLongConvention::openexr : LatLongConvention::cells;
     f.bake.face_transforms = {};
     for (const std::string& spec : f.face_rotate) {
         const auto [face, value] = parse_face_value(spec, Option::face_rotate);
@@ -261,6 +269,13 @@ MapRequests resolve_map_outputs(const MapOutputFlags& f, bool render) {
     m.reference = f.reference;
     m.error = f.error;
     return m;
+}
+
+void refuse_given(const CLI::App& app, std::initializer_list<Option> options, const std::string& needs) {
+    for (const Option o : options) {
+        const CLI::Option* given = app.get_option_no_throw(flag(o));
+        if (given && given->count() > 0) throw_usage(std::string(flag(o)) + ": needs " + needs);
+    }
 }
 
 void setup_preview_display_flags(CLI::App& app, std::string& display, std::string& view) {

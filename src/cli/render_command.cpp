@@ -15,6 +15,7 @@
 namespace shprobe::cli {
 
 void setup_render(CLI::App& app, RenderCommand& cmd) {
+    cmd.app = &app;
     app.add_option("result", cmd.result, "A shprobe.sh/1 result (from shprobe bake)")->type_name("RESULT")->required();
     app.add_option("-o,--output", cmd.maps.irradiance, "Where to write the irradiance map (an OpenEXR file; {face} in the path for --layout faces)")
         ->type_name("FILE.exr");
@@ -41,9 +42,24 @@ void setup_render(CLI::App& app, RenderCommand& cmd) {
 
 namespace {
 
+// render evaluates shprobe's own basis (sh.h); a result that declares another (the Condon–Shortley
+// phase, complex SH, another normalisation or ordering) would be drawn wrong, so it is refused. A key
+// the result leaves out declares nothing.
+void check_shprobe_basis(const ResultDocument& doc) {
+    const std::pair<const char*, nlohmann::json> expected[] = {{"type", "real"},
+                                                               {"normalization", "orthonormal"},
+                                                               {"condon_shortley_phase", false},
+                                                               {"ordering", "l*(l+1)+m"}};
+    for (const auto& [key, value] : expected)
+        if (doc.basis.contains(key) && doc.basis.at(key) != value)
+            throw_bad_input("result: " + quote(doc.path) + ": /basis/" + key + ": expected " + value.dump() + ", got " + doc.basis.at(key).dump() +
+                            " (render evaluates shprobe's basis: real, orthonormal, no Condon-Shortley phase, index l*(l+1)+m)");
+}
+
 // The map and the preview of a saved result, written together.
 void render_files(const RenderCommand& cmd, const MapRequests& maps, const std::function<bool()>& cancelled) {
     const ResultDocument doc = read_result(cmd.result);
+    check_shprobe_basis(doc);
     if (!doc.frame_matrix)
         throw_bad_input("result: " + quote(doc.path) + ": /frame/matrix: missing (render needs the frame the coefficients are in)");
     std::vector<std::pair<std::string, std::string>> files;
@@ -71,6 +87,9 @@ int run_render(RenderCommand& cmd) {
         throw_usage(std::string(flag(Option::reference)) + "/" + flag(Option::error_map) +
                     ": render has no source map to integrate (a result holds only coefficients); bake with " + flag(Option::reference) + " or " +
                     flag(Option::error_map) + " instead");
+    if (cmd.maps.irradiance.empty())
+        refuse_given(*cmd.app, {Option::render_layout, Option::render_size, Option::render_format}, "-o FILE.exr (the map it shapes)");
+    if (cmd.preview.empty()) refuse_given(*cmd.app, {Option::ocio_config}, std::string(flag(Option::preview)) + " PNG (the picture it colours)");
     const MapRequests maps = resolve_map_outputs(cmd.maps, true);
     if (maps.irradiance.empty() && cmd.preview.empty()) throw_usage("render: nothing to write: give -o FILE.exr, --preview FILE.png or both");
     if (!maps.irradiance.empty()) check_map_path(maps.spec, maps.irradiance, flag(Option::output));
