@@ -365,29 +365,33 @@ TEST(ExrSource, ATruncatedFileNamesTheRowsItCannotDecode) {
     }
 }
 
-// OpenEXR files are read without OpenImageIO: with the module made unfindable, an OpenEXR map bakes
-// to the same result as with it (a PNG preview too), and a Radiance map fails in one line that names
-// the module and where it was looked for, with the internal exit code, and writes nothing.
+// OpenEXR and Radiance files are read without OpenImageIO: with the module made unfindable, each bakes
+// to the same result as with it (a PNG preview too), and a TIFF map fails in one line that names the
+// module and where it was looked for, with the internal exit code, and writes nothing.
 TEST(OiioModule, OpenExrNeedsNoModuleAndOtherFormatsSayWhenItIsMissing) {
     test::TempDir dir;
     const test::Image im = test::sky(64, 32);
     test::write_image(dir.file("sky.exr"), im, {"half", "piz", 0, {}});
     test::write_image(dir.file("sky.hdr"), im);
+    test::write_image(dir.file("sky.tif"), im, {"float", "zip", 0, {}});
     test::RunOptions missing;
     const std::string nowhere = dir.file("no-such-module.so");
     missing.environment = {{"SHPROBE_OIIO_MODULE", nowhere}};
 
-    const test::ProcessResult with = test::run_shprobe({"bake", dir.file("sky.exr"), "-q"});
-    const test::ProcessResult without = test::run_shprobe({"bake", dir.file("sky.exr"), "-q"}, missing);
-    ASSERT_EQ(with.exit_code, 0) << with.err;
-    ASSERT_EQ(without.exit_code, 0) << without.err;
-    EXPECT_EQ(without.out, with.out);
+    for (const char* map : {"sky.exr", "sky.hdr"}) {
+        SCOPED_TRACE(map);
+        const test::ProcessResult with = test::run_shprobe({"bake", dir.file(map), "-q"});
+        const test::ProcessResult without = test::run_shprobe({"bake", dir.file(map), "-q"}, missing);
+        ASSERT_EQ(with.exit_code, 0) << with.err;
+        ASSERT_EQ(without.exit_code, 0) << without.err;
+        EXPECT_EQ(without.out, with.out);
+    }
 
-    const test::ProcessResult hdr = test::run_shprobe({"bake", dir.file("sky.hdr"), "-o", dir.file("hdr.json")}, missing);
-    EXPECT_EQ(hdr.exit_code, static_cast<int>(ExitCode::internal)) << hdr.err;
-    EXPECT_EQ(hdr.err, "shprobe: read: " + quote(dir.file("sky.hdr")) + ": needs shprobe's OpenImageIO module shprobe-oiio.so, but it is not installed (looked for " +
+    const test::ProcessResult tif = test::run_shprobe({"bake", dir.file("sky.tif"), "-o", dir.file("tif.json")}, missing);
+    EXPECT_EQ(tif.exit_code, static_cast<int>(ExitCode::internal)) << tif.err;
+    EXPECT_EQ(tif.err, "shprobe: read: " + quote(dir.file("sky.tif")) + ": needs shprobe's OpenImageIO module shprobe-oiio.so, but it is not installed (looked for " +
                            quote(nowhere) + ")\n");
-    EXPECT_FALSE(std::filesystem::exists(dir.file("hdr.json")));
+    EXPECT_FALSE(std::filesystem::exists(dir.file("tif.json")));
 
     // A PNG preview is written with zlib, without the module.
     const test::ProcessResult png = test::run_shprobe({"bake", dir.file("sky.exr"), "-o", dir.file("p.json"), "--preview", dir.file("p.png")}, missing);
@@ -398,7 +402,7 @@ TEST(OiioModule, OpenExrNeedsNoModuleAndOtherFormatsSayWhenItIsMissing) {
     std::ofstream(dir.file("bogus.so")) << "not a shared object\n";
     test::RunOptions bogus;
     bogus.environment = {{"SHPROBE_OIIO_MODULE", dir.file("bogus.so")}};
-    const test::ProcessResult b = test::run_shprobe({"bake", dir.file("sky.hdr"), "-q"}, bogus);
+    const test::ProcessResult b = test::run_shprobe({"bake", dir.file("sky.tif"), "-q"}, bogus);
     EXPECT_EQ(b.exit_code, static_cast<int>(ExitCode::internal)) << b.err;
     EXPECT_NE(b.err.find(quote(dir.file("bogus.so")) + " cannot be loaded: "), std::string::npos) << b.err;
     EXPECT_EQ(std::count(b.err.begin(), b.err.end(), '\n'), 1) << b.err;
