@@ -29,6 +29,29 @@ void require(bool ok, const std::string& what) {
     if (!ok) throw InvariantViolation(what);
 }
 
+// The answer to bad input: its message must be one clean line.
+void require_clean(const Error& e) { require(is_clean_line(e.what()), std::string("a message is not one clean line: ") + e.what()); }
+
+std::string utf8_encoding(char32_t c) {
+    std::string s;
+    if (c < 0x80) {
+        s += static_cast<char>(c);
+    } else if (c < 0x800) {
+        s += static_cast<char>(0xc0 | (c >> 6));
+        s += static_cast<char>(0x80 | (c & 0x3f));
+    } else if (c < 0x10000) {
+        s += static_cast<char>(0xe0 | (c >> 12));
+        s += static_cast<char>(0x80 | ((c >> 6) & 0x3f));
+        s += static_cast<char>(0x80 | (c & 0x3f));
+    } else {
+        s += static_cast<char>(0xf0 | (c >> 18));
+        s += static_cast<char>(0x80 | ((c >> 12) & 0x3f));
+        s += static_cast<char>(0x80 | ((c >> 6) & 0x3f));
+        s += static_cast<char>(0x80 | (c & 0x3f));
+    }
+    return s;
+}
+
 bool starts_with(const std::uint8_t* data, std::size_t size, const char* magic, std::size_t n) {
     return size >= n && std::memcmp(data, magic, n) == 0;
 }
@@ -93,10 +116,28 @@ void bake_and_read_back(const std::string& path, Layout layout) {
 
 }  // namespace
 
+bool is_clean_line(std::string_view message) {
+    for (std::size_t i = 0; i < message.size();) {
+        const unsigned char lead = static_cast<unsigned char>(message[i]);
+        const std::size_t n = lead < 0x80 ? 1 : (lead >> 5) == 0x6 ? 2 : (lead >> 4) == 0xe ? 3 : (lead >> 3) == 0x1e ? 4 : 0;
+        if (n == 0 || i + n > message.size()) return false;
+        char32_t c = n == 1 ? lead : n == 2 ? lead & 0x1fu : n == 3 ? lead & 0x0fu : lead & 0x07u;
+        for (std::size_t k = 1; k < n; ++k) c = (c << 6) | (static_cast<unsigned char>(message[i + k]) & 0x3fu);
+        // The shortest encoding of a code point in range, and no surrogate.
+        if (c > 0x10ffff || (c >= 0xd800 && c <= 0xdfff) || utf8_encoding(c) != message.substr(i, n)) return false;
+        const bool control = c < 0x20 || (c >= 0x7f && c < 0xa0);
+        const bool layout = c == 0x061c || c == 0x200e || c == 0x200f || (c >= 0x2028 && c <= 0x202e) || (c >= 0x2066 && c <= 0x2069) || c == 0xfeff;
+        if (control || layout) return false;
+        i += n;
+    }
+    return true;
+}
+
 int fuzz_lights(const std::uint8_t* data, std::size_t size) {
     try {
         parse_lights(as_text(data, size), "fuzz/lights.json");
-    } catch (const Error&) {
+    } catch (const Error& e) {
+        require_clean(e);
         return 0;
     }
     // It parses: bake it alone (read_lights, ranking with one light kept, the closed forms, the
@@ -110,7 +151,8 @@ int fuzz_lights(const std::uint8_t* data, std::size_t size) {
     BakeResult r;
     try {
         r = bake(o);
-    } catch (const Error&) {
+    } catch (const Error& e) {
+        require_clean(e);
         return 0;
     }
     read_back(r, o.order);
@@ -121,7 +163,8 @@ int fuzz_result(const std::uint8_t* data, std::size_t size) {
     ResultDocument doc;
     try {
         doc = parse_result(as_text(data, size), "fuzz/result.json");
-    } catch (const Error&) {
+    } catch (const Error& e) {
+        require_clean(e);
         return 0;
     }
     for (const CompareMetric metric : {CompareMetric::coefficients, CompareMetric::irradiance}) {
@@ -139,7 +182,8 @@ int fuzz_manifest(const std::uint8_t* data, std::size_t size) {
     Manifest m;
     try {
         m = parse_manifest(as_text(data, size), "fuzz/manifest.json");
-    } catch (const Error&) {
+    } catch (const Error& e) {
+        require_clean(e);
         return 0;
     }
     for (const ManifestEntry& e : m.maps) {
@@ -160,13 +204,15 @@ int fuzz_image(const std::uint8_t* data, std::size_t size) {
         width = source->info().width;
         height = source->info().height;
         bake_and_read_back(path, Layout::automatic);
-    } catch (const Error&) {
+    } catch (const Error& e) {
+        require_clean(e);
     }
     if (width > 0 && width == height) {
         for (const Layout layout : {Layout::angular, Layout::mirrorball}) {
             try {
                 bake_and_read_back(path, layout);
-            } catch (const Error&) {
+            } catch (const Error& e) {
+                require_clean(e);
             }
         }
     }

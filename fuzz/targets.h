@@ -2,7 +2,7 @@
 // (tests/fuzz_regressions_test.cpp).
 //
 // Contract of every target: it returns 0 for any input. shprobe::Error is the library's documented
-// answer to bad input and is caught; anything else — another exception (a nlohmann::json type error,
+// answer to bad input and is caught (its message must be one clean line: is_clean_line); anything else — another exception (a nlohmann::json type error,
 // std::bad_alloc from an unbounded allocation), a crash, a sanitizer report, an input that runs past
 // libFuzzer's -timeout — is a bug. Targets also check a few properties the library promises (a result
 // compares equal to itself, a baked result reads back); a broken property throws InvariantViolation,
@@ -12,12 +12,19 @@
 #include <cstddef>
 #include <cstdint>
 #include <stdexcept>
+#include <string_view>
 
 namespace shprobe::fuzz {
 
 struct InvariantViolation : std::logic_error {
     using std::logic_error::logic_error;
 };
+
+// True when `message` is one line that a terminal prints as it is (the rule of error.h): well-formed
+// UTF-8 without control characters (C0, DEL, C1), line or paragraph separators, bidirectional
+// controls or byte-order marks. Every target requires it of every shprobe::Error it catches. Decoded
+// here by re-encoding each code point, independently of the library's own escaping.
+bool is_clean_line(std::string_view message);
 
 // parse_lights; when it parses, a lights-only bake of the file (order 4, one light kept), whose result
 // must read back.

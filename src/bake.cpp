@@ -172,7 +172,7 @@ struct MapFiles {
 };
 
 std::string texel_name(const TexelPosition& p, const std::vector<std::string>& channels) {
-    const std::string ch = p.channel < static_cast<int>(channels.size()) ? channels[static_cast<std::size_t>(p.channel)] : std::to_string(p.channel);
+    const std::string ch = p.channel < static_cast<int>(channels.size()) ? outside_text(channels[static_cast<std::size_t>(p.channel)]) : std::to_string(p.channel);
     return "(" + std::to_string(p.x) + ", " + std::to_string(p.y) + ", " + ch + ")";
 }
 
@@ -182,7 +182,7 @@ std::string texel_name(const TexelPosition& p, const std::vector<std::string>& c
 void note_decoded(const BakeContext& ctx, const ImageInfo& info, std::uint64_t floats) {
     if (!ctx.options.note) return;
     std::string used;
-    for (const std::string& c : info.channels_used) used += (used.empty() ? "" : ", ") + c;
+    for (const std::string& c : info.channels_used) used += (used.empty() ? "" : ", ") + outside_text(c);
     char mib[32];
     std::snprintf(mib, sizeof mib, "%.1f", static_cast<double>(floats) * sizeof(float) / 1048576.0);
     ctx.note("read: " + quote(info.path) + ": channels " + used + " of the file's " + std::to_string(info.file_channels.size()) + ": " + mib +

@@ -199,12 +199,6 @@ OCIO::ConstConfigRcPtr make_builtin_config() {
     return c;
 }
 
-std::string one_line(std::string s) {
-    std::replace(s.begin(), s.end(), '\n', ' ');
-    while (!s.empty() && s.back() == ' ') s.pop_back();
-    return s;
-}
-
 std::string lower(std::string s) {
     std::transform(s.begin(), s.end(), s.begin(), [](unsigned char ch) { return static_cast<char>(std::tolower(ch)); });
     return s;
@@ -212,7 +206,7 @@ std::string lower(std::string s) {
 
 std::string join(const std::vector<std::string>& names) {
     std::string s;
-    for (const std::string& n : names) s += (s.empty() ? "" : ", ") + n;
+    for (const std::string& n : names) s += (s.empty() ? "" : ", ") + outside_text(n);  // names from a configuration file
     return s;
 }
 
@@ -354,7 +348,7 @@ ColourConfig ColourConfig::load(const std::string& path, const std::string& orig
         impl->config = OCIO::Config::CreateFromFile(path.c_str());
         impl->config->validate();
     } catch (const OCIO::Exception& e) {
-        throw_bad_input(origin + ": " + quote(path) + ": not a valid OpenColorIO configuration: " + one_line(e.what()));
+        throw_bad_input(origin + ": " + quote(path) + ": not a valid OpenColorIO configuration: " + library_message(e.what()));
     }
     if (impl->config->getNumColorSpaces() == 0) throw_bad_input(origin + ": " + quote(path) + ": the OpenColorIO configuration has no colour spaces");
     ColourConfig c;
@@ -478,7 +472,7 @@ ColourConversion::ColourConversion(const ColourConfig& config, const InputColour
     try {
         p = cpu_processor(c, transform);
     } catch (const OCIO::Exception& e) {
-        throw_bad_input("colour: cannot convert " + input.name + " to " + working + ": " + one_line(e.what()));
+        throw_bad_input("colour: cannot convert " + input.name + " to " + working + ": " + library_message(e.what()));
     }
     description_ = "OCIO " + ocio_version() + " " + description_ + ", 32-bit float CPU processor, OPTIMIZATION_LOSSLESS";
     if (p->isNoOp()) return;
@@ -526,7 +520,7 @@ DisplayProcessor::DisplayProcessor(const ColourConfig& config, const std::string
     try {
         processor_ = cpu_processor(c, g);
     } catch (const OCIO::Exception& e) {
-        throw_bad_input("display: cannot make the " + display_ + " / " + view_ + " transform: " + one_line(e.what()));
+        throw_bad_input("display: cannot make the " + display_ + " / " + view_ + " transform: " + library_message(e.what()));
     }
 }
 

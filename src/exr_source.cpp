@@ -86,7 +86,7 @@ void check_openexr_attribute_sizes(const std::string& path, std::uintmax_t file_
                                                             static_cast<std::uint32_t>(size_bytes[2]) << 16 | static_cast<std::uint32_t>(size_bytes[3]) << 24);
         const std::uintmax_t at = static_cast<std::uintmax_t>(in.tellg());
         if (size < 0 || static_cast<std::uintmax_t>(size) > file_bytes - std::min(at, file_bytes))
-            throw_bad_input("read: " + quote(path) + ": OpenEXR header attribute " + quote(name) + " (" + type + ") claims " +
+            throw_bad_input("read: " + quote(path) + ": OpenEXR header attribute " + quote(name) + " (" + outside_text(type) + ") claims " +
                             std::to_string(size) + " bytes; the file holds " + std::to_string(file_bytes));
         if ((name == "dataWindow" || name == "displayWindow") && type == "box2i" && size == 16) {
             unsigned char box[16];
@@ -214,7 +214,7 @@ public:
         } catch (const std::bad_alloc&) {
             throw;
         } catch (const std::exception& e) {
-            throw_bad_input("read: " + quote(path) + ": OpenEXR exception: " + last_line(e.what()));
+            throw_bad_input("read: " + quote(path) + ": OpenEXR exception: " + library_message(e.what()));
         }
         const Imf::Header& header = file_->header(0);
         if (is_deep_part(header)) throw_bad_input("read: " + quote(path) + ": deep image data is not an environment map");
@@ -294,7 +294,7 @@ public:
         } catch (const std::bad_alloc&) {
             throw;
         } catch (const std::exception& e) {
-            throw_bad_input("read: " + quote(path) + ": OpenEXR exception: " + last_line(e.what()));
+            throw_bad_input("read: " + quote(path) + ": OpenEXR exception: " + library_message(e.what()));
         }
     }
 
@@ -323,7 +323,7 @@ public:
         } catch (const std::bad_alloc&) {
             throw;
         } catch (const std::exception& e) {
-            throw_bad_input(rows_message(info_, y0, y1, "Failed OpenEXR read: " + last_line(e.what())));
+            throw_bad_input(rows_message(info_, y0, y1, "Failed OpenEXR read: " + library_message(e.what())));
         }
         return crop_to_display(info_, y0, y1, static_cast<int>(nch), buffer);
     }

@@ -16,13 +16,7 @@ double texels_per_byte_bound(std::uintmax_t file_bytes) { return 65536.0 * stati
 
 std::string join(const std::vector<std::string>& v) {
     std::string s;
-    for (const std::string& x : v) s += (s.empty() ? "" : ", ") + x;
-    return s;
-}
-
-std::string last_line(std::string s) {
-    while (!s.empty() && (s.back() == '\n' || s.back() == ' ')) s.pop_back();
-    std::replace(s.begin(), s.end(), '\n', ' ');
+    for (const std::string& x : v) s += (s.empty() ? "" : ", ") + outside_text(x);
     return s;
 }
 

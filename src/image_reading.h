@@ -19,9 +19,8 @@ inline constexpr int max_dimension = 1 << 18;
 // than 1/65536 of a byte) is refused before anything is allocated for it.
 double texels_per_byte_bound(std::uintmax_t file_bytes);
 
+// The names (read from a file) joined by ", ", each made safe by outside_text (error.h).
 std::string join(const std::vector<std::string>& v);
-// An error text on one line: trailing newlines and spaces dropped, inner newlines turned to spaces.
-std::string last_line(std::string s);
 
 // Missing, a directory, not a regular file (FIFO, socket, device), unreadable: Error(bad_input).
 void check_regular_readable_file(const std::string& path);

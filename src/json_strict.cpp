@@ -26,66 +26,18 @@ std::string hex_byte(unsigned char c) {
     return buf;
 }
 
-// The length of the well-formed UTF-8 sequence starting at s[i], or 0 (RFC 3629: no overlongs, no
-// surrogates, nothing above U+10FFFF).
-std::size_t utf8_sequence(const std::string& s, std::size_t i) {
-    const auto b = [&](std::size_t k) { return static_cast<unsigned char>(s[k]); };
-    const unsigned char c = b(i);
-    if (c < 0x80) return 1;
-    std::size_t n = 0;
-    unsigned char lo = 0x80, hi = 0xbf;
-    if (c >= 0xc2 && c <= 0xdf)
-        n = 2;
-    else if (c >= 0xe0 && c <= 0xef) {
-        n = 3;
-        if (c == 0xe0) lo = 0xa0;
-        if (c == 0xed) hi = 0x9f;
-    } else if (c >= 0xf0 && c <= 0xf4) {
-        n = 4;
-        if (c == 0xf0) lo = 0x90;
-        if (c == 0xf4) hi = 0x8f;
-    } else {
-        return 0;
-    }
-    if (i + n > s.size()) return 0;
-    if (b(i + 1) < lo || b(i + 1) > hi) return 0;
-    for (std::size_t k = 2; k < n; ++k)
-        if (b(i + k) < 0x80 || b(i + k) > 0xbf) return 0;
-    return n;
-}
-
-// The text with control characters and bytes that are not well-formed UTF-8 written as \xNN: nlohmann's
-// "last read: '…'" quotes the offending input raw, and a message must stay one line of valid UTF-8.
-std::string printable(const std::string& s) {
-    std::string out;
-    for (std::size_t i = 0; i < s.size();) {
-        const unsigned char c = static_cast<unsigned char>(s[i]);
-        const std::size_t n = utf8_sequence(s, i);
-        if (n == 3 && s.compare(i, 3, "\xef\xbb\xbf") == 0) {
-            out += "\\ufeff";  // a byte-order mark, invisible if written as it is
-            i += 3;
-        } else if (n == 0 || c < 0x20 || c == 0x7f) {
-            out += hex_byte(c);
-            ++i;
-        } else {
-            out.append(s, i, n);
-            i += n;
-        }
-    }
-    return out;
-}
-
 // "[json.exception.parse_error.101] parse error at line 3, column 12: …" → from "parse error".
 std::string without_exception_id(std::string what) {
     const std::size_t at = what.find("] ");
     if (at != std::string::npos) what = what.substr(at + 2);
-    return printable(what);
+    return outside_text(what);  // "last read: '…'" quotes the offending input raw
 }
 
 }  // namespace
 
 void JsonSource::fail(const std::string& pointer, const std::string& what) const {
-    throw_bad_input(subject + ": " + quote(path) + ": " + (pointer.empty() ? "/" : pointer) + ": " + what);
+    // The pointer's keys and the text (a value, nlohmann's "last read: '…'") come from the file.
+    throw_bad_input(subject + ": " + quote(path) + ": " + outside_text(pointer.empty() ? "/" : pointer) + ": " + outside_text(what));
 }
 
 std::string pointer_token(const std::string& key) {

@@ -90,7 +90,7 @@ std::string encode_exr(const MapPlane& plane, const MapSpec& spec, const std::st
     } catch (const Error&) {
         throw;
     } catch (const std::exception& e) {
-        throw_output_failed("write: " + quote(path) + ": OpenEXR cannot encode the map: " + e.what());
+        throw_output_failed("write: " + quote(path) + ": OpenEXR cannot encode the map: " + library_message(e.what()));
     }
 }
 

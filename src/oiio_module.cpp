@@ -52,7 +52,7 @@ bool check_png_chunks(const std::string& path) {
         if (!in.read(reinterpret_cast<char*>(head), 8)) fail("the file ends at byte " + std::to_string(offset) + ", before the IEND chunk");
         const std::uint32_t length = (std::uint32_t{head[0]} << 24) | (std::uint32_t{head[1]} << 16) | (std::uint32_t{head[2]} << 8) | head[3];
         const std::string type(reinterpret_cast<const char*>(head + 4), 4);
-        const std::string name = quote(type).substr(1, quote(type).size() - 2);
+        const std::string name = outside_text(type);
         if (length > 0x7fffffffu) fail("chunk " + name + " at byte " + std::to_string(offset) + " claims " + std::to_string(length) + " bytes");
         std::uint32_t crc = 0xffffffffu;
         for (int k = 4; k < 8; ++k) crc = table[(crc ^ head[k]) & 0xffu] ^ (crc >> 8);
@@ -95,7 +95,7 @@ public:
         set_decoder_threads(options.threads);
         input_ = OIIO::ImageInput::open(path);
         if (!input_) {
-            std::string why = last_line(OIIO::geterror());
+            std::string why = library_message(OIIO::geterror());
             if (why.empty()) why = "not an image format OpenImageIO can read";
             throw_bad_input("read: " + quote(path) + ": " + why);
         }
@@ -168,7 +168,7 @@ public:
         } catch (const std::bad_alloc&) {
             failure = {ExitCode::internal, "read: " + quote(info_.path) + ": out of memory"};
         } catch (const std::exception& e) {
-            failure = {ExitCode::internal, "read: " + quote(info_.path) + ": " + e.what()};
+            failure = {ExitCode::internal, "read: " + quote(info_.path) + ": " + library_message(e.what())};
         }
         return false;
     }
@@ -198,7 +198,7 @@ private:
         // Some readers (TIFF) report a short strip as an error but still return true, with zeros
         // where the texels should be: an error is an error either way.
         if (!ok || input_->has_error()) {
-            std::string why = last_line(input_->geterror());
+            std::string why = library_message(input_->geterror());
             if (why.empty()) why = "decoding failed";
             throw_bad_input(rows_message(info_, y0, y1, why));
         }
@@ -270,7 +270,7 @@ oiio_module::Reader* open_image(const std::string& path, const ReadOptions& opti
     } catch (const std::bad_alloc&) {
         failure = {ExitCode::internal, "read: " + quote(path) + ": out of memory"};
     } catch (const std::exception& e) {
-        failure = {ExitCode::internal, "read: " + quote(path) + ": " + e.what()};
+        failure = {ExitCode::internal, "read: " + quote(path) + ": " + library_message(e.what())};
     }
     return nullptr;
 }

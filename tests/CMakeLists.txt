@@ -28,6 +28,7 @@ add_executable(shprobe_tests
   colour_test.cpp
   max_error_test.cpp
   parallel_test.cpp
+  messages_test.cpp
   ../fuzz/targets.cpp
   ../fuzz/targets.h
 

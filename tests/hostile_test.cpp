@@ -2,11 +2,12 @@
 //
 // Each case names the command's arguments (with placeholders the test fills in), the exit code and a
 // fragment of the message it must give, and optionally a setup made at run time (a directory, a FIFO,
-// an unreadable copy, a sparse file of many GiB, a plain copy). Every case must fail cleanly: the expected code, one
-// line of UTF-8 on stderr starting "shprobe: " with the fragment in it, nothing on stdout, no timeout,
-// a bounded peak memory, and the temporary directory exactly as it was (no output created or changed,
-// no temporary file left). Half the cases start with an old output in place, which must survive byte
-// for byte. The files are made by tests/make_hostile.cpp (scripts/update-testdata.sh).
+// an unreadable copy, a sparse file of many GiB, a plain copy). Every case must fail cleanly: the
+// expected code, one clean line on stderr (fuzz::is_clean_line: UTF-8 without control characters)
+// starting "shprobe: " with the fragment in it, nothing on stdout, no timeout, a bounded peak memory,
+// and the temporary directory exactly as it was (no output created or changed, no temporary file
+// left). Half the cases start with an old output in place, which must survive byte for byte. The
+// files are made by tests/make_hostile.cpp (scripts/update-testdata.sh).
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -28,6 +29,7 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "../fuzz/targets.h"
 #include "support.h"
 
 namespace shprobe {
@@ -81,18 +83,6 @@ std::vector<Case> load_cases(std::string& error) {
 
 std::string load_error;
 const std::vector<Case> all_cases = load_cases(load_error);
-
-bool valid_utf8(const std::string& s) {
-    for (std::size_t i = 0; i < s.size();) {
-        const unsigned char c = static_cast<unsigned char>(s[i]);
-        const std::size_t n = c < 0x80 ? 1 : (c >> 5) == 6 ? 2 : (c >> 4) == 14 ? 3 : (c >> 3) == 30 ? 4 : 0;
-        if (n == 0 || i + n > s.size()) return false;
-        for (std::size_t k = 1; k < n; ++k)
-            if ((static_cast<unsigned char>(s[i + k]) >> 6) != 2) return false;
-        i += n;
-    }
-    return true;
-}
 
 // What is in a directory tree: every path with its kind and, for regular files below 1 MiB, its
 // bytes (sparse files are compared by size).
@@ -223,7 +213,7 @@ TEST_P(HostileCorpus, FailsCleanly) {
     ASSERT_FALSE(r.err.empty());
     EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "one line: " << r.err;
     EXPECT_EQ(r.err.rfind("shprobe: ", 0), 0u) << r.err;
-    EXPECT_TRUE(valid_utf8(r.err)) << r.err;
+    EXPECT_TRUE(fuzz::is_clean_line(r.err.substr(0, r.err.size() - 1))) << r.err;
     EXPECT_TRUE(r.out.empty()) << r.out;
     EXPECT_LT(r.max_rss_kib, max_rss_kib) << "peak memory";
     // No output created or changed, no temporary file left beside one, nothing outside the output dir.

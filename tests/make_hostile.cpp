@@ -113,6 +113,26 @@ void patch_box(std::string& bytes, const std::string& name, int x0, int y0, int 
     put_i32(bytes, at + 12, y1);
 }
 
+// The bytes of one header attribute: name, type, 32-bit little-endian size, value.
+std::string exr_attribute(const std::string& name, const std::string& type, const std::string& value, std::int32_t claimed_size = -1) {
+    std::string a = name + '\0' + type + '\0' + std::string(4, '\0') + value;
+    put_i32(a, name.size() + type.size() + 2, claimed_size >= 0 ? claimed_size : static_cast<std::int32_t>(value.size()));
+    return a;
+}
+
+// `attributes` inserted at the end of a single-part header (before the NUL that ends it). The chunk
+// offsets after it are left as they were: these files are meant to fail in the header.
+std::string with_attributes(const std::string& exr, const std::string& attributes) {
+    std::size_t at = 8;  // past the magic number and the version
+    while (exr.at(at) != '\0') {
+        const std::size_t type = exr.find('\0', at) + 1, size_at = exr.find('\0', type) + 1;
+        std::uint32_t size = 0;
+        for (int i = 0; i < 4; ++i) size |= static_cast<std::uint32_t>(static_cast<unsigned char>(exr[size_at + static_cast<std::size_t>(i)])) << (8 * i);
+        at = size_at + 4 + size;
+    }
+    return exr.substr(0, at) + attributes + exr.substr(at);
+}
+
 void write_exr_files(const std::string& scratch) {
     const std::string valid = exr_file(scratch, {});
 
@@ -170,6 +190,17 @@ void write_exr_files(const std::string& scratch) {
         std::string inverted = valid;
         patch_box(inverted, "dataWindow", 15, 7, 0, 0);
         write_bytes("exr_inverted_window.exr", inverted);
+    }
+    {
+        // Names that would write to the terminal: ESC [ (colour, clear screen), CR, LF, bytes that
+        // are not UTF-8, and U+009B (a terminal's one-byte CSI) and U+202E (right-to-left override).
+        const std::string hostile = "evil\x1b[31m\r\n\xff\xfe\xc2\x9b\xe2\x80\xae";
+        // One name twice with two types: OpenEXR's own exception quotes the name.
+        write_bytes("exr_binary_attribute_name.exr",
+                    with_attributes(valid, exr_attribute(hostile, "int", "abcd") + exr_attribute(hostile, "float", "abcd")));
+        // A binary type name whose size runs past the file: shprobe's header walk quotes name and type.
+        write_bytes("exr_binary_attribute_type.exr", with_attributes(valid, exr_attribute(hostile, "ty\x1b[2J\xff", "", 100000)));
+        write_bytes("exr_binary_channel_names.exr", exr_file(scratch, {16, 8, {"\x1b]0;title\x07", "\xff\x1b[2J"}}));
     }
     write_bytes("exr_two_channels.exr", exr_file(scratch, {16, 8, {"R", "G"}}));
     write_bytes("exr_alpha_only.exr", exr_file(scratch, {16, 8, {"A"}}));

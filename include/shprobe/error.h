@@ -8,6 +8,7 @@
 
 #include <stdexcept>
 #include <string>
+#include <string_view>
 
 namespace shprobe {
 
@@ -39,8 +40,25 @@ private:
 [[noreturn]] void throw_bad_input(const std::string& message);
 [[noreturn]] void throw_output_failed(const std::string& message);
 
-// Quotes a path for messages: "sky.hdr" (JSON-style escaping of quotes and control characters).
-std::string quote(const std::string& path);
+// Text from outside shprobe — a path, a name read from a file, a library's message — reaches a
+// terminal through one of the two functions below, which share one escaping rule: well-formed UTF-8
+// (RFC 3629) is kept as it is, except the characters that could break or rewrite the line: the C0
+// controls and DEL (written \x1b, \x0a, ...), the C1 controls U+0080-U+009F (a terminal takes
+// U+009B as ESC [), the line and paragraph separators U+2028 and U+2029, the bidirectional
+// embeddings, overrides, isolates and marks (U+061C, U+200E, U+200F, U+202A-U+202E, U+2066-U+2069)
+// and the byte-order mark U+FEFF, written \u009b, \u202e, ...; every byte that is not part of
+// well-formed UTF-8 is written \xff. The result is one line of valid UTF-8 whatever the input.
+
+// Quotes a path or a name for a message: "sky.hdr", with '"' and '\\' escaped by a backslash too.
+std::string quote(std::string_view text);
+
+// A name or text from outside, unquoted ("has 2 channels (R, G)"): the rule above, '"' and '\\'
+// left as they are. Applying it to its own output, or to a message made with quote(), changes nothing.
+std::string outside_text(std::string_view text);
+
+// A library's message text (an exception's what(), OpenImageIO's geterror()), which may span lines:
+// trailing line breaks and spaces dropped, the lines joined by "; ", then outside_text.
+std::string library_message(std::string_view text);
 
 // The shortest text that reads back to v (1e-09, not 1.0000000000000001e-09), for messages that echo
 // a number the user gave.

@@ -1,5 +1,7 @@
 #include "terminal.h"
 
+#include <shprobe/error.h>
+
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -28,7 +30,7 @@ extern "C" void on_stop_signal(int sig) {
 
 void message(const std::string& line) {
     std::lock_guard lock(stderr_mutex);
-    std::cerr << "shprobe: " << line << "\n";
+    std::cerr << "shprobe: " << outside_text(line) << "\n";
 }
 
 Terminal::Terminal(bool progress) : progress_(progress && ::isatty(STDERR_FILENO)) {}
@@ -38,7 +40,7 @@ Terminal::~Terminal() { clear_progress(); }
 void Terminal::say(const std::string& line) {
     std::lock_guard lock(stderr_mutex);
     clear_locked();
-    std::cerr << "shprobe: " << line << "\n";
+    std::cerr << "shprobe: " << outside_text(line) << "\n";
 }
 
 void Terminal::write(const std::string& text) {

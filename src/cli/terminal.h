@@ -8,7 +8,8 @@
 
 namespace shprobe::cli {
 
-// "shprobe: <line>" on stderr, serialised across threads.
+// "shprobe: <line>" on stderr, serialised across threads; the line passes through outside_text
+// (error.h), so that whatever a message carries it stays one line a terminal prints as it is.
 void message(const std::string& line);
 
 // stderr as a run uses it: messages, and one line of progress that is redrawn in place — only when
