@@ -23,3 +23,6 @@ target_link_libraries(make_sky_exr PRIVATE shprobe::shprobe OpenEXR::OpenEXR Ima
 # One environment in every layout (bench/layouts.sh, scripts/compare-builds.sh).
 add_executable(make_layouts make_layouts.cpp)
 target_link_libraries(make_layouts PRIVATE shprobe::shprobe OpenEXR::OpenEXR Imath::Imath OpenImageIO::OpenImageIO)
+# The many-part OpenEXR and many-directory TIFF files of bench/structures.sh.
+add_executable(make_structures make_structures.cpp ${PROJECT_SOURCE_DIR}/tests/structure_files.cpp)
+target_link_libraries(make_structures PRIVATE OpenEXR::OpenEXR Imath::Imath OpenImageIO::OpenImageIO)

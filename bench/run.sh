@@ -6,6 +6,7 @@
 #   skip_work.md                    what a scene doesn't need costs nothing (bench/skip_work.sh)
 #   mip_levels.md                   --max-error reads a mip-mapped file at the level it needs (bench/mip_levels.sh)
 #   memory.md, memory.csv           peak RSS of the CLI as the map grows (bench/memory.sh)
+#   structures.md                   many OpenEXR parts and TIFF directories: time and peak RSS (bench/structures.sh)
 #   strategies.md, .csv, .svg       run time against error (bench/strategies.sh)
 #   bench/run.sh            everything
 #   bench/run.sh --small    bake against decode at 4096×2048 only
@@ -59,6 +60,12 @@ elapsed mip_levels $t0
 t0=$SECONDS
 bash bench/memory.sh
 elapsed memory $t0
+
+# Files whose cost is in their structure: many OpenEXR parts, many TIFF directories (bench/structures.sh:
+# about 2 minutes the first time, files kept).
+t0=$SECONDS
+bash bench/structures.sh
+elapsed structures $t0
 
 # Run time against error (bench_strategies, its own maps; about 5 minutes on 2 idle cores).
 t0=$SECONDS

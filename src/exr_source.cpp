@@ -41,7 +41,9 @@ using namespace reading;
 // reading it: a 60-byte file whose string attribute claims 1.6 GB makes it allocate and clear 1.6 GB,
 // which takes seconds. The header is walked here first — name, type, 32-bit size, value, up to the
 // empty name that ends it (every header of a multi-part file) — and a size beyond the bytes the file
-// holds is refused. Anything else odd is left to OpenEXR to report.
+// holds is refused, and so is a file of more than max_openexr_parts parts (OpenEXR reads every part's
+// header and chunk table on opening: 100 000 parts took 10 s and 800 MiB). Anything else odd is left
+// to OpenEXR to report.
 // The window bounds are applied as well, before OpenEXR opens the file: OpenEXR 3.1 allocates its
 // decompression buffers for the data window while opening (an RLE file of 611 bytes claiming a
 // 117440513-texel-wide window asks for 2.4 GB). Empty or inverted windows are left to OpenEXR to report.
@@ -55,7 +57,7 @@ void check_window(const std::string& path, const std::string& name, std::int64_t
         throw_bad_input("read: " + quote(path) + ": header claims " + size + " texels; the file holds " + std::to_string(file_bytes) + " bytes");
 }
 
-void check_openexr_attribute_sizes(const std::string& path, std::uintmax_t file_bytes) {
+void check_openexr_headers(const std::string& path, std::uintmax_t file_bytes) {
     std::ifstream in(path, std::ios::binary);
     unsigned char start[8];
     if (!in.read(reinterpret_cast<char*>(start), 8) || start[0] != 0x76 || start[1] != 0x2f || start[2] != 0x31 || start[3] != 0x01)
@@ -72,10 +74,13 @@ void check_openexr_attribute_sizes(const std::string& path, std::uintmax_t file_
         return false;
     };
     std::string name, type;
+    int parts = 1;
     for (bool first_attribute = true;;) {
         if (!read_name(name)) return;
         if (name.empty()) {
             if (!multipart || first_attribute) return;  // the end of the (last) header
+            // The end of a part's header: another part, or the empty header that ends the list.
+            if (in.peek() != '\0' && ++parts > max_openexr_parts) refuse_structure(path, max_openexr_parts, "OpenEXR parts");
             first_attribute = true;
             continue;
         }
@@ -207,7 +212,7 @@ public:
         info_.path = path;
         info_.format = "openexr";
         const std::uintmax_t file_bytes = std::filesystem::file_size(path);
-        check_openexr_attribute_sizes(path, file_bytes);
+        check_openexr_headers(path, file_bytes);
         set_openexr_threads(options.threads);
         try {
             file_ = std::make_unique<Imf::MultiPartInputFile>(path.c_str(), Imf::globalThreadCount());

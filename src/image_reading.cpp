@@ -63,6 +63,11 @@ void refuse_implausibly_large_file(const std::string& path, std::uintmax_t file_
                         " texels could fill (a sparse file, or data appended to an image?)");
 }
 
+void refuse_structure(const std::string& path, int cap, const std::string& what) {
+    throw_bad_input("read: " + quote(path) + ": has more than " + std::to_string(cap) + " " + what + "; shprobe opens files of at most " + std::to_string(cap) +
+                    " (it reads only the first)");
+}
+
 namespace {
 bool is_not_colour(std::string name) {
     std::transform(name.begin(), name.end(), name.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });

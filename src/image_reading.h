@@ -14,6 +14,16 @@
 namespace shprobe::reading {
 
 inline constexpr int max_dimension = 1 << 18;
+// The structures a file may hold beside the image shprobe reads (the first part, subimage or level
+// asked for): OpenEXR 3.1 keeps every part's header and chunk table in memory from the moment a file
+// opens, and libtiff walks the directory chain from its start for every directory visited, so each
+// part or directory costs memory or time whether it is read or not. Beyond these counts a file is
+// refused before the library meets the rest of its structure.
+inline constexpr int max_openexr_parts = 1024;
+inline constexpr int max_subimages = 64;  // subimages and MIP levels together, as OpenImageIO counts them
+
+// "read: \"path\": has more than N WHAT; shprobe opens files of at most N (it reads only the first)".
+[[noreturn]] void refuse_structure(const std::string& path, int cap, const std::string& what);
 
 // A header that claims far more texels than its bytes could hold (no codec packs a texel into less
 // than 1/65536 of a byte) is refused before anything is allocated for it.

@@ -140,11 +140,7 @@ public:
             for (std::size_t i = 0; i < 8; ++i) xy[i] = c->get_float_indexed(static_cast<int>(i));
             info_.chromaticities = xy;
         }
-        int levels = 1;
-        while (input_->seek_subimage(0, levels)) ++levels;
-        input_->seek_subimage(0, mip_level_);
-        info_.mip_levels = levels;
-        refuse_implausibly_large_file(path, file_bytes);
+        walk_structure(path, file_bytes);
 
         choose_channels(spec);
         info_.pixel_type = spec.channelformat(picked_[0]).c_str();
@@ -230,12 +226,18 @@ private:
         read_end_ = *std::max_element(picked_.begin(), picked_.end()) + 1;
     }
 
-    // Every subimage and level counts toward what the file may hold. Deep data has no such bound.
-    void refuse_implausibly_large_file(const std::string& path, std::uintmax_t file_bytes) {
+    // Every subimage and level, visited once: their count is capped (max_subimages; OpenImageIO's TIFF
+    // reader walks libtiff's directory chain from its start for each one, so 4000 directories take 40 s),
+    // subimage 0's levels are info_.mip_levels, and every one counts toward what the file may hold
+    // (deep data has no such bound).
+    void walk_structure(const std::string& path, std::uintmax_t file_bytes) {
         double values = 0;
         bool deep = false;
+        int visited = 0, levels = 0;
         for (int s = 0; input_->seek_subimage(s, 0); ++s)
-            for (int level = 0; input_->seek_subimage(s, level); ++level) {
+            for (int level = 0; (level == 0 || input_->seek_subimage(s, level)); ++level) {
+                if (++visited > max_subimages) refuse_structure(path, max_subimages, "subimages and MIP levels");
+                if (s == 0) ++levels;
                 const OIIO::ImageSpec& sp = input_->spec();
                 deep = deep || sp.deep;
                 values += static_cast<double>(sp.width) * static_cast<double>(sp.height) * static_cast<double>(std::max(sp.depth, 1)) *
@@ -243,6 +245,7 @@ private:
             }
         input_->seek_subimage(0, mip_level_);
         (void)input_->geterror();  // seeking past the last part leaves an error behind (TIFF), not ours to report
+        info_.mip_levels = levels;
         if (!deep) reading::refuse_implausibly_large_file(path, file_bytes, values, input_->spec().width, input_->spec().height);
     }
 

@@ -33,6 +33,8 @@ add_executable(shprobe_tests
   ../fuzz/targets.cpp
   ../fuzz/targets.h
 
+  structure_files.cpp
+  structure_files.h
   support.cpp
   support.h
 )

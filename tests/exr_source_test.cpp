@@ -25,6 +25,8 @@
 #include <fstream>
 #include <optional>
 
+#include "image_reading.h"
+#include "structure_files.h"
 #include "support.h"
 
 namespace shprobe {
@@ -334,6 +336,41 @@ TEST(ExrSource, RefusesAMipLevelTheFileDoesNotHave) {
     expect_refused(dir.file("mip.exr"), 7, "MIP level 7 does not exist; the file has 7 levels (0-6)");
     expect_refused(dir.file("mip.exr"), -1, "MIP level -1 does not exist; the file has 7 levels (0-6)");
     expect_refused(dir.file("flat.exr"), 1, "MIP level 1 does not exist; the file has 1 level (0)");
+}
+
+// A file's structure beyond the image read is capped: as many OpenEXR parts as the cap open (and the
+// first part reads as written), one more is refused before OpenEXR reads the headers; the same for the
+// subimages of a TIFF, read through OpenImageIO.
+TEST(ExrSource, OpensAsManyPartsAsTheCapAndRefusesOneMore) {
+    test::TempDir dir;
+    test::write_exr_parts(dir.file("cap.exr"), reading::max_openexr_parts);
+    test::write_exr_parts(dir.file("over.exr"), reading::max_openexr_parts + 1);
+    auto src = ImageSource::open(dir.file("cap.exr"));
+    EXPECT_EQ(src->info().file_channels, std::vector<std::string>{"Y"});
+    EXPECT_EQ(band_texels(*src), (std::vector<float>{1.0f, 1.0f}));
+    try {
+        ImageSource::open(dir.file("over.exr"));
+        ADD_FAILURE() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::bad_input);
+        EXPECT_EQ(std::string(e.what()), "read: " + quote(dir.file("over.exr")) + ": has more than 1024 OpenEXR parts; shprobe opens files of at most 1024 (it reads only the first)");
+    }
+}
+
+TEST(OiioModule, OpensATiffOfAsManySubimagesAsTheCapAndRefusesOneMore) {
+    test::TempDir dir;
+    test::write_tiff_subimages(dir.file("cap.tif"), reading::max_subimages);
+    test::write_tiff_subimages(dir.file("over.tif"), reading::max_subimages + 1);
+    auto src = ImageSource::open(dir.file("cap.tif"));
+    EXPECT_EQ(src->info().mip_levels, 1);
+    EXPECT_EQ(band_texels(*src), (std::vector<float>{1.0f, 1.0f}));
+    try {
+        ImageSource::open(dir.file("over.tif"));
+        ADD_FAILURE() << "no error";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::bad_input);
+        EXPECT_EQ(std::string(e.what()), "read: " + quote(dir.file("over.tif")) + ": has more than 64 subimages and MIP levels; shprobe opens files of at most 64 (it reads only the first)");
+    }
 }
 
 // Decoding failures name the file and the rows, in one line; OpenEXR's own words follow.

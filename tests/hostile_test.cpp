@@ -2,7 +2,8 @@
 //
 // Each case names the command's arguments (with placeholders the test fills in), the exit code and a
 // fragment of the message it must give, and optionally a setup made at run time (a directory, a FIFO,
-// an unreadable copy, a sparse file of many GiB, a plain copy). Every case must fail cleanly: the
+// an unreadable copy, a sparse file of many GiB, a plain copy, a file of many OpenEXR parts or TIFF
+// directories). Every case must fail cleanly: the
 // expected code, one clean line on stderr (fuzz::is_clean_line: UTF-8 without control characters)
 // starting "shprobe: " with the fragment in it, nothing on stdout, no timeout, a bounded peak memory,
 // and the temporary directory exactly as it was (no output created or changed, no temporary file
@@ -30,6 +31,7 @@
 #include <unistd.h>
 
 #include "../fuzz/targets.h"
+#include "structure_files.h"
 #include "support.h"
 
 namespace shprobe {
@@ -56,6 +58,7 @@ struct Case {
     int exit_code = 0;
     std::string message;
     long long sparse_bytes = 0;
+    int count = 0;  // the parts or directories of an exr-parts or tiff-subimages setup
 };
 
 std::vector<Case> load_cases(std::string& error) {
@@ -73,6 +76,7 @@ std::vector<Case> load_cases(std::string& error) {
             c.exit_code = j.at("exit").get<int>();
             c.message = j.at("message").get<std::string>();
             c.sparse_bytes = j.value("sparse_bytes", 0LL);
+            c.count = j.value("count", 0);
             cases.push_back(std::move(c));
         }
     } catch (const std::exception& e) {
@@ -189,6 +193,10 @@ TEST_P(HostileCorpus, FailsCleanly) {
             fs::copy_file(hostile_dir / c.input, made);
             ASSERT_GT(c.sparse_bytes, 0);
             ASSERT_EQ(truncate(in.c_str(), static_cast<off_t>(c.sparse_bytes)), 0);
+        } else if (c.setup == "exr-parts") {
+            test::write_exr_parts(in, c.count);
+        } else if (c.setup == "tiff-subimages") {
+            test::write_tiff_subimages(in, c.count);
         } else if (c.setup != "missing") {
             FAIL() << "unknown setup " << c.setup;
         }
