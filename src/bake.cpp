@@ -466,6 +466,36 @@ const std::string overflow_message =
     "the SH coefficients (radiance, or irradiance = A_l * radiance) overflow a double; an intensity or colour is too large, or a "
     "light too close to the probe";
 
+// The numbers of a result that follow from its coefficients: finite, or the JSON would hold nulls.
+bool finite_numbers(const BakeResult& r) {
+    if (!all_finite(r.radiance) || !all_finite(r.irradiance)) return false;
+    for (const ChannelMinimum& m : r.minimum)
+        if (!std::isfinite(m.value)) return false;
+    if (r.truncation)
+        for (double x : r.truncation->max_abs_bound)
+            if (!std::isfinite(x)) return false;
+    return true;
+}
+
+// Exposure and scale multiply the map's coefficients: a factor that takes them (or what the
+// result derives from them) beyond a double is refused, naming the factor and the file.
+[[noreturn]] void refuse_factor(const BakeOptions& o, double factor, double largest) {
+    std::string given;
+    if (o.colour.scale != 1) given = flag(Option::scale) + (" " + shortest(o.colour.scale));
+    if (o.colour.exposure != 0) given += (given.empty() ? "" : ", ") + std::string(flag(Option::exposure)) + " " + shortest(o.colour.exposure);
+    const std::string value = std::isfinite(factor) ? shortest(factor) : "more than " + shortest(std::numeric_limits<double>::max());
+    throw_bad_input("colour: " + quote(o.inputs.front()) + ": a factor of " + value + " (" + given +
+                    ") takes the SH coefficients beyond the range of a double (the largest is " + shortest(largest) + " before it); lower " +
+                    flag(Option::scale) + " or " + flag(Option::exposure));
+}
+
+double largest_magnitude(const SHCoefficients& c) {
+    double m = 0;
+    for (const RGB& v : c.values)
+        for (double x : v) m = std::max(m, std::abs(x));
+    return m;
+}
+
 // Replaces the stored coefficients by their windowed form, keeping the un-windowed ones in the
 // report. `projected` is the un-windowed projection up to the internal order (lights folded in).
 void apply_bake_window(BakeResult& result, const SHCoefficients& projected, const BakeContext& ctx) {
@@ -526,9 +556,11 @@ BakeResult bake(const BakeOptions& options) {
     // Exposure and scale: the projection is linear, so scaling the map's coefficients (before the
     // lights are added) is scaling every texel, and exact in double.
     SHCoefficients full = options.inputs.empty() ? std::move(map.projection.coefficients) : to_output_frame(map.projection, options.frame);
+    const double unscaled_largest = largest_magnitude(full);
     if (result.colour.factor != 1)
         for (RGB& v : full.values)
             for (double& x : v) x *= result.colour.factor;
+    const bool map_finite = all_finite(full);
     result.census = map.projection.census;
     result.frame_matrix = frame_matrix(options.frame);
     if (scene) {
@@ -542,10 +574,15 @@ BakeResult bake(const BakeOptions& options) {
     }
     result.radiance = full.truncated(options.order);
     result.irradiance = irradiance_from_radiance(result.radiance);
-    if (result.lights && !(all_finite(result.radiance) && all_finite(result.irradiance)))
+    // The map's coefficients times the factor, or the lights added to them, beyond a double.
+    const auto refuse_overflow = [&] {
+        if (!options.inputs.empty() && (!map_finite || !result.lights)) refuse_factor(options, result.colour.factor, unscaled_largest);
         throw_bad_input("lights: " + quote(result.lights->scene.path) + ": the lights together: " + overflow_message);
+    };
+    if (!(all_finite(result.radiance) && all_finite(result.irradiance))) refuse_overflow();
     result.minimum = minimum_irradiance(result.irradiance);
     if (options.estimate_truncation) result.truncation = truncation_estimate(full, options.order);
+    if (!finite_numbers(result)) refuse_overflow();
     if (options.window.kind != WindowKind::none) apply_bake_window(result, full, ctx);
     if (map.grid) {
         result.radiance_grid = map.grid->finish();

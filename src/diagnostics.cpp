@@ -85,10 +85,19 @@ TruncationEstimate truncation_estimate(const SHCoefficients& radiance, int order
     t.order = order;
     t.estimated_from = radiance.order;
     for (int c = 0; c < 3; ++c) {
+        // In units of a power of two near the channel's largest coefficient, so that the squares cannot
+        // overflow a double whatever the coefficients' scale; a power of two scales exactly, so every
+        // bit is the one unscaled arithmetic gives where it does not overflow.
+        double largest = 0;
+        for (const RGB& v : radiance.values) largest = std::max(largest, std::abs(v[static_cast<std::size_t>(c)]));
+        const double unit = largest > 0 && std::isfinite(largest) ? std::ldexp(1.0, std::ilogb(largest)) : 1.0;
         double total = 0, missing = 0, bound = 0;
         for (int l = 0; l <= radiance.order; ++l) {
             double band = 0;
-            for (int m = -l; m <= l; ++m) band += radiance.at(l, m)[static_cast<std::size_t>(c)] * radiance.at(l, m)[static_cast<std::size_t>(c)];
+            for (int m = -l; m <= l; ++m) {
+                const double x = radiance.at(l, m)[static_cast<std::size_t>(c)] / unit;
+                band += x * x;
+            }
             const double a = irradiance_factor(l);
             total += a * a * band;
             if (l > order) {
@@ -96,9 +105,9 @@ TruncationEstimate truncation_estimate(const SHCoefficients& radiance, int order
                 bound += std::abs(a) * std::sqrt((2.0 * l + 1.0) / (4 * std::numbers::pi)) * std::sqrt(band);
             }
         }
-        const double mean = std::abs(irradiance_factor(0) * radiance.at(0, 0)[static_cast<std::size_t>(c)]) / std::sqrt(4 * std::numbers::pi);
+        const double mean = std::abs(irradiance_factor(0) * radiance.at(0, 0)[static_cast<std::size_t>(c)] / unit) / std::sqrt(4 * std::numbers::pi);
         t.relative_rms[static_cast<std::size_t>(c)] = total > 0 ? std::sqrt(missing / total) : 0.0;
-        t.max_abs_bound[static_cast<std::size_t>(c)] = bound;
+        t.max_abs_bound[static_cast<std::size_t>(c)] = bound * unit;
         t.relative_max_bound[static_cast<std::size_t>(c)] = mean > 0 ? bound / mean : (bound > 0 ? INFINITY : 0.0);
     }
     return t;

@@ -17,6 +17,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstring>
+#include <limits>
 
 namespace shprobe {
 
@@ -74,16 +75,23 @@ std::string write_exr(const std::vector<T>& rgb, const MapPlane& plane, const Ma
 }
 
 std::string encode_exr(const MapPlane& plane, const MapSpec& spec, const std::string& path) {
+    const auto texel = [&](std::size_t i) {
+        const std::size_t t = i / 3, w = static_cast<std::size_t>(plane.width);
+        return "texel (" + std::to_string(t % w) + ", " + std::to_string(t / w) + ")";
+    };
     try {
-        if (spec.pixel_type == MapPixelType::float32) return write_exr(plane.rgb, plane, spec, Imf::FLOAT);
+        if (spec.pixel_type == MapPixelType::float32) {
+            // The texels were computed in double: one beyond a float's range became infinite.
+            for (std::size_t i = 0; i < plane.rgb.size(); ++i)
+                if (!std::isfinite(plane.rgb[i]))
+                    throw_output_failed("write: " + quote(path) + ": " + texel(i) + " is beyond a float's range (" +
+                                        shortest(std::numeric_limits<float>::max()) + "); the map cannot be written");
+            return write_exr(plane.rgb, plane, spec, Imf::FLOAT);
+        }
         std::vector<Imath::half> h(plane.rgb.size());
         for (std::size_t i = 0; i < plane.rgb.size(); ++i) {
-            if (!(std::abs(plane.rgb[i]) <= 65504.0f)) {
-                const std::size_t t = i / 3;
-                throw_output_failed("write: " + quote(path) + ": texel (" + std::to_string(t % static_cast<std::size_t>(plane.width)) + ", " +
-                                    std::to_string(t / static_cast<std::size_t>(plane.width)) + ") holds " + std::to_string(plane.rgb[i]) +
-                                    ", beyond a half's 65504; use float");
-            }
+            if (!(std::abs(plane.rgb[i]) <= 65504.0f))
+                throw_output_failed("write: " + quote(path) + ": " + texel(i) + " holds " + std::to_string(plane.rgb[i]) + ", beyond a half's 65504; use float");
             h[i] = Imath::half(plane.rgb[i]);
         }
         return write_exr(h, plane, spec, Imf::HALF);

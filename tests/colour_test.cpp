@@ -250,6 +250,38 @@ TEST(Colour, ExposureAndScaleMultiplyTheCoefficientsExactly) {
     EXPECT_THROW(bake(o), Error);
 }
 
+// A factor that takes the coefficients beyond a double is refused, naming the flags and the file,
+// rather than written as null coefficients; one that keeps them finite bakes with every number finite.
+TEST(Colour, AFactorBeyondADoubleIsRefusedNamingItsFlags) {
+    TempDir dir;
+    test::write_image(dir.file("sky.exr"), test::sky(32, 16));
+    const auto refused = [&](double scale, double exposure, const std::string& given) {
+        BakeOptions o = options_for(dir.file("sky.exr"));
+        o.colour.scale = scale;
+        o.colour.exposure = exposure;
+        try {
+            bake(o);
+            ADD_FAILURE() << given << ": no error";
+        } catch (const Error& e) {
+            const std::string what = e.what();
+            EXPECT_EQ(e.code(), ExitCode::bad_input) << what;
+            EXPECT_EQ(what.rfind("colour: " + quote(dir.file("sky.exr")) + ": a factor of ", 0), 0u) << what;
+            EXPECT_NE(what.find("(" + given + ") takes the SH coefficients beyond the range of a double"), std::string::npos) << what;
+        }
+    };
+    refused(1e308, 0, "--scale 1e+308");
+    refused(1e300, 64, "--scale 1e+300, --exposure 64");  // the factor itself overflows
+    BakeOptions o = options_for(dir.file("sky.exr"));
+    o.colour.scale = 1e300;  // L00 about 2.4e300, its irradiance 7.6e300: finite (their squares are not)
+    o.estimate_truncation = true;
+    const BakeResult r = bake(o);
+    for (const RGB& v : r.irradiance.values)
+        for (double x : v) EXPECT_TRUE(std::isfinite(x));
+    ASSERT_TRUE(r.truncation.has_value());
+    for (double x : r.truncation->max_abs_bound) EXPECT_TRUE(std::isfinite(x));
+    for (double x : r.truncation->relative_rms) EXPECT_TRUE(std::isfinite(x));
+}
+
 TEST(Colour, InputSpaceFromFlagMetadataChromaticitiesOrDefault) {
     const ColourConfig config = ColourConfig::builtin();
     ImageInfo info;

@@ -541,6 +541,18 @@ TEST(ReconstructCli, NothingIsWrittenWhenAnyOutputFails) {
     EXPECT_NE(r.err.find("irr.exr"), std::string::npos) << r.err;
     EXPECT_FALSE(fs::exists(dir.file("r.json")));
     EXPECT_FALSE(fs::exists(dir.file("irr.exr")));
+    // A value beyond float's range (E = pi * 3e38), from bake and from render: refused, not infinite.
+    test::write_image(dir.file("brighter.exr"), test::constant_image(64, 32, 3e38f));
+    r = run_shprobe({"bake", dir.file("brighter.exr"), "-o", dir.file("r.json"), "--irradiance-map", dir.file("irr.exr")});
+    EXPECT_EQ(r.exit_code, output_failed) << r.err;
+    EXPECT_NE(r.err.find("irr.exr\": texel (0, 0) is beyond a float's range"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir.file("r.json")));
+    EXPECT_FALSE(fs::exists(dir.file("irr.exr")));
+    ASSERT_EQ(run_shprobe({"bake", dir.file("brighter.exr"), "-o", dir.file("r.json")}).exit_code, 0);
+    r = run_shprobe({"render", dir.file("r.json"), "-o", dir.file("irr.exr")});
+    EXPECT_EQ(r.exit_code, output_failed) << r.err;
+    EXPECT_NE(r.err.find("beyond a float's range"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir.file("irr.exr")));
 }
 
 TEST(ReconstructCli, BadFlagsAndInputsAreRefusedNamingThem) {
