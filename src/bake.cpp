@@ -164,6 +164,12 @@ FileColour file_colour(const BakeContext& ctx, const ImageInfo& info) {
     FileColour fc;
     fc.input = input_colour(ctx.colour_config, info, ctx.options.colour);
     if (!fc.input.warning.empty()) ctx.warning(fc.input.warning);
+    // Integer texels (an 8-bit PNG or JPEG, a 16-bit TIFF) end at their largest code: what was brighter is lost.
+    const std::string& t = info.pixel_type;
+    if (info.format != "openexr" && !(t == "half" || t == "float" || t == "double"))
+        ctx.warning(quote(info.path) + ": " + t + " " + info.format +
+                    ": integer texels stop at their largest code, which clips a sun or a bright sky; a low-dynamic-range image is rarely a "
+                    "lighting source (prefer OpenEXR or Radiance .hdr)");
     ctx.note("colour: " + quote(info.path) + " is " + fc.input.name + " (" + fc.input.origin + ")");
     ColourConversion c(ctx.colour_config, fc.input, ctx.working_space);
     if (!c.is_identity()) fc.conversion = std::move(c);
@@ -328,10 +334,24 @@ MapProjection project_plan(const BakeContext& ctx, MapFiles& files, const Layout
     out.projection = std::move(pass.projection);
     out.grid = std::move(pass.grid);
     for (std::size_t i = 0; i < pass.blank_texels.size(); ++i) out.source.blanks[i].nonzero_texels = pass.blank_texels[i];
+    // One warning for all the blank regions that hold data (a cross with a one-texel bleed has six).
+    std::vector<const BlankReport*> bled;
+    std::uint64_t bled_texels = 0;
     for (const BlankReport& b : out.source.blanks)
-        if (b.nonzero_texels > 0)
-            ctx.warning(quote(files.sources[0]->info().path) + ": the " + b.region + " of the " + to_string(plan.layout) + " holds " +
-                        std::to_string(b.nonzero_texels) + " non-zero texel(s); they are not part of any face and were ignored");
+        if (b.nonzero_texels > 0) {
+            bled.push_back(&b);
+            bled_texels += b.nonzero_texels;
+        }
+    const std::string layout_name = to_string(plan.layout);
+    if (bled.size() == 1)
+        ctx.warning(quote(files.sources[0]->info().path) + ": the " + bled[0]->region + " of the " + layout_name + " holds " +
+                    std::to_string(bled_texels) + " non-zero texel(s); they are not part of any face and were ignored");
+    if (bled.size() > 1) {
+        std::string each;
+        for (const BlankReport* b : bled) each += (each.empty() ? "" : ", ") + b->region + ": " + std::to_string(b->nonzero_texels);
+        ctx.warning(quote(files.sources[0]->info().path) + ": " + std::to_string(bled.size()) + " blank regions of the " + layout_name + " hold " +
+                    std::to_string(bled_texels) + " non-zero texels (" + each + "); they are not part of any face and were ignored");
+    }
     return out;
 }
 

@@ -12,9 +12,11 @@
 
 #include <algorithm>
 #include <array>
+#include <cctype>
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <mutex>
 #include <new>
 #include <sstream>
@@ -71,6 +73,69 @@ bool check_png_chunks(const std::string& path) {
         if (type == "IEND") return colour_chunk;
         offset += 12 + std::uint64_t{length};
     }
+}
+
+// Where a Radiance or PFM file ends when it ends early: "truncated: the file ends at byte N, in scanline
+// R of H (in the file's order)", or "" when its scanlines are all there (the failure is another).
+// OpenImageIO says only "Read error on scanline R" (.hdr) or nothing (.pfm), the same for a damaged
+// run as for a missing one. A Radiance scanline is flat (4 bytes a texel) or run-length encoded (2, 2,
+// the width, then four channels of runs: a count above 128 repeats one byte, another count is that
+// many literal bytes); its runs are followed without decoding them.
+std::string truncation(const std::string& path, const std::string& format, int width, int height, int channels) {
+    std::ifstream in(path, std::ios::binary);
+    std::istreambuf_iterator<char> it(in), end;
+    std::uint64_t at = 0;
+    const auto next = [&](int& byte) {
+        if (it == end) return false;
+        byte = static_cast<unsigned char>(*it++);
+        ++at;
+        return true;
+    };
+    const auto ends = [&](std::int64_t row) {
+        return "truncated: the file ends at byte " + std::to_string(at) + ", in scanline " + std::to_string(row) + " of " + std::to_string(height) +
+               " (in the file's order)";
+    };
+    int b = 0;
+    if (format == "pnm") {  // OpenImageIO's name for PFM (and PPM, left alone here)
+        for (int tokens = 0; tokens < 4;) {  // "PF" or "Pf", W, H and the scale, then one whitespace byte
+            std::string token;
+            while (next(b) && !std::isspace(b)) token += static_cast<char>(b);
+            if (it == end && token.empty()) return "";
+            if (tokens == 0 && !token.empty() && token != "PF" && token != "Pf") return "";
+            tokens += token.empty() ? 0 : 1;
+        }
+        const std::uint64_t row_bytes = std::uint64_t(width) * std::uint64_t(channels) * 4, start = at;
+        const std::uint64_t size = std::filesystem::file_size(path);
+        if (size >= start + row_bytes * std::uint64_t(height)) return "";
+        at = size;
+        return ends(static_cast<std::int64_t>((size - start) / row_bytes));
+    }
+    if (format != "hdr") return "";
+    // The header ends at an empty line; the resolution line follows it.
+    for (int prev = -1; next(b) && !(b == '\n' && prev == '\n'); prev = b) {
+    }
+    while (next(b) && b != '\n') {
+    }
+    for (int y = 0; y < height; ++y) {
+        int head[4];
+        for (int& h : head)
+            if (!next(h)) return ends(y);
+        if (head[0] == 2 && head[1] == 2 && (head[2] << 8 | head[3]) == width && width >= 8 && width < 0x8000) {
+            for (int c = 0; c < 4; ++c)
+                for (int n = 0; n < width;) {
+                    if (!next(b)) return ends(y);
+                    const int count = b > 128 ? b - 128 : b;
+                    if (count == 0 || n + count > width) return "";  // damaged, not short
+                    n += count;
+                    for (int k = b > 128 ? 1 : count; k > 0; --k)
+                        if (!next(b)) return ends(y);
+                }
+        } else {
+            for (std::int64_t k = 4 * std::int64_t(width) - 4; k > 0; --k)
+                if (!next(b)) return ends(y);
+        }
+    }
+    return "";
 }
 
 // OpenImageIO's thread pool is process-wide, and resizing it while another bake of a batch decodes
@@ -196,6 +261,8 @@ private:
         if (!ok || input_->has_error()) {
             std::string why = library_message(input_->geterror());
             if (why.empty()) why = "decoding failed";
+            const std::string short_file = truncation(info_.path, info_.format, spec.width, spec.height, spec.nchannels);
+            if (!short_file.empty()) why = short_file + (why == "decoding failed" ? "" : " (" + why + ")");
             throw_bad_input(rows_message(info_, y0, y1, why));
         }
         if (scratch_needed()) {

@@ -158,9 +158,12 @@ TEST(Colour, Srgb8BitMapBakesToItsLinearisedFloatTwin) {
     o.warning = [&](const std::string& s) { warnings.push_back(s); };
     const BakeResult png = bake(o);
     const BakeResult exr = bake(options_for(dir.file("twin.exr")));
-    ASSERT_EQ(warnings.size(), 1u);
+    ASSERT_EQ(warnings.size(), 2u);
     EXPECT_NE(warnings[0].find("assumed sRGB-encoded (uint8 png without colour metadata); use --input-colorspace to say otherwise"), std::string::npos)
         << warnings[0];
+    // An 8-bit image clips: said once, naming the file and its texels (not for the float twin).
+    EXPECT_EQ(warnings[1], quote(dir.file("sky.png")) + ": uint8 png: integer texels stop at their largest code, which clips a sun or a bright sky; "
+                           "a low-dynamic-range image is rarely a lighting source (prefer OpenEXR or Radiance .hdr)");
     EXPECT_EQ(png.source.files[0].colour.name, "sRGB - Texture");
     EXPECT_EQ(exr.source.files[0].colour.name, "Linear Rec.709 (sRGB)");
     EXPECT_TRUE(exr.source.files[0].conversion.empty()) << "the twin is already in the working space: not touched";

@@ -76,6 +76,54 @@ TEST(ImageSource, ReadsHdrPfmAndTiff) {
     expect_reads_back(dir.file("m.hdr"), im, 3 * 1.0 / 128);  // RGBE: 8-bit mantissa per texel
 }
 
+// A Radiance or PFM file that ends early says so, with the byte and the scanline where it ends; a
+// damaged run-length code is not called a truncation. The cuts are placed in the test: in the middle
+// of scanline 12 of the .hdr, found by its run-length header (2, 2, then the width 64), and 7 bytes
+// into scanline 5 of the PFM (12 bytes a texel).
+TEST(ImageSource, ATruncatedRadianceOrPfmFileSaysWhereItEnds) {
+    test::TempDir dir;
+    const test::Image im = smooth(64, 32);
+    const auto failure = [](const std::string& path) -> std::string {
+        try {
+            auto src = ImageSource::open(path);
+            std::vector<float> buf;
+            for (int k = 0; k < src->band_count(); ++k) src->read_band(k, buf);
+        } catch (const Error& e) {
+            EXPECT_EQ(e.code(), ExitCode::bad_input);
+            return e.what();
+        }
+        return "no error";
+    };
+    const auto cut = [&](const std::string& from, const std::string& to, std::size_t size) {
+        std::string bytes = test::read_text_file(from);
+        bytes.resize(size);
+        std::ofstream(to, std::ios::binary) << bytes;
+    };
+    test::write_image(dir.file("m.hdr"), im);
+    const std::string hdr = test::read_text_file(dir.file("m.hdr"));
+    const std::string scanline_start("\x02\x02\x00\x40", 4);
+    std::size_t at = hdr.find("\n\n");
+    for (int y = 0; y <= 12; ++y) at = hdr.find(scanline_start, at + 1);
+    ASSERT_NE(at, std::string::npos);
+    cut(dir.file("m.hdr"), dir.file("cut.hdr"), at + 10);
+    std::string what = failure(dir.file("cut.hdr"));
+    EXPECT_NE(what.find(": truncated: the file ends at byte " + std::to_string(at + 10) + ", in scanline 12 of 32 (in the file's order)"),
+              std::string::npos) << what;
+    std::string damaged = hdr;
+    damaged[at + 4] = '\0';  // scanline 12's first run: a count of 0
+    std::ofstream(dir.file("damaged.hdr"), std::ios::binary) << damaged;
+    what = failure(dir.file("damaged.hdr"));
+    EXPECT_NE(what.find(": rows 0-31: "), std::string::npos) << what;  // OpenImageIO's own words follow
+    EXPECT_EQ(what.find("truncated"), std::string::npos) << what;
+
+    write_pfm(dir.file("m.pfm"), im);
+    const std::size_t header = std::string("PF\n64 32\n-1.0\n").size();
+    cut(dir.file("m.pfm"), dir.file("cut.pfm"), header + 5 * 64 * 12 + 7);
+    what = failure(dir.file("cut.pfm"));
+    EXPECT_NE(what.find(": truncated: the file ends at byte " + std::to_string(header + 5 * 64 * 12 + 7) + ", in scanline 5 of 32 (in the file's order)"),
+              std::string::npos) << what;
+}
+
 // Only R, G, B are read, whatever else the file holds and in whatever order it stores them.
 TEST(ImageSource, PicksRgbByNameAndIgnoresOtherChannels) {
     test::TempDir dir;

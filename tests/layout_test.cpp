@@ -409,6 +409,16 @@ TEST(Layouts, BlankRegionsAreIgnoredAndReported) {
     ASSERT_EQ(warnings.size(), 1u);
     EXPECT_NE(warnings[0].find("top-right blank"), std::string::npos) << warnings[0];
     EXPECT_NE(warnings[0].find("64 non-zero texel(s)"), std::string::npos) << warnings[0];
+    // Data in several blanks (a one-texel bleed round every face, say): one warning naming each.
+    for (int x = 0; x < 8; ++x) im.at(x, 16, 1) = 2;  // bottom-left blank, 8 texels
+    test::write_image(dir.file("bleed.exr"), im);
+    warnings.clear();
+    o.inputs = {dir.file("bleed.exr")};
+    EXPECT_EQ(max_abs_difference(bake(o).radiance, clean), 0.0);
+    ASSERT_EQ(warnings.size(), 1u);
+    EXPECT_NE(warnings[0].find(": 2 blank regions of the hcross hold 72 non-zero texels ("), std::string::npos) << warnings[0];
+    EXPECT_NE(warnings[0].find("top-right blank (column 3, row 0): 64"), std::string::npos) << warnings[0];
+    EXPECT_NE(warnings[0].find("bottom-left blank (column 0, row 2): 8"), std::string::npos) << warnings[0];
 }
 
 // A 6x8 Radiance cross whose irradiance has a long, nearly flat valley, along which an unbounded
