@@ -242,9 +242,16 @@ public:
         if (level_ < 0 || level_ >= info_.mip_levels)
             throw_bad_input("read: " + quote(path) + ": MIP level " + std::to_string(level_) + " does not exist; the file has " +
                             std::to_string(info_.mip_levels) + (info_.mip_levels == 1 ? " level (0)" : " levels (0-" + std::to_string(info_.mip_levels - 1) + ")"));
-        if (level_ > 0 && header.tileDescription().mode != Imf::MIPMAP_LEVELS)
-            throw_bad_input("read: " + quote(path) + ": MIP level " + std::to_string(level_) +
-                            ": the file is rip-mapped, not mip-mapped; shprobe reads only level 0 of it");
+        // A rip-mapped part's MIP level l is its rip level (l, l): both sides halved l times (each
+        // side stops at 1, where the rip-map has no more levels of that side).
+        if (info_.tiled && header.tileDescription().mode == Imf::RIPMAP_LEVELS) {
+            const Imf::TileDescription one_side(header.tileDescription().xSize, header.tileDescription().ySize, Imf::MIPMAP_LEVELS,
+                                                header.tileDescription().roundingMode);
+            level_x_ = std::min(level_, level_count(one_side, static_cast<int>(top_width), 1) - 1);
+            level_y_ = std::min(level_, level_count(one_side, 1, static_cast<int>(top_height)) - 1);
+        } else {
+            level_x_ = level_y_ = level_;
+        }
 
         // The level read: OpenEXR's levels share the data window's origin; their size halves.
         int width = static_cast<int>(top_width), height = static_cast<int>(top_height);
@@ -320,7 +327,7 @@ public:
             if (tiles_) {
                 tiles_->setFrameBuffer(fb);
                 const int ty0 = y0 / info_.tile_height, ty1 = (y1 - 1) / info_.tile_height;
-                tiles_->readTiles(0, tiles_->numXTiles(level_) - 1, ty0, ty1, level_, level_);
+                tiles_->readTiles(0, tiles_->numXTiles(level_x_) - 1, ty0, ty1, level_x_, level_y_);
             } else {
                 scanlines_->setFrameBuffer(fb);
                 scanlines_->readPixels(origin_y_ + y0, origin_y_ + y1 - 1);
@@ -378,6 +385,7 @@ private:
     std::unique_ptr<Imf::TiledInputPart> tiles_;
     std::vector<std::string> picked_;
     int level_ = 0;
+    int level_x_ = 0, level_y_ = 0;  // the OpenEXR level read: (level_, level_) but in a rip-map
     int origin_x_ = 0, origin_y_ = 0;
 };
 

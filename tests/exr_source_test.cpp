@@ -3,6 +3,7 @@
 // (scanline and tiled, half and float, every compression, layers and extra channels, data windows,
 // environment maps, chromaticities, MIP levels, several parts). And the OpenImageIO module: OpenEXR
 // needs none, other formats say in one line when it is missing.
+#include <shprobe/bake.h>
 #include <shprobe/error.h>
 #include <shprobe/image_source.h>
 
@@ -48,7 +49,10 @@ float texel_value(int c, int x, int y, int level) {
     return static_cast<float>(Imath::half(static_cast<float>(1.0 + 0.25 * c + 0.5 * level + 0.01 * ((x * 7 + y * 3) % 97))));
 }
 
-// Writes the parts with OpenEXR (every level of a mip-mapped part).
+// The `level` of texel_value for rip level (lx, ly): the diagonal's are the MIP levels', the others apart.
+int rip_level_code(int lx, int ly) { return lx == ly ? lx : 32 + lx + 16 * ly; }
+
+// Writes the parts with OpenEXR (every level of a mip-mapped or rip-mapped part).
 void write_exr(const std::string& path, const std::vector<ExrPart>& parts) {
     std::vector<Imf::Header> headers;
     for (std::size_t p = 0; p < parts.size(); ++p) {
@@ -96,6 +100,14 @@ void write_exr(const std::string& path, const std::vector<ExrPart>& parts) {
         std::vector<std::vector<char>> px;
         if (e.tiles) {
             Imf::TiledOutputPart out(file, static_cast<int>(p));
+            if (e.tiles->mode == Imf::RIPMAP_LEVELS) {
+                for (int ly = 0; ly < out.numYLevels(); ++ly)
+                    for (int lx = 0; lx < out.numXLevels(); ++lx) {
+                        out.setFrameBuffer(frame(rip_level_code(lx, ly), out.levelWidth(lx), out.levelHeight(ly), px));
+                        out.writeTiles(0, out.numXTiles(lx) - 1, 0, out.numYTiles(ly) - 1, lx, ly);
+                    }
+                continue;
+            }
             const int levels = e.tiles->mode == Imf::ONE_LEVEL ? 1 : out.numLevels();
             for (int l = 0; l < levels; ++l) {
                 out.setFrameBuffer(frame(l, out.levelWidth(l), out.levelHeight(l), px));
@@ -338,39 +350,70 @@ TEST(ExrSource, RefusesAMipLevelTheFileDoesNotHave) {
     expect_refused(dir.file("flat.exr"), 1, "MIP level 1 does not exist; the file has 1 level (0)");
 }
 
+// A rip-mapped file's MIP level l is its rip level (l, l), each side stopping at 1: what --max-error
+// reads of it, which bakes.
+TEST(ExrSource, ARipMapsMipLevelsAreItsDiagonalLevels) {
+    test::TempDir dir;
+    ExrPart p;
+    p.width = 64;
+    p.height = 32;
+    p.tiles = Imf::TileDescription(16, 16, Imf::RIPMAP_LEVELS, Imf::ROUND_DOWN);
+    const std::string path = dir.file("rip.exr");
+    write_exr(path, {p});
+    ASSERT_EQ(ImageSource::open(path)->info().mip_levels, 7);  // 64, 32, ..., 1 wide
+    for (int level = 0; level < 7; ++level) {
+        SCOPED_TRACE("level " + std::to_string(level));
+        ReadOptions o;
+        o.mip_level = level;
+        auto src = ImageSource::open(path, o);
+        const int w = std::max(1, 64 >> level), h = std::max(1, 32 >> level);
+        ASSERT_EQ(src->info().data_width, w);
+        ASSERT_EQ(src->info().data_height, h);
+        const int code = rip_level_code(std::min(level, 6), std::min(level, 5));  // 7 x levels (64 ... 1), 6 y levels (32 ... 1)
+        std::vector<float> want;
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x)
+                for (int c = 0; c < 3; ++c) want.push_back(texel_value(c, x, y, code));
+        EXPECT_EQ(band_texels(*src), want);
+    }
+    BakeOptions o;
+    o.inputs = {path};
+    o.max_error = 1.0;
+    const BakeResult r = bake(o);
+    ASSERT_TRUE(r.max_error);
+}
+
 // A file's structure beyond the image read is capped: as many OpenEXR parts as the cap open (and the
 // first part reads as written), one more is refused before OpenEXR reads the headers; the same for the
 // subimages of a TIFF, read through OpenImageIO.
-TEST(ExrSource, OpensAsManyPartsAsTheCapAndRefusesOneMore) {
+// `write(path, n)` makes a file of n parts or directories; `cap` open, reading the first image's
+// texels, and cap + 1 is refused with the cap's message.
+void expect_capped(void (*write)(const std::string&, int), const std::string& extension, int cap, const std::string& what) {
     test::TempDir dir;
-    test::write_exr_parts(dir.file("cap.exr"), reading::max_openexr_parts);
-    test::write_exr_parts(dir.file("over.exr"), reading::max_openexr_parts + 1);
-    auto src = ImageSource::open(dir.file("cap.exr"));
-    EXPECT_EQ(src->info().file_channels, std::vector<std::string>{"Y"});
-    EXPECT_EQ(band_texels(*src), (std::vector<float>{1.0f, 1.0f}));
-    try {
-        ImageSource::open(dir.file("over.exr"));
-        ADD_FAILURE() << "no error";
-    } catch (const Error& e) {
-        EXPECT_EQ(e.code(), ExitCode::bad_input);
-        EXPECT_EQ(std::string(e.what()), "read: " + quote(dir.file("over.exr")) + ": has more than 1024 OpenEXR parts; shprobe opens files of at most 1024 (it reads only the first)");
-    }
-}
-
-TEST(OiioModule, OpensATiffOfAsManySubimagesAsTheCapAndRefusesOneMore) {
-    test::TempDir dir;
-    test::write_tiff_subimages(dir.file("cap.tif"), reading::max_subimages);
-    test::write_tiff_subimages(dir.file("over.tif"), reading::max_subimages + 1);
-    auto src = ImageSource::open(dir.file("cap.tif"));
+    const std::string at_cap = dir.file("cap" + extension), over = dir.file("over" + extension);
+    write(at_cap, cap);
+    write(over, cap + 1);
+    auto src = ImageSource::open(at_cap);
     EXPECT_EQ(src->info().mip_levels, 1);
     EXPECT_EQ(band_texels(*src), (std::vector<float>{1.0f, 1.0f}));
     try {
-        ImageSource::open(dir.file("over.tif"));
+        ImageSource::open(over);
         ADD_FAILURE() << "no error";
     } catch (const Error& e) {
         EXPECT_EQ(e.code(), ExitCode::bad_input);
-        EXPECT_EQ(std::string(e.what()), "read: " + quote(dir.file("over.tif")) + ": has more than 64 subimages and MIP levels; shprobe opens files of at most 64 (it reads only the first)");
+        EXPECT_EQ(std::string(e.what()), "read: " + quote(over) + ": has more than " + std::to_string(cap) + " " + what +
+                                             "; shprobe opens files of at most " + std::to_string(cap) + " (it reads only the first)");
     }
+}
+
+TEST(ExrSource, OpensAsManyPartsAsTheCapAndRefusesOneMore) {
+    EXPECT_EQ(reading::max_openexr_parts, 1024);
+    expect_capped(test::write_exr_parts, ".exr", reading::max_openexr_parts, "OpenEXR parts");
+}
+
+TEST(OiioModule, OpensATiffOfAsManySubimagesAsTheCapAndRefusesOneMore) {
+    EXPECT_EQ(reading::max_subimages, 64);
+    expect_capped(test::write_tiff_subimages, ".tif", reading::max_subimages, "subimages and MIP levels");
 }
 
 // Decoding failures name the file and the rows, in one line; OpenEXR's own words follow.
