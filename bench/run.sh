@@ -6,6 +6,8 @@
 #   skip_work.md                    what a scene doesn't need costs nothing (bench/skip_work.sh)
 #   mip_levels.md                   --max-error reads a mip-mapped file at the level it needs (bench/mip_levels.sh)
 #   memory.md, memory.csv           peak RSS of the CLI as the map grows (bench/memory.sh)
+#   json_memory.md                  peak RSS and time on large and hostile JSON (bench/json_memory.sh)
+
 #   structures.md                   many OpenEXR parts and TIFF directories: time and peak RSS (bench/structures.sh)
 #   strategies.md, .csv, .svg       run time against error (bench/strategies.sh)
 #   bench/run.sh            everything
@@ -60,6 +62,11 @@ elapsed mip_levels $t0
 t0=$SECONDS
 bash bench/memory.sh
 elapsed memory $t0
+
+# Large and hostile JSON inputs (bench/json_memory.sh: about a minute on 2 cores, inputs kept).
+t0=$SECONDS
+bash bench/json_memory.sh
+elapsed json_memory $t0
 
 # Files whose cost is in their structure: many OpenEXR parts, many TIFF directories (bench/structures.sh:
 # about 2 minutes the first time, files kept).

@@ -584,20 +584,20 @@ BakeResult bake(const BakeOptions& options) {
     result.census = map.projection.census;
     result.frame_matrix = frame_matrix(options.frame);
     if (scene) {
-        LightsReport report;
         FoldedLights folded = fold_lights(*scene, std::move(full), options.importance_c1, options.importance_c2, options.keep);
         full = std::move(folded.coefficients);
-        report.ranking = std::move(folded.ranking);
-        report.mean_irradiance = std::move(folded.mean_irradiance);
-        report.scene = std::move(*scene);
-        result.lights = std::move(report);
+        result.lights = LightsReport{scene->path,          scene->sha256,
+                                     scene->probe_position, scene->count,
+                                     std::move(folded.ranking), std::move(folded.mean_irradiance),
+                                     std::move(scene->names),   std::move(folded.kept_json)};
+        scene.reset();  // its text: the result needs no more of it
     }
     result.radiance = full.truncated(options.order);
     result.irradiance = irradiance_from_radiance(result.radiance);
     // The map's coefficients times the factor, or the lights added to them, beyond a double.
     const auto refuse_overflow = [&] {
         if (!options.inputs.empty() && (!map_finite || !result.lights)) refuse_factor(options, result.colour.factor, unscaled_largest);
-        throw_bad_input("lights: " + quote(result.lights->scene.path) + ": the lights together: " + overflow_message);
+        throw_bad_input("lights: " + quote(result.lights->path) + ": the lights together: " + overflow_message);
     };
     if (!(all_finite(result.radiance) && all_finite(result.irradiance))) refuse_overflow();
     result.minimum = minimum_irradiance(result.irradiance);
