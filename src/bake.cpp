@@ -172,6 +172,12 @@ FileColour file_colour(const BakeContext& ctx, const ImageInfo& info) {
     FileColour fc;
     fc.input = input_colour(ctx.colour_config, info, ctx.options.colour);
     if (!fc.input.warning.empty()) ctx.warning(fc.input.warning);
+    // Integer texels (an 8-bit PNG or JPEG, a 16-bit TIFF) end at their largest code: what was brighter is lost.
+    const std::string& t = info.pixel_type;
+    if (info.format != "openexr" && !(t == "half" || t == "float" || t == "double"))
+        ctx.warning(quote(info.path) + ": " + t + " " + info.format +
+                    ": integer texels stop at their largest code, which clips a sun or a bright sky; a low-dynamic-range image is rarely a "
+                    "lighting source (prefer OpenEXR or Radiance .hdr)");
     ctx.note("colour: " + quote(info.path) + " is " + fc.input.name + " (" + fc.input.origin + ")");
     ColourConversion c(ctx.colour_config, fc.input, ctx.working_space);
     if (!c.is_identity()) fc.conversion = std::move(c);
@@ -185,7 +191,7 @@ struct MapFiles {
 };
 
 std::string texel_name(const TexelPosition& p, const std::vector<std::string>& channels) {
-    const std::string ch = p.channel < static_cast<int>(channels.size()) ? channels[static_cast<std::size_t>(p.channel)] : std::to_string(p.channel);
+    const std::string ch = p.channel < static_cast<int>(channels.size()) ? outside_text(channels[static_cast<std::size_t>(p.channel)]) : std::to_string(p.channel);
     return "(" + std::to_string(p.x) + ", " + std::to_string(p.y) + ", " + ch + ")";
 }
 
@@ -195,7 +201,7 @@ std::string texel_name(const TexelPosition& p, const std::vector<std::string>& c
 void note_decoded(const BakeContext& ctx, const ImageInfo& info, std::uint64_t floats) {
     if (!ctx.options.note) return;
     std::string used;
-    for (const std::string& c : info.channels_used) used += (used.empty() ? "" : ", ") + c;
+    for (const std::string& c : info.channels_used) used += (used.empty() ? "" : ", ") + outside_text(c);
     char mib[32];
     std::snprintf(mib, sizeof mib, "%.1f", static_cast<double>(floats) * sizeof(float) / 1048576.0);
     ctx.note("read: " + quote(info.path) + ": channels " + used + " of the file's " + std::to_string(info.file_channels.size()) + ": " + mib +
@@ -340,10 +346,24 @@ MapProjection project_plan(const BakeContext& ctx, MapFiles& files, const Layout
     out.projection = std::move(pass.projection);
     out.grid = std::move(pass.grid);
     for (std::size_t i = 0; i < pass.blank_texels.size(); ++i) out.source.blanks[i].nonzero_texels = pass.blank_texels[i];
+    // One warning for all the blank regions that hold data (a cross with a one-texel bleed has six).
+    std::vector<const BlankReport*> bled;
+    std::uint64_t bled_texels = 0;
     for (const BlankReport& b : out.source.blanks)
-        if (b.nonzero_texels > 0)
-            ctx.warning(quote(files.sources[0]->info().path) + ": the " + b.region + " of the " + to_string(plan.layout) + " holds " +
-                        std::to_string(b.nonzero_texels) + " non-zero texel(s); they are not part of any face and were ignored");
+        if (b.nonzero_texels > 0) {
+            bled.push_back(&b);
+            bled_texels += b.nonzero_texels;
+        }
+    const std::string layout_name = to_string(plan.layout);
+    if (bled.size() == 1)
+        ctx.warning(quote(files.sources[0]->info().path) + ": the " + bled[0]->region + " of the " + layout_name + " holds " +
+                    std::to_string(bled_texels) + " non-zero texel(s); they are not part of any face and were ignored");
+    if (bled.size() > 1) {
+        std::string each;
+        for (const BlankReport* b : bled) each += (each.empty() ? "" : ", ") + b->region + ": " + std::to_string(b->nonzero_texels);
+        ctx.warning(quote(files.sources[0]->info().path) + ": " + std::to_string(bled.size()) + " blank regions of the " + layout_name + " hold " +
+                    std::to_string(bled_texels) + " non-zero texels (" + each + "); they are not part of any face and were ignored");
+    }
     return out;
 }
 
@@ -511,6 +531,36 @@ const std::string overflow_message =
     "the SH coefficients (radiance, or irradiance = A_l * radiance) overflow a double; an intensity or colour is too large, or a "
     "light too close to the probe";
 
+// The numbers of a result that follow from its coefficients: finite, or the JSON would hold nulls.
+bool finite_numbers(const BakeResult& r) {
+    if (!all_finite(r.radiance) || !all_finite(r.irradiance)) return false;
+    for (const ChannelMinimum& m : r.minimum)
+        if (!std::isfinite(m.value)) return false;
+    if (r.truncation)
+        for (double x : r.truncation->max_abs_bound)
+            if (!std::isfinite(x)) return false;
+    return true;
+}
+
+// Exposure and scale multiply the map's coefficients: a factor that takes them (or what the
+// result derives from them) beyond a double is refused, naming the factor and the file.
+[[noreturn]] void refuse_factor(const BakeOptions& o, double factor, double largest) {
+    std::string given;
+    if (o.colour.scale != 1) given = flag(Option::scale) + (" " + shortest(o.colour.scale));
+    if (o.colour.exposure != 0) given += (given.empty() ? "" : ", ") + std::string(flag(Option::exposure)) + " " + shortest(o.colour.exposure);
+    const std::string value = std::isfinite(factor) ? shortest(factor) : "more than " + shortest(std::numeric_limits<double>::max());
+    throw_bad_input("colour: " + quote(o.inputs.front()) + ": a factor of " + value + " (" + given +
+                    ") takes the SH coefficients beyond the range of a double (the largest is " + shortest(largest) + " before it); lower " +
+                    flag(Option::scale) + " or " + flag(Option::exposure));
+}
+
+double largest_magnitude(const SHCoefficients& c) {
+    double m = 0;
+    for (const RGB& v : c.values)
+        for (double x : v) m = std::max(m, std::abs(x));
+    return m;
+}
+
 // Replaces the stored coefficients by their windowed form, keeping the un-windowed ones in the
 // report. `projected` is the un-windowed projection up to the internal order (lights folded in).
 void apply_bake_window(BakeResult& result, const SHCoefficients& projected, const BakeContext& ctx) {
@@ -571,9 +621,11 @@ BakeResult bake(const BakeOptions& options) {
     // Exposure and scale: the projection is linear, so scaling the map's coefficients (before the
     // lights are added) is scaling every texel, and exact in double.
     SHCoefficients full = options.inputs.empty() ? std::move(map.projection.coefficients) : to_output_frame(map.projection, options.frame);
+    const double unscaled_largest = largest_magnitude(full);
     if (result.colour.factor != 1)
         for (RGB& v : full.values)
             for (double& x : v) x *= result.colour.factor;
+    const bool map_finite = all_finite(full);
     result.census = map.projection.census;
     result.frame_matrix = frame_matrix(options.frame);
     const int export_order = std::min(options.order, 2);
@@ -607,10 +659,15 @@ BakeResult bake(const BakeOptions& options) {
     }
     result.radiance = full.truncated(options.order);
     result.irradiance = irradiance_from_radiance(result.radiance);
-    if (result.lights && !(all_finite(result.radiance) && all_finite(result.irradiance)))
+    // The map's coefficients times the factor, or the lights added to them, beyond a double.
+    const auto refuse_overflow = [&] {
+        if (!options.inputs.empty() && (!map_finite || !result.lights)) refuse_factor(options, result.colour.factor, unscaled_largest);
         throw_bad_input("lights: " + quote(result.lights->path) + ": the lights together: " + overflow_message);
+    };
+    if (!(all_finite(result.radiance) && all_finite(result.irradiance))) refuse_overflow();
     result.minimum = minimum_irradiance(result.irradiance);
     if (options.estimate_truncation) result.truncation = truncation_estimate(full, options.order);
+    if (!finite_numbers(result)) refuse_overflow();
     if (options.window.kind != WindowKind::none) apply_bake_window(result, full, ctx);
     result.export_radiance = y_up ? (result.window ? apply_window(*y_up, result.window->factors) : *y_up) : result.radiance.truncated(export_order);
     if (map.grid) {

@@ -41,7 +41,9 @@ using namespace reading;
 // reading it: a 60-byte file whose string attribute claims 1.6 GB makes it allocate and clear 1.6 GB,
 // which takes seconds. The header is walked here first — name, type, 32-bit size, value, up to the
 // empty name that ends it (every header of a multi-part file) — and a size beyond the bytes the file
-// holds is refused. Anything else odd is left to OpenEXR to report.
+// holds is refused, and so is a file of more than max_openexr_parts parts (OpenEXR reads every part's
+// header and chunk table on opening: 100 000 parts took 10 s and 800 MiB). Anything else odd is left
+// to OpenEXR to report.
 // The window bounds are applied as well, before OpenEXR opens the file: OpenEXR 3.1 allocates its
 // decompression buffers for the data window while opening (an RLE file of 611 bytes claiming a
 // 117440513-texel-wide window asks for 2.4 GB). Empty or inverted windows are left to OpenEXR to report.
@@ -55,7 +57,7 @@ void check_window(const std::string& path, const std::string& name, std::int64_t
         throw_bad_input("read: " + quote(path) + ": header claims " + size + " texels; the file holds " + std::to_string(file_bytes) + " bytes");
 }
 
-void check_openexr_attribute_sizes(const std::string& path, std::uintmax_t file_bytes) {
+void check_openexr_headers(const std::string& path, std::uintmax_t file_bytes) {
     std::ifstream in(path, std::ios::binary);
     unsigned char start[8];
     if (!in.read(reinterpret_cast<char*>(start), 8) || start[0] != 0x76 || start[1] != 0x2f || start[2] != 0x31 || start[3] != 0x01)
@@ -72,10 +74,13 @@ void check_openexr_attribute_sizes(const std::string& path, std::uintmax_t file_
         return false;
     };
     std::string name, type;
+    int parts = 1;
     for (bool first_attribute = true;;) {
         if (!read_name(name)) return;
         if (name.empty()) {
             if (!multipart || first_attribute) return;  // the end of the (last) header
+            // The end of a part's header: another part, or the empty header that ends the list.
+            if (in.peek() != '\0' && ++parts > max_openexr_parts) refuse_structure(path, max_openexr_parts, "OpenEXR parts");
             first_attribute = true;
             continue;
         }
@@ -86,7 +91,7 @@ void check_openexr_attribute_sizes(const std::string& path, std::uintmax_t file_
                                                             static_cast<std::uint32_t>(size_bytes[2]) << 16 | static_cast<std::uint32_t>(size_bytes[3]) << 24);
         const std::uintmax_t at = static_cast<std::uintmax_t>(in.tellg());
         if (size < 0 || static_cast<std::uintmax_t>(size) > file_bytes - std::min(at, file_bytes))
-            throw_bad_input("read: " + quote(path) + ": OpenEXR header attribute " + quote(name) + " (" + type + ") claims " +
+            throw_bad_input("read: " + quote(path) + ": OpenEXR header attribute " + quote(name) + " (" + outside_text(type) + ") claims " +
                             std::to_string(size) + " bytes; the file holds " + std::to_string(file_bytes));
         if ((name == "dataWindow" || name == "displayWindow") && type == "box2i" && size == 16) {
             unsigned char box[16];
@@ -207,14 +212,14 @@ public:
         info_.path = path;
         info_.format = "openexr";
         const std::uintmax_t file_bytes = std::filesystem::file_size(path);
-        check_openexr_attribute_sizes(path, file_bytes);
+        check_openexr_headers(path, file_bytes);
         set_openexr_threads(options.threads);
         try {
             file_ = std::make_unique<Imf::MultiPartInputFile>(path.c_str(), Imf::globalThreadCount());
         } catch (const std::bad_alloc&) {
             throw;
         } catch (const std::exception& e) {
-            throw_bad_input("read: " + quote(path) + ": OpenEXR exception: " + last_line(e.what()));
+            throw_bad_input("read: " + quote(path) + ": OpenEXR exception: " + library_message(e.what()));
         }
         const Imf::Header& header = file_->header(0);
         if (is_deep_part(header)) throw_bad_input("read: " + quote(path) + ": deep image data is not an environment map");
@@ -237,9 +242,16 @@ public:
         if (level_ < 0 || level_ >= info_.mip_levels)
             throw_bad_input("read: " + quote(path) + ": MIP level " + std::to_string(level_) + " does not exist; the file has " +
                             std::to_string(info_.mip_levels) + (info_.mip_levels == 1 ? " level (0)" : " levels (0-" + std::to_string(info_.mip_levels - 1) + ")"));
-        if (level_ > 0 && header.tileDescription().mode != Imf::MIPMAP_LEVELS)
-            throw_bad_input("read: " + quote(path) + ": MIP level " + std::to_string(level_) +
-                            ": the file is rip-mapped, not mip-mapped; shprobe reads only level 0 of it");
+        // A rip-mapped part's MIP level l is its rip level (l, l): both sides halved l times (each
+        // side stops at 1, where the rip-map has no more levels of that side).
+        if (info_.tiled && header.tileDescription().mode == Imf::RIPMAP_LEVELS) {
+            const Imf::TileDescription one_side(header.tileDescription().xSize, header.tileDescription().ySize, Imf::MIPMAP_LEVELS,
+                                                header.tileDescription().roundingMode);
+            level_x_ = std::min(level_, level_count(one_side, static_cast<int>(top_width), 1) - 1);
+            level_y_ = std::min(level_, level_count(one_side, 1, static_cast<int>(top_height)) - 1);
+        } else {
+            level_x_ = level_y_ = level_;
+        }
 
         // The level read: OpenEXR's levels share the data window's origin; their size halves.
         int width = static_cast<int>(top_width), height = static_cast<int>(top_height);
@@ -294,7 +306,7 @@ public:
         } catch (const std::bad_alloc&) {
             throw;
         } catch (const std::exception& e) {
-            throw_bad_input("read: " + quote(path) + ": OpenEXR exception: " + last_line(e.what()));
+            throw_bad_input("read: " + quote(path) + ": OpenEXR exception: " + library_message(e.what()));
         }
     }
 
@@ -315,7 +327,7 @@ public:
             if (tiles_) {
                 tiles_->setFrameBuffer(fb);
                 const int ty0 = y0 / info_.tile_height, ty1 = (y1 - 1) / info_.tile_height;
-                tiles_->readTiles(0, tiles_->numXTiles(level_) - 1, ty0, ty1, level_, level_);
+                tiles_->readTiles(0, tiles_->numXTiles(level_x_) - 1, ty0, ty1, level_x_, level_y_);
             } else {
                 scanlines_->setFrameBuffer(fb);
                 scanlines_->readPixels(origin_y_ + y0, origin_y_ + y1 - 1);
@@ -323,7 +335,7 @@ public:
         } catch (const std::bad_alloc&) {
             throw;
         } catch (const std::exception& e) {
-            throw_bad_input(rows_message(info_, y0, y1, "Failed OpenEXR read: " + last_line(e.what())));
+            throw_bad_input(rows_message(info_, y0, y1, "Failed OpenEXR read: " + library_message(e.what())));
         }
         return crop_to_display(info_, y0, y1, static_cast<int>(nch), buffer);
     }
@@ -373,6 +385,7 @@ private:
     std::unique_ptr<Imf::TiledInputPart> tiles_;
     std::vector<std::string> picked_;
     int level_ = 0;
+    int level_x_ = 0, level_y_ = 0;  // the OpenEXR level read: (level_, level_) but in a rip-map
     int origin_x_ = 0, origin_y_ = 0;
 };
 

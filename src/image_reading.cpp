@@ -16,13 +16,7 @@ double texels_per_byte_bound(std::uintmax_t file_bytes) { return 65536.0 * stati
 
 std::string join(const std::vector<std::string>& v) {
     std::string s;
-    for (const std::string& x : v) s += (s.empty() ? "" : ", ") + x;
-    return s;
-}
-
-std::string last_line(std::string s) {
-    while (!s.empty() && (s.back() == '\n' || s.back() == ' ')) s.pop_back();
-    std::replace(s.begin(), s.end(), '\n', ' ');
+    for (const std::string& x : v) s += (s.empty() ? "" : ", ") + outside_text(x);
     return s;
 }
 
@@ -67,6 +61,11 @@ void refuse_implausibly_large_file(const std::string& path, std::uintmax_t file_
         throw_bad_input("read: " + quote(path) + ": the file holds " + std::to_string(file_bytes) + " bytes, far more than its " +
                         std::to_string(width) + "x" + std::to_string(height) +
                         " texels could fill (a sparse file, or data appended to an image?)");
+}
+
+void refuse_structure(const std::string& path, int cap, const std::string& what) {
+    throw_bad_input("read: " + quote(path) + ": has more than " + std::to_string(cap) + " " + what + "; shprobe opens files of at most " + std::to_string(cap) +
+                    " (it reads only the first)");
 }
 
 namespace {

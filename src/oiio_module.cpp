@@ -52,7 +52,7 @@ bool check_png_chunks(const std::string& path) {
         if (!in.read(reinterpret_cast<char*>(head), 8)) fail("the file ends at byte " + std::to_string(offset) + ", before the IEND chunk");
         const std::uint32_t length = (std::uint32_t{head[0]} << 24) | (std::uint32_t{head[1]} << 16) | (std::uint32_t{head[2]} << 8) | head[3];
         const std::string type(reinterpret_cast<const char*>(head + 4), 4);
-        const std::string name = quote(type).substr(1, quote(type).size() - 2);
+        const std::string name = outside_text(type);
         if (length > 0x7fffffffu) fail("chunk " + name + " at byte " + std::to_string(offset) + " claims " + std::to_string(length) + " bytes");
         std::uint32_t crc = 0xffffffffu;
         for (int k = 4; k < 8; ++k) crc = table[(crc ^ head[k]) & 0xffu] ^ (crc >> 8);
@@ -95,7 +95,7 @@ public:
         set_decoder_threads(options.threads);
         input_ = OIIO::ImageInput::open(path);
         if (!input_) {
-            std::string why = last_line(OIIO::geterror());
+            std::string why = library_message(OIIO::geterror());
             if (why.empty()) why = "not an image format OpenImageIO can read";
             throw_bad_input("read: " + quote(path) + ": " + why);
         }
@@ -140,11 +140,7 @@ public:
             for (std::size_t i = 0; i < 8; ++i) xy[i] = c->get_float_indexed(static_cast<int>(i));
             info_.chromaticities = xy;
         }
-        int levels = 1;
-        while (input_->seek_subimage(0, levels)) ++levels;
-        input_->seek_subimage(0, mip_level_);
-        info_.mip_levels = levels;
-        refuse_implausibly_large_file(path, file_bytes);
+        walk_structure(path, file_bytes);
 
         choose_channels(spec);
         info_.pixel_type = spec.channelformat(picked_[0]).c_str();
@@ -168,7 +164,7 @@ public:
         } catch (const std::bad_alloc&) {
             failure = {ExitCode::internal, "read: " + quote(info_.path) + ": out of memory"};
         } catch (const std::exception& e) {
-            failure = {ExitCode::internal, "read: " + quote(info_.path) + ": " + e.what()};
+            failure = {ExitCode::internal, "read: " + quote(info_.path) + ": " + library_message(e.what())};
         }
         return false;
     }
@@ -198,7 +194,7 @@ private:
         // Some readers (TIFF) report a short strip as an error but still return true, with zeros
         // where the texels should be: an error is an error either way.
         if (!ok || input_->has_error()) {
-            std::string why = last_line(input_->geterror());
+            std::string why = library_message(input_->geterror());
             if (why.empty()) why = "decoding failed";
             throw_bad_input(rows_message(info_, y0, y1, why));
         }
@@ -230,12 +226,18 @@ private:
         read_end_ = *std::max_element(picked_.begin(), picked_.end()) + 1;
     }
 
-    // Every subimage and level counts toward what the file may hold. Deep data has no such bound.
-    void refuse_implausibly_large_file(const std::string& path, std::uintmax_t file_bytes) {
+    // Every subimage and level, visited once: their count is capped (max_subimages; OpenImageIO's TIFF
+    // reader walks libtiff's directory chain from its start for each one, so 4000 directories take 40 s),
+    // subimage 0's levels are info_.mip_levels, and every one counts toward what the file may hold
+    // (deep data has no such bound).
+    void walk_structure(const std::string& path, std::uintmax_t file_bytes) {
         double values = 0;
         bool deep = false;
+        int visited = 0, levels = 0;
         for (int s = 0; input_->seek_subimage(s, 0); ++s)
-            for (int level = 0; input_->seek_subimage(s, level); ++level) {
+            for (int level = 0; (level == 0 || input_->seek_subimage(s, level)); ++level) {
+                if (++visited > max_subimages) refuse_structure(path, max_subimages, "subimages and MIP levels");
+                if (s == 0) ++levels;
                 const OIIO::ImageSpec& sp = input_->spec();
                 deep = deep || sp.deep;
                 values += static_cast<double>(sp.width) * static_cast<double>(sp.height) * static_cast<double>(std::max(sp.depth, 1)) *
@@ -243,6 +245,7 @@ private:
             }
         input_->seek_subimage(0, mip_level_);
         (void)input_->geterror();  // seeking past the last part leaves an error behind (TIFF), not ours to report
+        info_.mip_levels = levels;
         if (!deep) reading::refuse_implausibly_large_file(path, file_bytes, values, input_->spec().width, input_->spec().height);
     }
 
@@ -270,7 +273,7 @@ oiio_module::Reader* open_image(const std::string& path, const ReadOptions& opti
     } catch (const std::bad_alloc&) {
         failure = {ExitCode::internal, "read: " + quote(path) + ": out of memory"};
     } catch (const std::exception& e) {
-        failure = {ExitCode::internal, "read: " + quote(path) + ": " + e.what()};
+        failure = {ExitCode::internal, "read: " + quote(path) + ": " + library_message(e.what())};
     }
     return nullptr;
 }

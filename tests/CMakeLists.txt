@@ -32,9 +32,12 @@ add_executable(shprobe_tests
   max_error_test.cpp
   parallel_test.cpp
   option_effect_test.cpp
+  messages_test.cpp
   ../fuzz/targets.cpp
   ../fuzz/targets.h
 
+  structure_files.cpp
+  structure_files.h
   support.cpp
   support.h
 )

@@ -158,9 +158,12 @@ TEST(Colour, Srgb8BitMapBakesToItsLinearisedFloatTwin) {
     o.warning = [&](const std::string& s) { warnings.push_back(s); };
     const BakeResult png = bake(o);
     const BakeResult exr = bake(options_for(dir.file("twin.exr")));
-    ASSERT_EQ(warnings.size(), 1u);
+    ASSERT_EQ(warnings.size(), 2u);
     EXPECT_NE(warnings[0].find("assumed sRGB-encoded (uint8 png without colour metadata); use --input-colorspace to say otherwise"), std::string::npos)
         << warnings[0];
+    // An 8-bit image clips: said once, naming the file and its texels (not for the float twin).
+    EXPECT_EQ(warnings[1], quote(dir.file("sky.png")) + ": uint8 png: integer texels stop at their largest code, which clips a sun or a bright sky; "
+                           "a low-dynamic-range image is rarely a lighting source (prefer OpenEXR or Radiance .hdr)");
     EXPECT_EQ(png.source.files[0].colour.name, "sRGB - Texture");
     EXPECT_EQ(exr.source.files[0].colour.name, "Linear Rec.709 (sRGB)");
     EXPECT_TRUE(exr.source.files[0].conversion.empty()) << "the twin is already in the working space: not touched";
@@ -248,6 +251,38 @@ TEST(Colour, ExposureAndScaleMultiplyTheCoefficientsExactly) {
         for (int c = 0; c < 3; ++c) EXPECT_EQ(scaled.radiance.values[i][c], plain.radiance.values[i][c] * factor) << i << "," << c;
     o.colour.scale = 0;
     EXPECT_THROW(bake(o), Error);
+}
+
+// A factor that takes the coefficients beyond a double is refused, naming the flags and the file,
+// rather than written as null coefficients; one that keeps them finite bakes with every number finite.
+TEST(Colour, AFactorBeyondADoubleIsRefusedNamingItsFlags) {
+    TempDir dir;
+    test::write_image(dir.file("sky.exr"), test::sky(32, 16));
+    const auto refused = [&](double scale, double exposure, const std::string& given) {
+        BakeOptions o = options_for(dir.file("sky.exr"));
+        o.colour.scale = scale;
+        o.colour.exposure = exposure;
+        try {
+            bake(o);
+            ADD_FAILURE() << given << ": no error";
+        } catch (const Error& e) {
+            const std::string what = e.what();
+            EXPECT_EQ(e.code(), ExitCode::bad_input) << what;
+            EXPECT_EQ(what.rfind("colour: " + quote(dir.file("sky.exr")) + ": a factor of ", 0), 0u) << what;
+            EXPECT_NE(what.find("(" + given + ") takes the SH coefficients beyond the range of a double"), std::string::npos) << what;
+        }
+    };
+    refused(1e308, 0, "--scale 1e+308");
+    refused(1e300, 64, "--scale 1e+300, --exposure 64");  // the factor itself overflows
+    BakeOptions o = options_for(dir.file("sky.exr"));
+    o.colour.scale = 1e300;  // L00 about 2.4e300, its irradiance 7.6e300: finite (their squares are not)
+    o.estimate_truncation = true;
+    const BakeResult r = bake(o);
+    for (const RGB& v : r.irradiance.values)
+        for (double x : v) EXPECT_TRUE(std::isfinite(x));
+    ASSERT_TRUE(r.truncation.has_value());
+    for (double x : r.truncation->max_abs_bound) EXPECT_TRUE(std::isfinite(x));
+    for (double x : r.truncation->relative_rms) EXPECT_TRUE(std::isfinite(x));
 }
 
 TEST(Colour, InputSpaceFromFlagMetadataChromaticitiesOrDefault) {

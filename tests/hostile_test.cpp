@@ -2,11 +2,13 @@
 //
 // Each case names the command's arguments (with placeholders the test fills in), the exit code and a
 // fragment of the message it must give, and optionally a setup made at run time (a directory, a FIFO,
-// an unreadable copy, a sparse file of many GiB, a plain copy). Every case must fail cleanly: the expected code, one
-// line of UTF-8 on stderr starting "shprobe: " with the fragment in it, nothing on stdout, no timeout,
-// a bounded peak memory, and the temporary directory exactly as it was (no output created or changed,
-// no temporary file left). Half the cases start with an old output in place, which must survive byte
-// for byte. The files are made by tests/make_hostile.cpp (scripts/update-testdata.sh).
+// an unreadable copy, a sparse file of many GiB, a plain copy, a file of many OpenEXR parts or TIFF
+// directories). Every case must fail cleanly: the
+// expected code, one clean line on stderr (fuzz::is_clean_line: UTF-8 without control characters)
+// starting "shprobe: " with the fragment in it, nothing on stdout, no timeout, a bounded peak memory,
+// and the temporary directory exactly as it was (no output created or changed, no temporary file
+// left). Half the cases start with an old output in place, which must survive byte for byte. The
+// files are made by tests/make_hostile.cpp (scripts/update-testdata.sh).
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -28,6 +30,8 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include "../fuzz/targets.h"
+#include "structure_files.h"
 #include "support.h"
 
 namespace shprobe {
@@ -54,6 +58,7 @@ struct Case {
     int exit_code = 0;
     std::string message;
     long long sparse_bytes = 0;
+    int count = 0;  // the parts or directories of an exr-parts or tiff-subimages setup
 };
 
 std::vector<Case> load_cases(std::string& error) {
@@ -71,6 +76,7 @@ std::vector<Case> load_cases(std::string& error) {
             c.exit_code = j.at("exit").get<int>();
             c.message = j.at("message").get<std::string>();
             c.sparse_bytes = j.value("sparse_bytes", 0LL);
+            c.count = j.value("count", 0);
             cases.push_back(std::move(c));
         }
     } catch (const std::exception& e) {
@@ -81,18 +87,6 @@ std::vector<Case> load_cases(std::string& error) {
 
 std::string load_error;
 const std::vector<Case> all_cases = load_cases(load_error);
-
-bool valid_utf8(const std::string& s) {
-    for (std::size_t i = 0; i < s.size();) {
-        const unsigned char c = static_cast<unsigned char>(s[i]);
-        const std::size_t n = c < 0x80 ? 1 : (c >> 5) == 6 ? 2 : (c >> 4) == 14 ? 3 : (c >> 3) == 30 ? 4 : 0;
-        if (n == 0 || i + n > s.size()) return false;
-        for (std::size_t k = 1; k < n; ++k)
-            if ((static_cast<unsigned char>(s[i + k]) >> 6) != 2) return false;
-        i += n;
-    }
-    return true;
-}
 
 // What is in a directory tree: every path with its kind and, for regular files below 1 MiB, its
 // bytes (sparse files are compared by size).
@@ -199,6 +193,10 @@ TEST_P(HostileCorpus, FailsCleanly) {
             fs::copy_file(hostile_dir / c.input, made);
             ASSERT_GT(c.sparse_bytes, 0);
             ASSERT_EQ(truncate(in.c_str(), static_cast<off_t>(c.sparse_bytes)), 0);
+        } else if (c.setup == "exr-parts") {
+            test::write_exr_parts(in, c.count);
+        } else if (c.setup == "tiff-subimages") {
+            test::write_tiff_subimages(in, c.count);
         } else if (c.setup != "missing") {
             FAIL() << "unknown setup " << c.setup;
         }
@@ -223,7 +221,7 @@ TEST_P(HostileCorpus, FailsCleanly) {
     ASSERT_FALSE(r.err.empty());
     EXPECT_EQ(r.err.find('\n'), r.err.size() - 1) << "one line: " << r.err;
     EXPECT_EQ(r.err.rfind("shprobe: ", 0), 0u) << r.err;
-    EXPECT_TRUE(valid_utf8(r.err)) << r.err;
+    EXPECT_TRUE(fuzz::is_clean_line(r.err.substr(0, r.err.size() - 1))) << r.err;
     EXPECT_TRUE(r.out.empty()) << r.out;
     EXPECT_LT(r.max_rss_kib, max_rss_kib) << "peak memory";
     // No output created or changed, no temporary file left beside one, nothing outside the output dir.

@@ -1,5 +1,7 @@
 #include "terminal.h"
 
+#include <shprobe/error.h>
+
 #include <atomic>
 #include <cmath>
 #include <cstdio>
@@ -29,7 +31,7 @@ extern "C" void on_stop_signal(int sig) {
 
 void message(const std::string& line) {
     std::lock_guard lock(stderr_mutex);
-    std::cerr << "shprobe: " << line << "\n";
+    std::cerr << "shprobe: " << outside_text(line) << "\n";
 }
 
 int help_columns() {
@@ -45,7 +47,7 @@ Terminal::~Terminal() { clear_progress(); }
 void Terminal::say(const std::string& line) {
     std::lock_guard lock(stderr_mutex);
     clear_locked();
-    std::cerr << "shprobe: " << line << "\n";
+    std::cerr << "shprobe: " << outside_text(line) << "\n";
 }
 
 void Terminal::write(const std::string& text) {

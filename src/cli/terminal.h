@@ -8,7 +8,8 @@
 
 namespace shprobe::cli {
 
-// "shprobe: <line>" on stderr, serialised across threads.
+// "shprobe: <line>" on stderr, serialised across threads; the line passes through outside_text
+// (error.h), so that whatever a message carries it stays one line a terminal prints as it is.
 void message(const std::string& line);
 
 // The width help is wrapped to: standard output's terminal's columns, 80 when it is not a terminal
