@@ -116,7 +116,7 @@ std::string parse_error_text(const CLI::App* command, const std::string& what) {
         const CLI::Option* o = command->get_option_no_throw(m[1]);
         const std::string type = o ? o->get_type_name() : std::string();
         if (!type.empty())
-            return m[1].str() + ": expected " + number_kind(type) + " (" + type + "), got " + quote(m[2]) + " (see shprobe " + command->get_name() +
+            return m[1].str() + ": expected " + number_kind(type) + " (" + type + "), got " + quote(m[2].str()) + " (see shprobe " + command->get_name() +
                    " --help)";
     }
     return what + " (see shprobe --help)";
