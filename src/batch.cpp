@@ -240,10 +240,16 @@ void bake_map(const BakeJob& job, std::size_t index, int threads, const BatchOpt
     std::vector<std::pair<std::string, FileContent>> files;
     if (!job.output.empty())
         files.emplace_back(job.output, job.check ? FileContent(text) : FileContent([&result](const FileContent::Sink& sink) { write_result(result, sink); }));
-    for (const ExportRequest& e : job.exports)
-        files.emplace_back(e.path, export_text(e.format, result.export_radiance,
-                                               {fs::path(job.output).filename().string(), result.colour.working, options.frame.yaw_degrees,
-                                                options.frame.mirror_x, options.face_transforms}));
+    for (const ExportRequest& e : job.exports) {
+        try {
+            files.emplace_back(e.path, export_text(e.format, result.export_radiance,
+                                                   {fs::path(job.output).filename().string(), result.colour.working, options.frame.yaw_degrees,
+                                                    options.frame.mirror_x, options.face_transforms}));
+        } catch (const Error& err) {
+            if (err.code() != ExitCode::output_failed) throw;
+            throw Error(err.code(), "write: " + quote(e.path) + ": " + err.what());
+        }
+    }
     add_map_files(job.maps, result, threads, options.cancelled, files);
     if (job.preview) files.emplace_back(job.preview->path, preview_png(result, *job.preview, threads, options.cancelled));
     std::optional<ResultDocument> actual;

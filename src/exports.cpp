@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include <charconv>
+#include <limits>
 #include <cmath>
 #include <numbers>
 #include <sstream>
@@ -31,8 +32,17 @@ std::array<double, 9> basis_constants() {
 constexpr std::array<int, 9> band_of = {0, 1, 1, 1, 2, 2, 2, 2, 2};
 constexpr std::array<const char*, 9> lm_names = {"L00", "L1-1", "L10", "L11", "L2-2", "L2-1", "L20", "L21", "L22"};
 
-// Without -0: a mirrored zero prints as 0, so outputs do not differ by the sign of nothing.
-double tidy(double v) { return v == 0 ? 0.0 : v; }
+// A number an engine would read as an infinite float (every engine reads these as 32-bit floats).
+struct BeyondFloat {
+    double value;
+};
+
+// Without -0: a mirrored zero prints as 0, so outputs do not differ by the sign of nothing. Every
+// number of an export passes through here, so that none is written beyond a float's range.
+double tidy(double v) {
+    if (!(std::abs(v) <= static_cast<double>(std::numeric_limits<float>::max()))) throw BeyondFloat{v};
+    return v == 0 ? 0.0 : v;
+}
 
 // The shortest decimal that reads back to the same double, always with a '.' or an exponent so that
 // shading languages read it as a floating-point literal.
@@ -393,6 +403,26 @@ std::string rh_matrix_text(const Coefficients9& l, const ExportSource& src) {
     return dump(doc);
 }
 
+// The text of an export of l (every number through tidy()).
+std::string export_numbers(ExportFormat format, const Coefficients9& l, const ExportSource& source) {
+    switch (format) {
+        case ExportFormat::glsl:
+        case ExportFormat::hlsl:
+            return shader_text(format, l, source);
+        case ExportFormat::gltf:
+            return gltf_text(l, source);
+        case ExportFormat::three:
+            return three_text(l, source);
+        case ExportFormat::unity:
+            return unity_text(l, source);
+        case ExportFormat::filament:
+            return filament_text(l, source);
+        case ExportFormat::rh_matrix:
+            return rh_matrix_text(l, source);
+    }
+    throw Error(ExitCode::internal, "export: unknown format");
+}
+
 }  // namespace
 
 std::optional<ExportFormat> parse_export_format(std::string_view name) {
@@ -443,22 +473,15 @@ std::string default_export_suffix(ExportFormat format) {
 
 std::string export_text(ExportFormat format, const SHCoefficients& radiance, const ExportSource& source) {
     const Coefficients9 l = radiance_l2(format, radiance);
-    switch (format) {
-        case ExportFormat::glsl:
-        case ExportFormat::hlsl:
-            return shader_text(format, l, source);
-        case ExportFormat::gltf:
-            return gltf_text(l, source);
-        case ExportFormat::three:
-            return three_text(l, source);
-        case ExportFormat::unity:
-            return unity_text(l, source);
-        case ExportFormat::filament:
-            return filament_text(l, source);
-        case ExportFormat::rh_matrix:
-            return rh_matrix_text(l, source);
+    try {
+        return export_numbers(format, l, source);
+    } catch (const BeyondFloat& b) {
+        char buf[64];
+        const auto [end, ec] = std::to_chars(buf, buf + sizeof buf, b.value);
+        throw_output_failed("export " + to_string(format) + ": " + std::string(buf, ec == std::errc() ? end : buf) +
+                            " is beyond a float's range (3.4028235e+38" +
+                            "), the engine's type for these numbers; the export cannot be written");
     }
-    throw Error(ExitCode::internal, "export: unknown format");
 }
 
 }  // namespace shprobe

@@ -727,5 +727,31 @@ TEST(ExportCli, EveryExportRecordsTheVersionAndTheEnvironmentTransforms) {
     }
 }
 
+// Engines read the exported numbers as 32-bit floats: a coefficient beyond a float's range (here a map
+// of 1e37 scaled by 100: the result's doubles hold it) fails the export, with the number and the file,
+// and nothing of the bake is written. Just inside the range, every export is written.
+TEST(ExportCli, ANumberBeyondAFloatFailsTheExportAndWritesNothing) {
+    test::TempDir dir;
+    const std::string map = dir.file("bright.exr");
+    test::write_image(map, test::constant_image(64, 32, 1e37f));
+    for (ExportFormat f : all_export_formats) {
+        SCOPED_TRACE(to_string(f));
+        const std::string out = dir.file("r.json"), exported = dir.file("e.out");
+        const test::ProcessResult r =
+            test::run_shprobe({"bake", map, "-o", out, "--export", to_string(f) + "=" + exported, "--scale", "100", "--no-truncation-estimate"});
+        EXPECT_EQ(r.exit_code, static_cast<int>(ExitCode::output_failed)) << r.err;
+        EXPECT_NE(r.err.find("write: " + quote(exported) + ": export " + to_string(f) + ": "), std::string::npos) << r.err;
+        EXPECT_NE(r.err.find(" is beyond a float's range (3.4028235e+38)"), std::string::npos) << r.err;
+        EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+        EXPECT_FALSE(std::filesystem::exists(out));
+        EXPECT_FALSE(std::filesystem::exists(exported));
+        // 1e37 unscaled: the largest number an export writes (π·L00/√(4π)... a few times 1e37) fits.
+        const test::ProcessResult ok = test::run_shprobe({"bake", map, "-o", out, "--export", to_string(f) + "=" + exported, "--no-truncation-estimate"});
+        EXPECT_EQ(ok.exit_code, 0) << ok.err;
+        std::filesystem::remove(out);
+        std::filesystem::remove(exported);
+    }
+}
+
 }  // namespace
 }  // namespace shprobe
