@@ -8,6 +8,7 @@
 #   memory.md, memory.csv           peak RSS of the CLI as the map grows (bench/memory.sh)
 #   json_memory.md                  peak RSS and time on large and hostile JSON (bench/json_memory.sh)
 
+#   readers.md, readers.csv         .hdr and PFM bakes against an OpenImageIO decode process (bench/readers.sh)
 #   structures.md                   many OpenEXR parts and TIFF directories: time and peak RSS (bench/structures.sh)
 #   strategies.md, .csv, .svg       run time against error (bench/strategies.sh)
 #   bench/run.sh            everything
@@ -67,6 +68,11 @@ elapsed memory $t0
 t0=$SECONDS
 bash bench/json_memory.sh
 elapsed json_memory $t0
+
+# Radiance and PFM files read directly, process against process (bench/readers.sh: about a minute).
+t0=$SECONDS
+bash bench/readers.sh
+elapsed readers $t0
 
 # Files whose cost is in their structure: many OpenEXR parts, many TIFF directories (bench/structures.sh:
 # about 2 minutes the first time, files kept).
