@@ -173,6 +173,17 @@ std::vector<float> read_all(const std::string& path, const ReadOptions& options 
     return all;
 }
 
+// Reading the file fails with bad input and a message holding `message`.
+void expect_refused(const std::string& path, const std::string& message) {
+    try {
+        read_all(path);
+        ADD_FAILURE() << "read";
+    } catch (const Error& e) {
+        EXPECT_EQ(e.code(), ExitCode::bad_input);
+        EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << e.what();
+    }
+}
+
 // OpenImageIO's decode of the file (which reads the stored order as is).
 std::vector<float> oiio_read(const std::string& path) {
     auto in = OIIO::ImageInput::open(path);
@@ -268,13 +279,7 @@ TEST(RadianceReader, BadHeadersAndScanlinesAreRefusedNamingWhere) {
             EXPECT_FALSE(radiance::is_radiance_file(path));
             continue;
         }
-        try {
-            read_all(path);
-            ADD_FAILURE() << "read";
-        } catch (const Error& e) {
-            EXPECT_EQ(e.code(), ExitCode::bad_input);
-            EXPECT_NE(std::string(e.what()).find(c.message), std::string::npos) << e.what();
-        }
+        expect_refused(path, c.message);
     }
 }
 
@@ -362,13 +367,7 @@ TEST(PfmReader, BadHeadersAreRefusedNamingTheField) {
         SCOPED_TRACE(c.name);
         const std::string path = dir.file("bad.pfm");
         write_bytes(path, c.bytes);
-        try {
-            read_all(path);
-            ADD_FAILURE() << "read";
-        } catch (const Error& e) {
-            EXPECT_EQ(e.code(), ExitCode::bad_input);
-            EXPECT_NE(std::string(e.what()).find(c.message), std::string::npos) << e.what();
-        }
+        expect_refused(path, c.message);
     }
 }
 
