@@ -206,6 +206,9 @@ void note_decoded(const BakeContext& ctx, const ImageInfo& info, std::uint64_t f
     std::snprintf(mib, sizeof mib, "%.1f", static_cast<double>(floats) * sizeof(float) / 1048576.0);
     ctx.note("read: " + quote(info.path) + ": channels " + used + " of the file's " + std::to_string(info.file_channels.size()) + ": " + mib +
              " MiB of float texels decoded");
+    if (info.orientation != 1)
+        ctx.note("read: " + quote(info.path) + ": Orientation " + std::to_string(info.orientation) + " applied (" +
+                 (info.orientation == 2 ? "columns" : info.orientation == 4 ? "rows" : "rows and columns") + " mirrored)");
 }
 
 // What one pass over the map projected and observed.

@@ -144,6 +144,8 @@ public:
 
         choose_channels(spec);
         info_.pixel_type = spec.channelformat(picked_[0]).c_str();
+        refuse_inexact_samples(path, spec);
+        apply_orientation(path, spec);
 
         const int align = info_.tiled ? spec.tile_height : 1;
         // OpenImageIO decodes whole tiles, each into a buffer of its own, whatever the band.
@@ -184,12 +186,15 @@ private:
             scratch_.resize(texels * static_cast<std::size_t>(nread));
             target = scratch_.data();
         }
+        // The stored rows of the band: the mirror image of its rows when the orientation flips them.
+        const int s0 = flip_rows_ ? spec.height - y1 : y0;
+        const int s1 = flip_rows_ ? spec.height - y0 : y1;
         bool ok;
         if (info_.tiled) {
-            ok = input_->read_tiles(0, mip_level_, spec.x, spec.x + spec.width, spec.y + y0, spec.y + y1, spec.z, spec.z + 1, read_begin_,
+            ok = input_->read_tiles(0, mip_level_, spec.x, spec.x + spec.width, spec.y + s0, spec.y + s1, spec.z, spec.z + 1, read_begin_,
                                     read_end_, OIIO::TypeFloat, target);
         } else {
-            ok = input_->read_scanlines(0, mip_level_, spec.y + y0, spec.y + y1, 0, read_begin_, read_end_, OIIO::TypeFloat, target);
+            ok = input_->read_scanlines(0, mip_level_, spec.y + s0, spec.y + s1, 0, read_begin_, read_end_, OIIO::TypeFloat, target);
         }
         // Some readers (TIFF) report a short strip as an error but still return true, with zeros
         // where the texels should be: an error is an error either way.
@@ -204,7 +209,69 @@ private:
                     buffer[t * static_cast<std::size_t>(out_channels) + static_cast<std::size_t>(c)] =
                         scratch_[t * static_cast<std::size_t>(nread) + static_cast<std::size_t>(picked_[static_cast<std::size_t>(c)] - read_begin_)];
         }
+        orient_band(buffer, spec.width, rows, out_channels);
         return crop_to_display(info_, y0, y1, out_channels, buffer);
+    }
+
+    // Every sample format OpenImageIO decodes for the channels used is either converted to float exactly or refused here.
+    // Exact: half, float, double (rounded to the nearest float, as any float map is stored), and
+    // 8- and 16-bit integers, also when the file stores fewer bits that divide the container's
+    // (OpenImageIO widens 1, 2 and 4 bits by repeating them, which is exact). Refused: wider integers
+    // (a 32-bit code has no exact float), float samples of an odd width (Photoshop's 24-bit float),
+    // integers of a width that does not divide their container's (10 or 12 bits in 16), any other type.
+    void refuse_inexact_samples(const std::string& path, const OIIO::ImageSpec& spec) const {
+        const int bits = spec.get_int_attribute("oiio:BitsPerSample", 0);
+        for (int c : picked_) {
+            const OIIO::TypeDesc t = spec.channelformat(c);
+            const int container = static_cast<int>(t.size()) * 8;
+            const bool is_float = t.basetype == OIIO::TypeDesc::HALF || t.basetype == OIIO::TypeDesc::FLOAT || t.basetype == OIIO::TypeDesc::DOUBLE;
+            const bool is_small_int = t.basetype == OIIO::TypeDesc::UINT8 || t.basetype == OIIO::TypeDesc::INT8 ||
+                                      t.basetype == OIIO::TypeDesc::UINT16 || t.basetype == OIIO::TypeDesc::INT16;
+            const bool exact = t.aggregate == OIIO::TypeDesc::SCALAR && ((is_float && (bits == 0 || bits == container)) ||
+                                                                         (is_small_int && (bits == 0 || (bits > 0 && container % bits == 0))));
+            if (exact) continue;
+            const std::string stored = bits > 0 ? std::to_string(bits) + "-bit " : "";
+            throw_bad_input("read: " + quote(path) + ": channel " + quote(outside_text(spec.channel_name(c))) + " holds " + stored +
+                            (is_float ? "float" : t.c_str()) + " samples (" + t.c_str() + ", oiio:BitsPerSample " + std::to_string(bits) +
+                            "), which shprobe cannot decode exactly; it reads half, float and double samples and 8- and 16-bit integers");
+        }
+    }
+
+    // The TIFF/EXIF Orientation tag (1-8), which OpenImageIO reports and leaves to its caller: 2-4
+    // mirror the columns, the rows or both, and are applied (rows read in reverse order, so bands still
+    // stream); 5-8 transpose the picture and are refused.
+    void apply_orientation(const std::string& path, const OIIO::ImageSpec& spec) {
+        const int o = spec.get_int_attribute("Orientation", 1);
+        if (o == 1) return;
+        const std::string tag = "the Orientation tag is " + std::to_string(o);
+        if (o < 1 || o > 8) throw_bad_input("read: " + quote(path) + ": " + tag + ", which is not an orientation (1-8)");
+        if (o > 4)
+            throw_bad_input("read: " + quote(path) + ": " + tag + " (the picture is the stored image transposed" +
+                            (o == 5 || o == 7 ? "" : " and turned") + "), which shprobe does not apply; it applies orientations 1-4");
+        flip_columns_ = o == 2 || o == 3;
+        flip_rows_ = o == 3 || o == 4;
+        if (flip_rows_ && info_.tiled && spec.height % spec.tile_height != 0)
+            throw_bad_input("read: " + quote(path) + ": " + tag + " (rows mirrored), which shprobe applies to a tiled image only when its height (" +
+                            std::to_string(spec.height) + ") is a whole number of tiles (" + std::to_string(spec.tile_height) + " rows)");
+        if (flip_columns_) info_.data_x = info_.width - (info_.data_x + info_.data_width);
+        if (flip_rows_) info_.data_y = info_.height - (info_.data_y + info_.data_height);
+        info_.orientation = o;
+    }
+
+    // A band as read (stored order: the stored rows s0..s1 top to bottom) turned into picture order.
+    void orient_band(std::vector<float>& buffer, int width, int rows, int channels) const {
+        const std::size_t n = static_cast<std::size_t>(channels);
+        const std::size_t stride = static_cast<std::size_t>(width) * n;
+        if (flip_rows_)
+            for (int r = 0; r < rows / 2; ++r)
+                std::swap_ranges(buffer.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(r) * stride),
+                                 buffer.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(r + 1) * stride),
+                                 buffer.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(rows - 1 - r) * stride));
+        if (flip_columns_)
+            for (int r = 0; r < rows; ++r) {
+                float* row = buffer.data() + static_cast<std::size_t>(r) * stride;
+                for (int a = 0, b = width - 1; a < b; ++a, --b) std::swap_ranges(row + static_cast<std::size_t>(a) * n, row + static_cast<std::size_t>(a + 1) * n, row + static_cast<std::size_t>(b) * n);
+            }
     }
 
     static std::string envmap_kind(const std::string& textureformat) {
@@ -263,6 +330,7 @@ private:
     std::vector<int> picked_;
     int read_begin_ = 0, read_end_ = 0;
     std::vector<float> scratch_;
+    bool flip_rows_ = false, flip_columns_ = false;  // the Orientation tag's mirrors (apply_orientation)
 };
 
 oiio_module::Reader* open_image(const std::string& path, const ReadOptions& options, oiio_module::Failure& failure) {

@@ -332,6 +332,7 @@ json document_json(const BakeResult& r, LightEntries entries) {
         j["pixel_type"] = im.pixel_type;
         if (!im.decode_scale_origin.empty())
             j["decode_scale"] = {{"rgb", {im.decode_scale[0], im.decode_scale[1], im.decode_scale[2]}}, {"from", im.decode_scale_origin}};
+        if (im.orientation != 1) j["orientation"] = im.orientation;
         j["colorspace"] = input_colour_json(f);
         files.push_back(j);
     }

@@ -338,6 +338,42 @@ void write_png_and_tiff_files(const std::string& scratch) {
     }
 }
 
+std::string le16(std::uint32_t v) { return {static_cast<char>(v & 0xff), static_cast<char>((v >> 8) & 0xff)}; }
+std::string le32(std::uint32_t v) { return le16(v & 0xffff) + le16(v >> 16); }
+
+// A little-endian grey TIFF of one uncompressed strip, written tag by tag: `data` holds the samples.
+std::string grey_tiff(std::uint32_t width, std::uint32_t height, std::uint32_t bits, std::uint32_t sample_format, const std::string& data) {
+    const auto entry = [](std::uint32_t tag, std::uint32_t type, std::uint32_t value) {
+        return le16(tag) + le16(type) + le32(1) + (type == 3 ? le16(value) + le16(0) : le32(value));
+    };
+    const std::uint32_t entries = 10, data_offset = 8 + 2 + entries * 12 + 4;
+    return std::string("II*\0", 4) + le32(8) + le16(entries) + entry(256, 4, width) + entry(257, 4, height) + entry(258, 3, bits) +
+           entry(259, 3, 1) + entry(262, 3, 1) + entry(273, 4, data_offset) + entry(277, 3, 1) + entry(278, 4, height) +
+           entry(279, 4, static_cast<std::uint32_t>(data.size())) + entry(339, 3, sample_format) + le32(0) + data;
+}
+
+// Sample formats OpenImageIO reads but not exactly: Photoshop's 24-bit float (1 sign, 7 exponent and
+// 16 mantissa bits; 1.0 is 0x3f0000) and 12-bit integers in 16-bit containers. And a TIFF whose
+// Orientation tag transposes the picture.
+void write_tiff_sample_files(const std::string& scratch) {
+    std::string fp24, int12;
+    for (int i = 0; i < 8; ++i) fp24 += std::string("\x00\x00\x3f", 3);
+    for (int i = 0; i < 4; ++i) int12 += std::string("\xff\xf0\x00", 3);  // two 12-bit codes in three bytes, 4095 and 0
+    write_bytes("tiff_float24.tif", grey_tiff(4, 2, 24, 3, fp24));
+    write_bytes("tiff_int12.tif", grey_tiff(4, 2, 12, 1, int12));
+
+    const std::string path = scratch + ".tif";
+    auto out = OIIO::ImageOutput::create(path);
+    OIIO::ImageSpec spec(4, 2, 3, OIIO::TypeFloat);
+    spec.attribute("Software", "shprobe make_hostile");
+    spec.attribute("DateTime", "2026:12:14 00:00:00");
+    spec.attribute("Orientation", 6);
+    const std::vector<float> px(4 * 2 * 3, 1.0f);
+    if (!out || !out->open(path, spec) || !out->write_image(OIIO::TypeFloat, px.data()) || !out->close()) throw std::runtime_error("cannot write a TIFF");
+    write_bytes("tiff_orientation_6.tif", read_bytes(path));
+    std::remove(path.c_str());
+}
+
 std::string nested(int depth) { return std::string(static_cast<std::size_t>(depth), '[') + std::string(static_cast<std::size_t>(depth), ']'); }
 
 void write_lights_files() {
@@ -442,6 +478,7 @@ int main(int argc, char** argv) {
         write_hdr_files();
         write_pfm_files();
         write_png_and_tiff_files(scratch);
+        write_tiff_sample_files(scratch);
         write_lights_files();
         write_result_files();
         write_manifest_files();

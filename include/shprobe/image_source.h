@@ -52,6 +52,9 @@ struct ImageInfo {
     // comes from ("" when none: the factor is 1).
     std::array<double, 3> decode_scale{1, 1, 1};
     std::string decode_scale_origin;
+    // The TIFF/EXIF Orientation tag the reader applied (2: columns mirrored, 3: both, 4: rows
+    // mirrored), so that the texels are the picture the tag describes; 1 when none.
+    int orientation = 1;
 };
 
 struct ReadOptions {
