@@ -73,6 +73,95 @@ bool check_png_chunks(const std::string& path) {
     }
 }
 
+// libtiff reads an uncompressed strip or tile from its offset whatever its StripByteCounts (or
+// TileByteCounts) entry says, and nothing checks that the two agree: a strip whose stated bytes are
+// fewer than its rows need, or that runs past the end of the file, decodes to whatever bytes lie
+// there. So the directory read (TIFF directory `directory`: OpenImageIO's MIP levels of subimage 0)
+// is walked here, and every uncompressed chunk must state at least the bytes it needs and lie in the
+// file. Compressed chunks are left to their codec, which fails on short data. BigTIFF is not walked.
+void check_uncompressed_tiff_chunks(const std::string& path, int directory, std::uintmax_t file_bytes) {
+    std::ifstream in(path, std::ios::binary);
+    const auto fail = [&](const std::string& why) { throw_bad_input("read: " + quote(path) + ": TIFF " + why); };
+    unsigned char head[8];
+    if (!in.read(reinterpret_cast<char*>(head), 8)) return;  // OpenImageIO opened it: not a classic TIFF header
+    const bool big_endian = head[0] == 'M';
+    const auto u16 = [&](const unsigned char* b) { return big_endian ? (unsigned{b[0]} << 8) | b[1] : (unsigned{b[1]} << 8) | b[0]; };
+    const auto u32 = [&](const unsigned char* b) {
+        return big_endian ? (std::uint32_t{b[0]} << 24) | (std::uint32_t{b[1]} << 16) | (std::uint32_t{b[2]} << 8) | b[3]
+                          : (std::uint32_t{b[3]} << 24) | (std::uint32_t{b[2]} << 16) | (std::uint32_t{b[1]} << 8) | b[0];
+    };
+    if (u16(head + 2) != 42) return;
+    std::uint64_t ifd = u32(head + 4);
+    std::vector<unsigned char> entries;
+    for (int d = 0;; ++d) {  // at most max_subimages directories deep: walk_structure has capped them
+        unsigned char count[2];
+        in.seekg(static_cast<std::streamoff>(ifd));
+        if (!in.read(reinterpret_cast<char*>(count), 2)) return;
+        entries.resize(12 * std::size_t{u16(count)} + 4);
+        if (!in.read(reinterpret_cast<char*>(entries.data()), static_cast<std::streamsize>(entries.size()))) return;
+        if (d == directory) break;
+        ifd = u32(entries.data() + entries.size() - 4);
+        if (ifd == 0) return;
+    }
+    // Each tag's values, as numbers (SHORT and LONG; other types are not what these tags hold).
+    const auto values = [&](unsigned tag) {
+        std::vector<std::uint32_t> v;
+        for (std::size_t e = 0; e + 4 < entries.size(); e += 12) {
+            const unsigned char* p = entries.data() + e;
+            if (u16(p) != tag) continue;
+            const unsigned type = u16(p + 2);
+            const std::uint32_t n = u32(p + 4);
+            const unsigned size = type == 3 ? 2 : type == 4 ? 4 : 0;
+            if (size == 0 || n > (1u << 24)) return v;
+            std::vector<unsigned char> raw(std::size_t{n} * size);
+            if (raw.size() <= 4) {
+                std::copy(p + 8, p + 8 + raw.size(), raw.begin());
+            } else {
+                in.clear();
+                in.seekg(static_cast<std::streamoff>(u32(p + 8)));
+                if (!in.read(reinterpret_cast<char*>(raw.data()), static_cast<std::streamsize>(raw.size()))) fail("tag " + std::to_string(tag) + ": its values lie past the end of the file");
+            }
+            for (std::uint32_t i = 0; i < n; ++i) v.push_back(size == 2 ? u16(raw.data() + 2 * i) : u32(raw.data() + 4 * i));
+        }
+        return v;
+    };
+    const auto one = [&](unsigned tag, std::uint64_t otherwise) -> std::uint64_t {
+        const std::vector<std::uint32_t> v = values(tag);
+        return v.empty() ? otherwise : v[0];
+    };
+    if (one(259, 1) != 1) return;  // Compression: only uncompressed chunks are checked here
+    const std::uint64_t width = one(256, 0), height = one(257, 0), bits = one(258, 1), samples = one(277, 1);
+    const bool planar = one(284, 1) == 2;
+    const std::uint64_t per_chunk_samples = planar ? 1 : samples;
+    const bool tiled = !values(324).empty() || !values(322).empty();
+    const std::uint64_t chunk_width = tiled ? one(322, 0) : width;
+    const std::uint64_t chunk_rows = tiled ? one(323, 0) : std::min(one(278, height), height);
+    if (chunk_width == 0 || chunk_rows == 0 || width == 0 || height == 0) return;  // OpenImageIO's to refuse
+    const std::vector<std::uint32_t> offsets = values(tiled ? 324 : 273), counts = values(tiled ? 325 : 279);
+    const std::string kind = tiled ? "tile" : "strip";
+    const std::string counts_name = tiled ? "TileByteCounts" : "StripByteCounts";
+    const std::uint64_t across = tiled ? (width + chunk_width - 1) / chunk_width : 1;
+    const std::uint64_t down = (height + chunk_rows - 1) / chunk_rows;
+    const std::uint64_t chunks = across * down * (planar ? samples : 1);
+    if (offsets.size() != chunks || counts.size() != chunks)
+        fail(std::string(tiled ? "TileOffsets" : "StripOffsets") + " and " + counts_name + " hold " + std::to_string(offsets.size()) + " and " +
+             std::to_string(counts.size()) + " entries; the image has " + std::to_string(chunks) + " " + kind + "s");
+    const std::uint64_t row_bytes = (chunk_width * per_chunk_samples * bits + 7) / 8;
+    for (std::uint64_t i = 0; i < chunks; ++i) {
+        // A strip's rows: the last strip of a plane may be shorter; a tile is always whole.
+        const std::uint64_t row = (i % down) * chunk_rows;
+        const std::uint64_t rows = tiled ? chunk_rows : std::min(chunk_rows, height - row);
+        const std::uint64_t needed = rows * row_bytes;
+        const std::string which = kind + " " + std::to_string(i) + " (uncompressed)";
+        if (counts[i] < needed)
+            fail(which + ": " + counts_name + " says " + std::to_string(counts[i]) + " bytes; its " + std::to_string(rows) +
+                 (rows == 1 ? " row needs " : " rows need ") + std::to_string(needed));
+        if (std::uint64_t{offsets[i]} + needed > file_bytes)
+            fail(which + ": its " + std::to_string(needed) + " bytes at byte " + std::to_string(offsets[i]) + " run past the end of the file (" +
+                 std::to_string(file_bytes) + " bytes)");
+    }
+}
+
 // OpenImageIO's thread pool is process-wide, and resizing it while another bake of a batch decodes
 // trips an assertion in OpenImageIO: set it once per value, under a lock (a batch gives every map the
 // same share, so it is set once). OpenEXR's pool, which OpenImageIO would resize too, is set to the
@@ -141,6 +230,7 @@ public:
             info_.chromaticities = xy;
         }
         walk_structure(path, file_bytes);
+        if (info_.format == "tiff") check_uncompressed_tiff_chunks(path, mip_level_, file_bytes);
 
         choose_channels(spec);
         info_.pixel_type = spec.channelformat(picked_[0]).c_str();

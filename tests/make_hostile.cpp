@@ -341,26 +341,44 @@ void write_png_and_tiff_files(const std::string& scratch) {
 std::string le16(std::uint32_t v) { return {static_cast<char>(v & 0xff), static_cast<char>((v >> 8) & 0xff)}; }
 std::string le32(std::uint32_t v) { return le16(v & 0xffff) + le16(v >> 16); }
 
-// A little-endian grey TIFF of one uncompressed strip, written tag by tag: `data` holds the samples.
-std::string grey_tiff(std::uint32_t width, std::uint32_t height, std::uint32_t bits, std::uint32_t sample_format, const std::string& data) {
-    const auto entry = [](std::uint32_t tag, std::uint32_t type, std::uint32_t value) {
-        return le16(tag) + le16(type) + le32(1) + (type == 3 ? le16(value) + le16(0) : le32(value));
+// A little-endian grey TIFF of uncompressed strips of `rows_per_strip` rows, written tag by tag: `data`
+// holds the samples, strip after strip; `counts` is StripByteCounts (each strip's bytes when empty).
+std::string grey_tiff(std::uint32_t width, std::uint32_t height, std::uint32_t bits, std::uint32_t sample_format, const std::string& data,
+                      std::uint32_t rows_per_strip = 0, std::vector<std::uint32_t> counts = {}) {
+    if (rows_per_strip == 0) rows_per_strip = height;
+    const std::uint32_t strips = (height + rows_per_strip - 1) / rows_per_strip;
+    const std::uint32_t strip_bytes = static_cast<std::uint32_t>(data.size()) / strips;
+    if (counts.empty()) counts.assign(strips, strip_bytes);
+    const auto entry = [](std::uint32_t tag, std::uint32_t type, std::uint32_t count, std::uint32_t value) {
+        return le16(tag) + le16(type) + le32(count) + (type == 3 ? le16(value) + le16(0) : le32(value));
     };
     const std::uint32_t entries = 10, data_offset = 8 + 2 + entries * 12 + 4;
-    return std::string("II*\0", 4) + le32(8) + le16(entries) + entry(256, 4, width) + entry(257, 4, height) + entry(258, 3, bits) +
-           entry(259, 3, 1) + entry(262, 3, 1) + entry(273, 4, data_offset) + entry(277, 3, 1) + entry(278, 4, height) +
-           entry(279, 4, static_cast<std::uint32_t>(data.size())) + entry(339, 3, sample_format) + le32(0) + data;
+    const std::uint32_t arrays = data_offset + static_cast<std::uint32_t>(data.size());  // StripOffsets, then StripByteCounts
+    std::string offset_values, count_values;
+    for (std::uint32_t i = 0; i < strips; ++i) {
+        offset_values += le32(data_offset + i * strip_bytes);
+        count_values += le32(counts[i]);
+    }
+    const bool one = strips == 1;
+    return std::string("II*\0", 4) + le32(8) + le16(entries) + entry(256, 4, 1, width) + entry(257, 4, 1, height) + entry(258, 3, 1, bits) +
+           entry(259, 3, 1, 1) + entry(262, 3, 1, 1) + entry(273, 4, strips, one ? data_offset : arrays) + entry(277, 3, 1, 1) +
+           entry(278, 4, 1, rows_per_strip) + entry(279, 4, strips, one ? counts[0] : arrays + 4 * strips) + entry(339, 3, 1, sample_format) +
+           le32(0) + data + (one ? "" : offset_values + count_values);
 }
 
 // Sample formats OpenImageIO reads but not exactly: Photoshop's 24-bit float (1 sign, 7 exponent and
-// 16 mantissa bits; 1.0 is 0x3f0000) and 12-bit integers in 16-bit containers. And a TIFF whose
-// Orientation tag transposes the picture.
+// 16 mantissa bits; 1.0 is 0x3f0000) and 12-bit integers in 16-bit containers. A TIFF whose strip
+// tags disagree, and one whose Orientation tag transposes the picture.
 void write_tiff_sample_files(const std::string& scratch) {
     std::string fp24, int12;
     for (int i = 0; i < 8; ++i) fp24 += std::string("\x00\x00\x3f", 3);
     for (int i = 0; i < 4; ++i) int12 += std::string("\xff\xf0\x00", 3);  // two 12-bit codes in three bytes, 4095 and 0
     write_bytes("tiff_float24.tif", grey_tiff(4, 2, 24, 3, fp24));
     write_bytes("tiff_int12.tif", grey_tiff(4, 2, 12, 1, int12));
+    // Two strips of one row of float 1.0; StripByteCounts gives the first 8 of its 16 bytes.
+    std::string ones;
+    for (int i = 0; i < 8; ++i) ones += le32(0x3f800000u);
+    write_bytes("tiff_short_strip.tif", grey_tiff(4, 2, 32, 3, ones, 1, {8, 16}));
 
     const std::string path = scratch + ".tif";
     auto out = OIIO::ImageOutput::create(path);
