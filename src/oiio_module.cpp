@@ -73,6 +73,95 @@ bool check_png_chunks(const std::string& path) {
     }
 }
 
+// libtiff reads an uncompressed strip or tile from its offset whatever its StripByteCounts (or
+// TileByteCounts) entry says, and nothing checks that the two agree: a strip whose stated bytes are
+// fewer than its rows need, or that runs past the end of the file, decodes to whatever bytes lie
+// there. So the directory read (TIFF directory `directory`: OpenImageIO's MIP levels of subimage 0)
+// is walked here, and every uncompressed chunk must state at least the bytes it needs and lie in the
+// file. Compressed chunks are left to their codec, which fails on short data. BigTIFF is not walked.
+void check_uncompressed_tiff_chunks(const std::string& path, int directory, std::uintmax_t file_bytes) {
+    std::ifstream in(path, std::ios::binary);
+    const auto fail = [&](const std::string& why) { throw_bad_input("read: " + quote(path) + ": TIFF " + why); };
+    unsigned char head[8];
+    if (!in.read(reinterpret_cast<char*>(head), 8)) return;  // OpenImageIO opened it: not a classic TIFF header
+    const bool big_endian = head[0] == 'M';
+    const auto u16 = [&](const unsigned char* b) { return big_endian ? (unsigned{b[0]} << 8) | b[1] : (unsigned{b[1]} << 8) | b[0]; };
+    const auto u32 = [&](const unsigned char* b) {
+        return big_endian ? (std::uint32_t{b[0]} << 24) | (std::uint32_t{b[1]} << 16) | (std::uint32_t{b[2]} << 8) | b[3]
+                          : (std::uint32_t{b[3]} << 24) | (std::uint32_t{b[2]} << 16) | (std::uint32_t{b[1]} << 8) | b[0];
+    };
+    if (u16(head + 2) != 42) return;
+    std::uint64_t ifd = u32(head + 4);
+    std::vector<unsigned char> entries;
+    for (int d = 0;; ++d) {  // at most max_subimages directories deep: walk_structure has capped them
+        unsigned char count[2];
+        in.seekg(static_cast<std::streamoff>(ifd));
+        if (!in.read(reinterpret_cast<char*>(count), 2)) return;
+        entries.resize(12 * std::size_t{u16(count)} + 4);
+        if (!in.read(reinterpret_cast<char*>(entries.data()), static_cast<std::streamsize>(entries.size()))) return;
+        if (d == directory) break;
+        ifd = u32(entries.data() + entries.size() - 4);
+        if (ifd == 0) return;
+    }
+    // Each tag's values, as numbers (SHORT and LONG; other types are not what these tags hold).
+    const auto values = [&](unsigned tag) {
+        std::vector<std::uint32_t> v;
+        for (std::size_t e = 0; e + 4 < entries.size(); e += 12) {
+            const unsigned char* p = entries.data() + e;
+            if (u16(p) != tag) continue;
+            const unsigned type = u16(p + 2);
+            const std::uint32_t n = u32(p + 4);
+            const unsigned size = type == 3 ? 2 : type == 4 ? 4 : 0;
+            if (size == 0 || n > (1u << 24)) return v;
+            std::vector<unsigned char> raw(std::size_t{n} * size);
+            if (raw.size() <= 4) {
+                std::copy(p + 8, p + 8 + raw.size(), raw.begin());
+            } else {
+                in.clear();
+                in.seekg(static_cast<std::streamoff>(u32(p + 8)));
+                if (!in.read(reinterpret_cast<char*>(raw.data()), static_cast<std::streamsize>(raw.size()))) fail("tag " + std::to_string(tag) + ": its values lie past the end of the file");
+            }
+            for (std::uint32_t i = 0; i < n; ++i) v.push_back(size == 2 ? u16(raw.data() + 2 * i) : u32(raw.data() + 4 * i));
+        }
+        return v;
+    };
+    const auto one = [&](unsigned tag, std::uint64_t otherwise) -> std::uint64_t {
+        const std::vector<std::uint32_t> v = values(tag);
+        return v.empty() ? otherwise : v[0];
+    };
+    if (one(259, 1) != 1) return;  // Compression: only uncompressed chunks are checked here
+    const std::uint64_t width = one(256, 0), height = one(257, 0), bits = one(258, 1), samples = one(277, 1);
+    const bool planar = one(284, 1) == 2;
+    const std::uint64_t per_chunk_samples = planar ? 1 : samples;
+    const bool tiled = !values(324).empty() || !values(322).empty();
+    const std::uint64_t chunk_width = tiled ? one(322, 0) : width;
+    const std::uint64_t chunk_rows = tiled ? one(323, 0) : std::min(one(278, height), height);
+    if (chunk_width == 0 || chunk_rows == 0 || width == 0 || height == 0) return;  // OpenImageIO's to refuse
+    const std::vector<std::uint32_t> offsets = values(tiled ? 324 : 273), counts = values(tiled ? 325 : 279);
+    const std::string kind = tiled ? "tile" : "strip";
+    const std::string counts_name = tiled ? "TileByteCounts" : "StripByteCounts";
+    const std::uint64_t across = tiled ? (width + chunk_width - 1) / chunk_width : 1;
+    const std::uint64_t down = (height + chunk_rows - 1) / chunk_rows;
+    const std::uint64_t chunks = across * down * (planar ? samples : 1);
+    if (offsets.size() != chunks || counts.size() != chunks)
+        fail(std::string(tiled ? "TileOffsets" : "StripOffsets") + " and " + counts_name + " hold " + std::to_string(offsets.size()) + " and " +
+             std::to_string(counts.size()) + " entries; the image has " + std::to_string(chunks) + " " + kind + "s");
+    const std::uint64_t row_bytes = (chunk_width * per_chunk_samples * bits + 7) / 8;
+    for (std::uint64_t i = 0; i < chunks; ++i) {
+        // A strip's rows: the last strip of a plane may be shorter; a tile is always whole.
+        const std::uint64_t row = (i % down) * chunk_rows;
+        const std::uint64_t rows = tiled ? chunk_rows : std::min(chunk_rows, height - row);
+        const std::uint64_t needed = rows * row_bytes;
+        const std::string which = kind + " " + std::to_string(i) + " (uncompressed)";
+        if (counts[i] < needed)
+            fail(which + ": " + counts_name + " says " + std::to_string(counts[i]) + " bytes; its " + std::to_string(rows) +
+                 (rows == 1 ? " row needs " : " rows need ") + std::to_string(needed));
+        if (std::uint64_t{offsets[i]} + needed > file_bytes)
+            fail(which + ": its " + std::to_string(needed) + " bytes at byte " + std::to_string(offsets[i]) + " run past the end of the file (" +
+                 std::to_string(file_bytes) + " bytes)");
+    }
+}
+
 // OpenImageIO's thread pool is process-wide, and resizing it while another bake of a batch decodes
 // trips an assertion in OpenImageIO: set it once per value, under a lock (a batch gives every map the
 // same share, so it is set once). OpenEXR's pool, which OpenImageIO would resize too, is set to the
@@ -141,9 +230,12 @@ public:
             info_.chromaticities = xy;
         }
         walk_structure(path, file_bytes);
+        if (info_.format == "tiff") check_uncompressed_tiff_chunks(path, mip_level_, file_bytes);
 
         choose_channels(spec);
         info_.pixel_type = spec.channelformat(picked_[0]).c_str();
+        refuse_inexact_samples(path, spec);
+        apply_orientation(path, spec);
 
         const int align = info_.tiled ? spec.tile_height : 1;
         // OpenImageIO decodes whole tiles, each into a buffer of its own, whatever the band.
@@ -184,12 +276,15 @@ private:
             scratch_.resize(texels * static_cast<std::size_t>(nread));
             target = scratch_.data();
         }
+        // The stored rows of the band: the mirror image of its rows when the orientation flips them.
+        const int s0 = flip_rows_ ? spec.height - y1 : y0;
+        const int s1 = flip_rows_ ? spec.height - y0 : y1;
         bool ok;
         if (info_.tiled) {
-            ok = input_->read_tiles(0, mip_level_, spec.x, spec.x + spec.width, spec.y + y0, spec.y + y1, spec.z, spec.z + 1, read_begin_,
+            ok = input_->read_tiles(0, mip_level_, spec.x, spec.x + spec.width, spec.y + s0, spec.y + s1, spec.z, spec.z + 1, read_begin_,
                                     read_end_, OIIO::TypeFloat, target);
         } else {
-            ok = input_->read_scanlines(0, mip_level_, spec.y + y0, spec.y + y1, 0, read_begin_, read_end_, OIIO::TypeFloat, target);
+            ok = input_->read_scanlines(0, mip_level_, spec.y + s0, spec.y + s1, 0, read_begin_, read_end_, OIIO::TypeFloat, target);
         }
         // Some readers (TIFF) report a short strip as an error but still return true, with zeros
         // where the texels should be: an error is an error either way.
@@ -204,7 +299,69 @@ private:
                     buffer[t * static_cast<std::size_t>(out_channels) + static_cast<std::size_t>(c)] =
                         scratch_[t * static_cast<std::size_t>(nread) + static_cast<std::size_t>(picked_[static_cast<std::size_t>(c)] - read_begin_)];
         }
+        orient_band(buffer, spec.width, rows, out_channels);
         return crop_to_display(info_, y0, y1, out_channels, buffer);
+    }
+
+    // Every sample format OpenImageIO decodes for the channels used is either converted to float exactly or refused here.
+    // Exact: half, float, double (rounded to the nearest float, as any float map is stored), and
+    // 8- and 16-bit integers, also when the file stores fewer bits that divide the container's
+    // (OpenImageIO widens 1, 2 and 4 bits by repeating them, which is exact). Refused: wider integers
+    // (a 32-bit code has no exact float), float samples of an odd width (Photoshop's 24-bit float),
+    // integers of a width that does not divide their container's (10 or 12 bits in 16), any other type.
+    void refuse_inexact_samples(const std::string& path, const OIIO::ImageSpec& spec) const {
+        const int bits = spec.get_int_attribute("oiio:BitsPerSample", 0);
+        for (int c : picked_) {
+            const OIIO::TypeDesc t = spec.channelformat(c);
+            const int container = static_cast<int>(t.size()) * 8;
+            const bool is_float = t.basetype == OIIO::TypeDesc::HALF || t.basetype == OIIO::TypeDesc::FLOAT || t.basetype == OIIO::TypeDesc::DOUBLE;
+            const bool is_small_int = t.basetype == OIIO::TypeDesc::UINT8 || t.basetype == OIIO::TypeDesc::INT8 ||
+                                      t.basetype == OIIO::TypeDesc::UINT16 || t.basetype == OIIO::TypeDesc::INT16;
+            const bool exact = t.aggregate == OIIO::TypeDesc::SCALAR && ((is_float && (bits == 0 || bits == container)) ||
+                                                                         (is_small_int && (bits == 0 || (bits > 0 && container % bits == 0))));
+            if (exact) continue;
+            const std::string stored = bits > 0 ? std::to_string(bits) + "-bit " : "";
+            throw_bad_input("read: " + quote(path) + ": channel " + quote(outside_text(spec.channel_name(c))) + " holds " + stored +
+                            (is_float ? "float" : t.c_str()) + " samples (" + t.c_str() + ", oiio:BitsPerSample " + std::to_string(bits) +
+                            "), which shprobe cannot decode exactly; it reads half, float and double samples and 8- and 16-bit integers");
+        }
+    }
+
+    // The TIFF/EXIF Orientation tag (1-8), which OpenImageIO reports and leaves to its caller: 2-4
+    // mirror the columns, the rows or both, and are applied (rows read in reverse order, so bands still
+    // stream); 5-8 transpose the picture and are refused.
+    void apply_orientation(const std::string& path, const OIIO::ImageSpec& spec) {
+        const int o = spec.get_int_attribute("Orientation", 1);
+        if (o == 1) return;
+        const std::string tag = "the Orientation tag is " + std::to_string(o);
+        if (o < 1 || o > 8) throw_bad_input("read: " + quote(path) + ": " + tag + ", which is not an orientation (1-8)");
+        if (o > 4)
+            throw_bad_input("read: " + quote(path) + ": " + tag + " (the picture is the stored image transposed" +
+                            (o == 5 || o == 7 ? "" : " and turned") + "), which shprobe does not apply; it applies orientations 1-4");
+        flip_columns_ = o == 2 || o == 3;
+        flip_rows_ = o == 3 || o == 4;
+        if (flip_rows_ && info_.tiled && spec.height % spec.tile_height != 0)
+            throw_bad_input("read: " + quote(path) + ": " + tag + " (rows mirrored), which shprobe applies to a tiled image only when its height (" +
+                            std::to_string(spec.height) + ") is a whole number of tiles (" + std::to_string(spec.tile_height) + " rows)");
+        if (flip_columns_) info_.data_x = info_.width - (info_.data_x + info_.data_width);
+        if (flip_rows_) info_.data_y = info_.height - (info_.data_y + info_.data_height);
+        info_.orientation = o;
+    }
+
+    // A band as read (stored order: the stored rows s0..s1 top to bottom) turned into picture order.
+    void orient_band(std::vector<float>& buffer, int width, int rows, int channels) const {
+        const std::size_t n = static_cast<std::size_t>(channels);
+        const std::size_t stride = static_cast<std::size_t>(width) * n;
+        if (flip_rows_)
+            for (int r = 0; r < rows / 2; ++r)
+                std::swap_ranges(buffer.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(r) * stride),
+                                 buffer.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(r + 1) * stride),
+                                 buffer.begin() + static_cast<std::ptrdiff_t>(static_cast<std::size_t>(rows - 1 - r) * stride));
+        if (flip_columns_)
+            for (int r = 0; r < rows; ++r) {
+                float* row = buffer.data() + static_cast<std::size_t>(r) * stride;
+                for (int a = 0, b = width - 1; a < b; ++a, --b) std::swap_ranges(row + static_cast<std::size_t>(a) * n, row + static_cast<std::size_t>(a + 1) * n, row + static_cast<std::size_t>(b) * n);
+            }
     }
 
     static std::string envmap_kind(const std::string& textureformat) {
@@ -263,6 +420,7 @@ private:
     std::vector<int> picked_;
     int read_begin_ = 0, read_end_ = 0;
     std::vector<float> scratch_;
+    bool flip_rows_ = false, flip_columns_ = false;  // the Orientation tag's mirrors (apply_orientation)
 };
 
 oiio_module::Reader* open_image(const std::string& path, const ReadOptions& options, oiio_module::Failure& failure) {
