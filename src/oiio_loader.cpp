@@ -79,6 +79,7 @@ Loaded load() {
             result.failure = quote(p.string()) + " is not the module of this shprobe (another build or version)";
             return result;  // the handle stays open: the module may not be unloadable, and it costs nothing now
         }
+        a->set_console_mutex(&console_mutex());
         result.api = a;
         return result;
     }
@@ -87,6 +88,19 @@ Loaded load() {
 }
 
 }  // namespace
+
+}  // namespace shprobe::oiio_module
+
+namespace shprobe {
+
+std::mutex& console_mutex() {
+    static std::mutex mutex;
+    return mutex;
+}
+
+}  // namespace shprobe
+
+namespace shprobe::oiio_module {
 
 const Api& api(const std::string& what_for) {
     static std::once_flag once;

@@ -14,10 +14,15 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <cstdio>
 #include <fstream>
+#include <iostream>
 #include <mutex>
 #include <new>
 #include <sstream>
+
+#include <sys/mman.h>
+#include <unistd.h>
 
 namespace shprobe {
 
@@ -73,6 +78,137 @@ bool check_png_chunks(const std::string& path) {
     }
 }
 
+// The formats shprobe reads through OpenImageIO, by the name its plugin reports (format_name()). A
+// file is matched to one of these plugins by that plugin's own check of the file's signature
+// (valid_file), and only that plugin opens it; any other file is refused by name without being
+// decoded. The man page (NOTES) lists the same formats.
+struct AcceptedFormat {
+    const char* plugin;
+    const char* name;
+};
+constexpr std::array<AcceptedFormat, 3> accepted_formats{{{"tiff", "TIFF"}, {"png", "PNG"}, {"jpeg", "JPEG"}}};
+
+// What a refused file is, by the name of the OpenImageIO plugin that claims it.
+std::string refused_format_name(const std::string& plugin) {
+    static constexpr std::array<std::array<const char*, 2>, 24> names{{
+        {"bmp", "BMP"},          {"cineon", "Cineon"}, {"dds", "DDS"},           {"dicom", "DICOM"},       {"dpx", "DPX"},
+        {"ffmpeg", "video"},     {"fits", "FITS"},     {"gif", "GIF"},           {"hdr", "Radiance"},      {"heif", "HEIF"},
+        {"ico", "ICO"},          {"iff", "IFF"},       {"jpeg2000", "JPEG 2000"}, {"openexr", "OpenEXR"},  {"openvdb", "OpenVDB"},
+        {"pnm", "PNM"},          {"psd", "Photoshop"}, {"ptex", "Ptex"},         {"raw", "camera raw"},    {"rla", "RLA"},
+        {"sgi", "SGI"},          {"softimage", "Softimage PIC"}, {"targa", "Targa"}, {"webp", "WebP"},
+    }};
+    for (const auto& [p, n] : names)
+        if (plugin == p) return n;
+    return outside_text(plugin);
+}
+
+std::string formats_read() {
+    std::string list = "OpenEXR, Radiance .hdr, PFM";
+    for (std::size_t i = 0; i < accepted_formats.size(); ++i)
+        list += std::string(i + 1 == accepted_formats.size() ? " and " : ", ") + accepted_formats[i].name;
+    return list;
+}
+
+// Opens `path` with the accepted plugin whose signature check takes it; refuses any other file,
+// naming what OpenImageIO takes it for.
+std::unique_ptr<OIIO::ImageInput> open_accepted_format(const std::string& path) {
+    for (const AcceptedFormat& f : accepted_formats) {
+        std::unique_ptr<OIIO::ImageInput> in = OIIO::ImageInput::create(f.plugin);  // the plugin alone; no file opened
+        if (!in || !in->valid_file(path)) continue;
+        OIIO::ImageSpec spec;
+        if (in->open(path, spec)) return in;
+        std::string why = library_message(in->geterror());
+        if (why.empty()) why = "cannot be opened as " + std::string(f.name);
+        throw_bad_input("read: " + quote(path) + ": " + why);
+    }
+    std::unique_ptr<OIIO::ImageInput> other = OIIO::ImageInput::create(path);  // opens and closes it: names the plugin
+    const std::string why = library_message(OIIO::geterror());
+    if (!other) throw_bad_input("read: " + quote(path) + ": " + (why.empty() ? "not an image format shprobe reads (it reads " + formats_read() + ")" : why));
+    throw_bad_input("read: " + quote(path) + ": " + refused_format_name(other->format_name()) + " files are not read (shprobe reads " +
+                    formats_read() + ")");
+}
+
+// Libraries under OpenImageIO print on the console themselves: libpng its errors on stderr
+// ("libpng error: ..."), OpenVDB its warnings on stdout. Every call into OpenImageIO runs with fds 1
+// and 2 pointed at a memory file, under the console lock that shprobe's own terminal output takes
+// (so no line of shprobe's is caught); what was caught joins the failure's message, or is dropped
+// when the call succeeds.
+std::mutex own_console_mutex;
+std::mutex* console = &own_console_mutex;
+
+void set_console_mutex(std::mutex* mutex) { console = mutex != nullptr ? mutex : &own_console_mutex; }
+
+class LibraryOutput {
+public:
+    LibraryOutput() : lock_(*console) {
+        std::fflush(stdout);
+        std::fflush(stderr);
+        std::cout.flush();
+        file_ = memfd_create("shprobe-library-output", MFD_CLOEXEC);
+        if (file_ < 0) return;
+        for (int fd : {1, 2}) {
+            saved_[fd - 1] = dup(fd);
+            dup2(file_, fd);
+        }
+    }
+    LibraryOutput(const LibraryOutput&) = delete;
+    LibraryOutput& operator=(const LibraryOutput&) = delete;
+    ~LibraryOutput() {
+        restore();
+        if (file_ >= 0) close(file_);
+    }
+
+    // What the libraries printed, as one line of outside text (at most max_bytes of it).
+    std::string text() {
+        restore();
+        if (file_ < 0) return "";
+        static constexpr std::size_t max_bytes = 1000;
+        std::string bytes(max_bytes + 1, '\0');
+        const ssize_t n = pread(file_, bytes.data(), bytes.size(), 0);
+        bytes.resize(n > 0 ? static_cast<std::size_t>(n) : 0);
+        const bool cut = bytes.size() > max_bytes;
+        if (cut) bytes.resize(max_bytes);
+        std::string line = library_message(bytes);
+        return cut && !line.empty() ? line + " ..." : line;
+    }
+
+private:
+    void restore() {
+        if (restored_) return;
+        restored_ = true;
+        std::fflush(stdout);
+        std::fflush(stderr);
+        std::cout.flush();
+        for (int fd : {1, 2}) {
+            const int saved = saved_[fd - 1];
+            if (saved >= 0) {
+                dup2(saved, fd);
+                close(saved);
+            } else if (file_ >= 0) {
+                close(fd);  // it was closed before
+            }
+        }
+    }
+
+    std::lock_guard<std::mutex> lock_;
+    int file_ = -1;
+    int saved_[2] = {-1, -1};
+    bool restored_ = false;
+};
+
+// Adds each line the libraries printed to a failure's message, unless the message says it already
+// (OpenImageIO often repeats libpng's words after its own prefix).
+void add_library_output(oiio_module::Failure& failure, const std::string& said) {
+    for (std::size_t begin = 0; begin < said.size();) {
+        const std::size_t end = std::min(said.find("; ", begin), said.size());
+        const std::string line = said.substr(begin, end - begin);
+        const std::size_t colon = line.find(": ");
+        const std::string words = colon == std::string::npos ? line : line.substr(colon + 2);
+        if (!words.empty() && failure.message.find(words) == std::string::npos) failure.message += "; " + line;
+        begin = end + 2;
+    }
+}
+
 // OpenImageIO's thread pool is process-wide, and resizing it while another bake of a batch decodes
 // trips an assertion in OpenImageIO: set it once per value, under a lock (a batch gives every map the
 // same share, so it is set once). OpenEXR's pool, which OpenImageIO would resize too, is set to the
@@ -93,12 +229,7 @@ public:
     OiioSource(const std::string& path, const ReadOptions& options) {
         check_regular_readable_file(path);
         set_decoder_threads(options.threads);
-        input_ = OIIO::ImageInput::open(path);
-        if (!input_) {
-            std::string why = library_message(OIIO::geterror());
-            if (why.empty()) why = "not an image format OpenImageIO can read";
-            throw_bad_input("read: " + quote(path) + ": " + why);
-        }
+        input_ = open_accepted_format(path);
         mip_level_ = options.mip_level;
         if (mip_level_ < 0 || (mip_level_ > 0 && !input_->seek_subimage(0, mip_level_))) {
             (void)input_->geterror();
@@ -156,6 +287,7 @@ public:
     int band_rows() const override { return band_rows_; }
 
     bool read_band(int k, std::vector<float>& buffer, RowBand& band, oiio_module::Failure& failure) override {
+        LibraryOutput output;
         try {
             band = read(k, buffer);
             return true;
@@ -166,6 +298,7 @@ public:
         } catch (const std::exception& e) {
             failure = {ExitCode::internal, "read: " + quote(info_.path) + ": " + library_message(e.what())};
         }
+        add_library_output(failure, output.text());
         return false;
     }
 
@@ -266,6 +399,7 @@ private:
 };
 
 oiio_module::Reader* open_image(const std::string& path, const ReadOptions& options, oiio_module::Failure& failure) {
+    LibraryOutput output;
     try {
         return new OiioSource(path, options);
     } catch (const Error& e) {
@@ -275,10 +409,12 @@ oiio_module::Reader* open_image(const std::string& path, const ReadOptions& opti
     } catch (const std::exception& e) {
         failure = {ExitCode::internal, "read: " + quote(path) + ": " + library_message(e.what())};
     }
+    add_library_output(failure, output.text());
     return nullptr;
 }
 
-const oiio_module::Api module_api{oiio_module::abi_version, sizeof(ImageInfo), sizeof(ReadOptions), sizeof(RowBand), &open_image};
+const oiio_module::Api module_api{oiio_module::abi_version, sizeof(ImageInfo), sizeof(ReadOptions), sizeof(RowBand), &open_image,
+                                  &set_console_mutex};
 
 }  // namespace
 

@@ -17,13 +17,14 @@
 #include <shprobe/image_source.h>
 
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
 namespace shprobe::oiio_module {
 
-// Raised whenever a declaration below or a struct it uses changes meaning (2: the PNG encoder removed).
-inline constexpr int abi_version = 2;
+// Raised whenever a declaration below or a struct it uses changes meaning (3: the console lock).
+inline constexpr int abi_version = 3;
 
 struct Failure {
     ExitCode code = ExitCode::success;
@@ -45,6 +46,8 @@ struct Api {
     std::size_t image_info_size, read_options_size, row_band_size;
     // nullptr and `failure` filled when the file cannot be opened.
     Reader* (*open)(const std::string& path, const ReadOptions& options, Failure& failure);
+    // The lock that shprobe's console output takes (console_mutex()), held while libraries may print.
+    void (*set_console_mutex)(std::mutex* mutex);
 };
 
 // The module's one exported symbol.

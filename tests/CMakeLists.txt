@@ -7,6 +7,7 @@ add_executable(shprobe_tests
   projection_test.cpp
   image_source_test.cpp
   exr_source_test.cpp
+  oiio_formats_test.cpp
   direct_readers_test.cpp
   cli_test.cpp
   sha256_test.cpp

@@ -307,6 +307,10 @@ std::string be32(std::uint32_t v) {
     return {static_cast<char>(v >> 24), static_cast<char>((v >> 16) & 0xff), static_cast<char>((v >> 8) & 0xff), static_cast<char>(v & 0xff)};
 }
 
+std::string le32(std::uint32_t v) {
+    return {static_cast<char>(v & 0xff), static_cast<char>((v >> 8) & 0xff), static_cast<char>((v >> 16) & 0xff), static_cast<char>(v >> 24)};
+}
+
 std::string png_chunk(const std::string& type, const std::string& data) {
     return be32(static_cast<std::uint32_t>(data.size())) + type + data + be32(crc32(type + data));
 }
@@ -317,6 +321,19 @@ void write_png_and_tiff_files(const std::string& scratch) {
     const std::string ihdr = be32(100000) + be32(50000) + std::string("\x08\x02\x00\x00\x00", 5);
     const std::string idat = std::string("\x78\x9c\x63\x00\x00\x00\x01\x00\x01", 9);
     write_bytes("png_bomb.png", signature + png_chunk("IHDR", ihdr) + png_chunk("IDAT", idat) + png_chunk("IEND", ""));
+
+    // An 8×4 RGB PNG whose chunks and CRCs are all valid but whose IDAT holds a deflate block of the
+    // reserved type 3: libpng finds it while decoding.
+    const std::string small = be32(8) + be32(4) + std::string("\x08\x02\x00\x00\x00", 5);
+    const std::string bad_zlib = std::string("\x78\x9c", 2) + std::string(16, '\xff');
+    write_bytes("png_corrupt_zlib.png", signature + png_chunk("IHDR", small) + png_chunk("IDAT", bad_zlib) + png_chunk("IEND", ""));
+
+    // Formats OpenImageIO reads and shprobe does not: a 2×1 24-bit BMP named .png (refused as a BMP:
+    // the name decides nothing) and a binary PPM.
+    std::string bmp = "BM" + le32(54 + 8) + le32(0) + le32(54) + le32(40) + le32(2) + le32(1) + std::string("\x01\x00\x18\x00", 4) +
+                      le32(0) + le32(8) + le32(2835) + le32(2835) + le32(0) + le32(0) + std::string("\x10\x20\x30\x40\x50\x60\x00\x00", 8);
+    write_bytes("bmp_named_png.png", bmp);
+    write_bytes("ppm_map.ppm", std::string("P6\n2 1\n255\n") + std::string("\x10\x20\x30\x40\x50\x60", 6));
 
     // A valid 64×32 PNG and a float TIFF, cut off in their pixel data.
     const int w = 64, h = 32;

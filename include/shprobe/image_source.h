@@ -21,6 +21,7 @@
 #include <cstddef>
 #include <optional>
 #include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -91,5 +92,9 @@ protected:
     ImageInfo info_;
     int band_rows_ = 1;
 };
+
+// The lock held by whatever writes to the console (stdout, stderr) while images may be read: the
+// OpenImageIO module holds it while it catches what the libraries under OpenImageIO print.
+std::mutex& console_mutex();
 
 }  // namespace shprobe

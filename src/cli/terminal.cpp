@@ -1,6 +1,7 @@
 #include "terminal.h"
 
 #include <shprobe/error.h>
+#include <shprobe/image_source.h>
 
 #include <atomic>
 #include <cmath>
@@ -15,7 +16,7 @@ namespace shprobe::cli {
 
 namespace {
 
-std::mutex stderr_mutex;
+std::mutex& stderr_mutex = console_mutex();
 
 std::atomic<int> stop_signal{0};
 static_assert(std::atomic<int>::is_always_lock_free, "the signal handler needs a lock-free atomic");
