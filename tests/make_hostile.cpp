@@ -333,6 +333,9 @@ void write_png_and_tiff_files(const std::string& scratch) {
     std::string bmp = "BM" + le32(54 + 8) + le32(0) + le32(54) + le32(40) + le32(2) + le32(1) + std::string("\x01\x00\x18\x00", 4) +
                       le32(0) + le32(8) + le32(2835) + le32(2835) + le32(0) + le32(0) + std::string("\x10\x20\x30\x40\x50\x60\x00\x00", 8);
     write_bytes("bmp_named_png.png", bmp);
+    // The start of an OpenVDB file (its magic number, file version 220, library version 9.1), which
+    // OpenImageIO's OpenVDB plug-in claims.
+    write_bytes("vdb_header.vdb", std::string(" BDV\0\0\0\0\xdc\0\0\0\x09\0\0\0\x01\0\0\0", 20));
     write_bytes("ppm_map.ppm", std::string("P6\n2 1\n255\n") + std::string("\x10\x20\x30\x40\x50\x60", 6));
 
     // A valid 64×32 PNG and a float TIFF, cut off in their pixel data.
