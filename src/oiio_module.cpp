@@ -123,7 +123,8 @@ std::unique_ptr<OIIO::ImageInput> open_accepted_format(const std::string& path) 
     }
     std::unique_ptr<OIIO::ImageInput> other = OIIO::ImageInput::create(path);  // opens and closes it: names the plugin
     const std::string why = library_message(OIIO::geterror());
-    if (!other) throw_bad_input("read: " + quote(path) + ": " + (why.empty() ? "not an image format shprobe reads (it reads " + formats_read() + ")" : why));
+    if (!other)
+        throw_bad_input("read: " + quote(path) + ": " + (why.empty() ? "not an image format shprobe reads (it reads " + formats_read() + ")" : why));
     throw_bad_input("read: " + quote(path) + ": " + refused_format_name(other->format_name()) + " files are not read (shprobe reads " +
                     formats_read() + ")");
 }
