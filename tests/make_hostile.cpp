@@ -359,7 +359,6 @@ void write_png_and_tiff_files(const std::string& scratch) {
 }
 
 std::string le16(std::uint32_t v) { return {static_cast<char>(v & 0xff), static_cast<char>((v >> 8) & 0xff)}; }
-std::string le32(std::uint32_t v) { return le16(v & 0xffff) + le16(v >> 16); }
 
 // A little-endian grey TIFF of uncompressed strips of `rows_per_strip` rows, written tag by tag: `data`
 // holds the samples, strip after strip; `counts` is StripByteCounts (each strip's bytes when empty).
