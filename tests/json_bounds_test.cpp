@@ -97,6 +97,17 @@ TEST(JsonBounds, NestingIsBoundedInSkippedParts) {
               std::string::npos);
 }
 
+// A peak-RSS bound of `mib` MiB for a Release build. Under AddressSanitizer the process also holds
+// shadow memory, redzones round every allocation and a quarantine of freed blocks (a 200 000-light
+// bake peaks near 1 GiB there), none of them shprobe's: the bound is then only a blow-up check.
+long rss_bound_kib(long mib) {
+#if defined(__SANITIZE_ADDRESS__)
+    return 16 * mib * 1024;
+#else
+    return mib * 1024;
+#endif
+}
+
 // The CLI refuses a 16 MiB unknown key of empty objects without building them.
 TEST(JsonBounds, ABombUnderAnUnknownKeyIsRefusedInLittleMemory) {
     test::TempDir dir;
@@ -113,7 +124,7 @@ TEST(JsonBounds, ABombUnderAnUnknownKeyIsRefusedInLittleMemory) {
     EXPECT_FALSE(std::filesystem::exists(out));
     // 75 MiB here: its text (16 MiB), the process and the parser's buffers. The DOM of its 5.6
     // million objects took 590 MiB.
-    EXPECT_LT(r.max_rss_kib, 128 * 1024) << "peak RSS " << r.max_rss_kib / 1024 << " MiB";
+    EXPECT_LT(r.max_rss_kib, rss_bound_kib(128)) << "peak RSS " << r.max_rss_kib / 1024 << " MiB";
 }
 
 // A lights file of many lights bakes in memory proportional to what is kept (its text and some
@@ -140,7 +151,7 @@ TEST(JsonBounds, ManyLightsBakeWithinAPeakRssBound) {
                 static_cast<std::uintmax_t>(std::filesystem::file_size(out)));
     // 40 MiB here: 10 MiB of text, 100 bytes a light (20 MiB), the process. The DOM path (a Light
     // and a DOM per light) took 460 MiB.
-    EXPECT_LT(r.max_rss_kib, 128 * 1024) << "peak RSS " << r.max_rss_kib / 1024 << " MiB";
+    EXPECT_LT(r.max_rss_kib, rss_bound_kib(128)) << "peak RSS " << r.max_rss_kib / 1024 << " MiB";
     std::ifstream in(out, std::ios::binary);
     const nlohmann::json j = nlohmann::json::parse(in);
     EXPECT_EQ(j.at("lights").at("count"), n);
