@@ -239,12 +239,16 @@ Panel source_panel(const RadianceGrid& grid, double k, const Work& work) {
 
 // A sphere seen orthographically: `front` from canonical +Z (screen right = −X), else from −Z
 // (screen right = +X); screen up is +Y. `irradiance` gives E for a canonical normal.
-Panel sphere_panel(bool front, const std::function<RGB(const Vec3&)>& irradiance, double k, const Work& work) {
+using IrradianceRow = std::function<void(std::span<const Vec3>, std::span<RGB>)>;
+
+Panel sphere_panel(bool front, const IrradianceRow& irradiance, double k, const Work& work) {
     Panel p{sphere_size, sphere_size, std::vector<float>(static_cast<std::size_t>(sphere_size) * sphere_size * 3),
             std::vector<float>(static_cast<std::size_t>(sphere_size) * sphere_size), {}};
     const double R = preview_sphere_radius, c0 = preview_sphere_centre;
     constexpr int sub = 4;
     work.rows(sphere_size, [&](int y) {
+        std::vector<Vec3> normals;
+        std::vector<std::size_t> pixels;
         for (int x = 0; x < sphere_size; ++x) {
             const std::size_t i = static_cast<std::size_t>(y) * sphere_size + x;
             int inside = 0;
@@ -260,10 +264,14 @@ Panel sphere_panel(bool front, const std::function<RGB(const Vec3&)>& irradiance
             const double r = std::hypot(u, v);
             if (r > 1) u /= r, v /= r;
             const double z = std::sqrt(std::max(0.0, 1 - u * u - v * v));
-            const Vec3 n = normalized(front ? Vec3{-u, v, z} : Vec3{u, v, -z});
-            RGB e = irradiance(n);
-            for (double& ch : e) ch *= preview_albedo / pi;
-            store(&p.rgb[i * 3], e, k);
+            normals.push_back(normalized(front ? Vec3{-u, v, z} : Vec3{u, v, -z}));
+            pixels.push_back(i);
+        }
+        std::vector<RGB> e(normals.size());
+        irradiance(normals, e);
+        for (std::size_t n = 0; n < e.size(); ++n) {
+            for (double& ch : e[n]) ch *= preview_albedo / pi;
+            store(&p.rgb[pixels[n] * 3], e[n], k);
         }
     });
     return p;
@@ -462,7 +470,9 @@ PreviewImage render_preview(const PreviewInputs& in, const PreviewOptions& optio
         canvas.text(src_rect.x + (src_rect.width - text_width(note, 2)) / 2, src_rect.y + src_rect.height / 2 - 7, note, 2, dim_ink);
     }
 
-    const auto sh = [&](const Vec3& n) { return evaluate(in.irradiance, M * n); };
+    const auto sh = [&](std::span<const Vec3> n, std::span<RGB> out) {
+        for (std::size_t i = 0; i < n.size(); ++i) out[i] = evaluate(in.irradiance, M * n[i]);
+    };
     const std::pair<PreviewPanel, bool> sh_spheres[] = {{PreviewPanel::sh_front, true}, {PreviewPanel::sh_back, false}};
     const std::pair<PreviewPanel, bool> ref_spheres[] = {{PreviewPanel::reference_front, true}, {PreviewPanel::reference_back, false}};
     for (const auto& [panel, front] : sh_spheres) {
@@ -579,7 +589,7 @@ std::string preview_png(const PreviewSource& source, double exposure_ev, int thr
         inputs.source = *source.grid;
         if (source.reference) {
             reference = std::make_shared<const ReferenceIrradiance>(*source.grid);
-            inputs.reference = [reference](const Vec3& d) { return (*reference)(d); };
+            inputs.reference = [reference](std::span<const Vec3> d, std::span<RGB> out) { reference->evaluate(d, out); };
         }
     }
     PreviewOptions options;

@@ -5,9 +5,11 @@
 #include <shprobe/latlong.h>
 
 #include "parallel.h"
+#include "testing.h"
 #include "texel_sums.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -98,6 +100,15 @@ bool MapGeometry::direction(int plane, int x, int y, Vec3& out) const {
 }
 
 std::vector<std::vector<RGB>> sample_map(const MapSpec& spec, const DirectionFunction& f, int threads, const std::function<bool()>& cancelled) {
+    return sample_map_rows(
+        spec,
+        [&](std::span<const Vec3> d, std::span<RGB> out) {
+            for (std::size_t i = 0; i < d.size(); ++i) out[i] = f(d[i]);
+        },
+        threads, cancelled);
+}
+
+std::vector<std::vector<RGB>> sample_map_rows(const MapSpec& spec, const DirectionRowFunction& f, int threads, const std::function<bool()>& cancelled) {
     const MapGeometry g(spec);
     std::vector<std::vector<RGB>> out(static_cast<std::size_t>(g.plane_count()));
     int rows = 0;
@@ -110,10 +121,18 @@ std::vector<std::vector<RGB>> sample_map(const MapSpec& spec, const DirectionFun
         int p = 0;
         while (r >= g.height(p)) r -= g.height(p++);
         std::vector<RGB>& plane = out[static_cast<std::size_t>(p)];
+        std::vector<Vec3> directions;
+        std::vector<int> columns;
         for (int x = 0; x < g.width(p); ++x) {
             Vec3 d;
-            if (g.direction(p, x, r, d)) plane[static_cast<std::size_t>(r) * static_cast<std::size_t>(g.width(p)) + static_cast<std::size_t>(x)] = f(d);
+            if (!g.direction(p, x, r, d)) continue;
+            directions.push_back(d);
+            columns.push_back(x);
         }
+        std::vector<RGB> values(directions.size());
+        f(directions, values);
+        for (std::size_t i = 0; i < values.size(); ++i)
+            plane[static_cast<std::size_t>(r) * static_cast<std::size_t>(g.width(p)) + static_cast<std::size_t>(columns[i])] = values[i];
     });
     return out;
 }
@@ -152,16 +171,25 @@ RadianceGridBuilder::RadianceGridBuilder(int width, int height)
       weighted_(static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * 3, 0.0),
       weight_(static_cast<std::size_t>(width) * static_cast<std::size_t>(height), 0.0) {}
 
-void RadianceGridBuilder::add(const Vec3& d, double solid_angle, const RGB& radiance) {
-    if (!(solid_angle > 0)) return;
-    // Cell edges as in DESIGN.md: φ = atan2(x, z) ∈ [−π, π] from the left, latitude from the top.
-    const double phi = std::atan2(d.x, d.z);
+// Cell edges as in DESIGN.md: φ = atan2(x, z) ∈ [−π, π] from the left, latitude from the top.
+double RadianceGridBuilder::column_position(const Vec3& d) const { return (std::atan2(d.x, d.z) / (2 * pi) + 0.5) * width_; }
+
+int RadianceGridBuilder::column_of(double position) const { return std::clamp(static_cast<int>(std::floor(position)), 0, width_ - 1); }
+
+int RadianceGridBuilder::row_of(const Vec3& d) const {
     const double lat = std::asin(std::clamp(d.y, -1.0, 1.0));
-    const int i = std::clamp(static_cast<int>(std::floor((phi / (2 * pi) + 0.5) * width_)), 0, width_ - 1);
-    const int j = std::clamp(static_cast<int>(std::floor((0.5 - lat / pi) * height_)), 0, height_ - 1);
+    return std::clamp(static_cast<int>(std::floor((0.5 - lat / pi) * height_)), 0, height_ - 1);
+}
+
+void RadianceGridBuilder::add_to_cell(int i, int j, double solid_angle, const RGB& radiance) {
     const std::size_t cell = static_cast<std::size_t>(j) * static_cast<std::size_t>(width_) + static_cast<std::size_t>(i);
     weight_[cell] += solid_angle;
     for (std::size_t c = 0; c < 3; ++c) weighted_[cell * 3 + c] += radiance[c] * solid_angle;
+}
+
+void RadianceGridBuilder::add(const Vec3& d, double solid_angle, const RGB& radiance) {
+    if (!(solid_angle > 0)) return;
+    add_to_cell(column_of(column_position(d)), row_of(d), solid_angle, radiance);
 }
 
 RadianceGrid RadianceGridBuilder::finish() const {
@@ -231,11 +259,30 @@ RGB band_texel(const RowBand& band, int x, int y, const NonFiniteOptions& o) {
 }  // namespace
 
 void add_latlong_band(RadianceGridBuilder& grid, const RowBand& band, const LatLongGeometry& g, const NonFiniteOptions& o) {
+    if (band.rows <= 0) return;
     const int w = g.width(), h = g.height();
     const double y00_inverse = 2 * std::sqrt(pi);  // Ω = ∫_texel 1 = ∫_texel Y00 / Y00
-    for (int y = band.first_row; y < band.first_row + band.rows; ++y)
-        for (int x = 0; x < w; ++x)
-            grid.add(latlong_texel_direction(g.convention(), w, h, x, y), g.texel_integral(x, y, 0, 0) * y00_inverse, band_texel(band, x, y, o));
+    // Each texel goes where add() puts its centre direction d, found cheaply. d.y depends on the row
+    // alone, so the grid row is found once a row. φ = atan2(d.x, d.z) depends on the row only through
+    // the rounding of d.x and d.z (a few ulp of φ), so a column whose position lies farther than
+    // `margin` from a cell edge falls in the same grid column on every row; the few others are
+    // placed texel by texel, as add() places them.
+    constexpr double margin = 1e-9;
+    std::vector<int> column(static_cast<std::size_t>(w), -1);
+    for (int x = 0; x < w; ++x) {
+        const double p = grid.column_position(latlong_texel_direction(g.convention(), w, h, x, band.first_row));
+        if (std::isfinite(p) && std::abs(p - std::round(p)) > margin) column[static_cast<std::size_t>(x)] = grid.column_of(p);
+    }
+    for (int y = band.first_row; y < band.first_row + band.rows; ++y) {
+        const int row = grid.row_of(latlong_texel_direction(g.convention(), w, h, 0, y));
+        for (int x = 0; x < w; ++x) {
+            const double omega = g.texel_integral(x, y, 0, 0) * y00_inverse;
+            if (!(omega > 0)) continue;
+            const int i = column[static_cast<std::size_t>(x)];
+            grid.add_to_cell(i >= 0 ? i : grid.column_of(grid.column_position(latlong_texel_direction(g.convention(), w, h, x, y))), row, omega,
+                             band_texel(band, x, y, o));
+        }
+    }
 }
 
 void add_disc_band(RadianceGridBuilder& grid, const RowBand& band, int size, DiscMapping mapping, const NonFiniteOptions& o) {
@@ -311,6 +358,124 @@ ReferenceIrradiance::ReferenceIrradiance(RadianceGrid grid) : grid_(std::move(gr
             c.horizon = std::sin(std::min(radius, pi / 2));
         }
     }
+    for (int j = 0; j < h; ++j) {
+        double reach = 0, horizon = 0;
+        for (int i = 0; i < w; ++i) {
+            const Cell& c = cells_[static_cast<std::size_t>(j * w + i)];
+            reach = std::max(reach, std::sqrt(c.centre.x * c.centre.x + c.centre.z * c.centre.z));
+            horizon = std::max(horizon, c.horizon);
+        }
+        row_y_.push_back(cells_[static_cast<std::size_t>(j * w)].centre.y);
+        row_reach_.push_back(reach);
+        row_horizon_.push_back(horizon);
+    }
+}
+
+// The lanes of ReferenceIrradiance::evaluate: four normals, each lane the operations of operator()
+// for its normal in the same order (IEEE double, no contraction: the build has -ffp-contract=off).
+// A cell below a lane's horizon adds an exact +0 to it where operator() adds nothing, and the sums
+// start at +0 and never become −0, so every lane's bits are operator()'s.
+// The vector types never cross a call boundary (every helper is inlined), so the ABI note does not apply.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"
+struct ReferenceLanes {
+    using Lanes = double __attribute__((vector_size(32)));
+    using Mask = long long __attribute__((vector_size(32)));
+    static constexpr int count = 4;
+
+    __attribute__((always_inline)) static inline Lanes splat(double x) { return Lanes{x, x, x, x}; }
+    __attribute__((always_inline)) static inline bool any(Mask m) { return (m[0] | m[1] | m[2] | m[3]) != 0; }
+    __attribute__((always_inline)) static inline bool all(Mask m) { return (m[0] & m[1] & m[2] & m[3]) != 0; }
+
+    // A row whose every centre is farther below every lane's horizon than any cell's radius: each
+    // normal alone skips each of its cells (t ≤ −horizon), so the row is skipped. The margin covers
+    // the rounding of t (a few ulp of 1) many times over.
+    __attribute__((always_inline)) static inline bool row_below(const ReferenceIrradiance& r, int j, const Lanes& ny, const double* across) {
+        constexpr double margin = 1e-9;
+        const std::size_t row = static_cast<std::size_t>(j);
+        for (int l = 0; l < count; ++l)
+            if (!(ny[l] * r.row_y_[row] + across[l] * r.row_reach_[row] * (1 + margin) + margin < -r.row_horizon_[row])) return false;
+        return true;
+    }
+
+    __attribute__((always_inline)) static inline void run(const ReferenceIrradiance& r, const Vec3* n, RGB* out) {
+        const int w = r.grid_.width, h = r.grid_.height, k = reference_subdivision;
+        const Lanes nx = {n[0].x, n[1].x, n[2].x, n[3].x}, ny = {n[0].y, n[1].y, n[2].y, n[3].y}, nz = {n[0].z, n[1].z, n[2].z, n[3].z};
+        double across[count];
+        for (int l = 0; l < count; ++l) across[l] = std::sqrt(nx[l] * nx[l] + nz[l] * nz[l]);
+        const Lanes zero = {0, 0, 0, 0};
+        Lanes e0 = zero, e1 = zero, e2 = zero;
+        for (int j = 0; j < h; ++j) {
+            if (row_below(r, j, ny, across)) continue;
+            for (int i = 0; i < w; ++i) {
+                const std::size_t idx = static_cast<std::size_t>(j * w + i);
+                const ReferenceIrradiance::Cell& c = r.cells_[idx];
+                const Lanes t = nx * splat(c.centre.x) + ny * splat(c.centre.y) + nz * splat(c.centre.z);
+                const Mask below = t <= splat(-c.horizon);
+                if (all(below)) continue;
+                const Mask above = t >= splat(c.horizon);
+                const Lanes whole = nx * splat(c.moment.x) + ny * splat(c.moment.y) + nz * splat(c.moment.z);
+                Lanes weight = above ? whole : zero;
+                const Mask cut = ~(above | below);
+                if (any(cut)) {
+                    Lanes part = zero;
+                    for (int b = j * k; b < (j + 1) * k; ++b) {
+                        const Lanes rr = splat(r.sub_r_[static_cast<std::size_t>(b)]), s = splat(r.sub_s_[static_cast<std::size_t>(b)]);
+                        for (int a = i * k; a < (i + 1) * k; ++a) {
+                            const std::size_t ai = static_cast<std::size_t>(a);
+                            const Lanes v = nx * splat(r.sub_cx_[ai]) * rr + ny * splat(r.sub_dphi_[ai]) * s + nz * splat(r.sub_cz_[ai]) * rr;
+                            part += v > zero ? v : zero;
+                        }
+                    }
+                    weight = cut ? part : weight;
+                }
+                const double* rgb = &r.grid_.rgb[idx * 3];
+                e0 += below ? zero : splat(rgb[0]) * weight;
+                e1 += below ? zero : splat(rgb[1]) * weight;
+                e2 += below ? zero : splat(rgb[2]) * weight;
+            }
+        }
+        for (int l = 0; l < count; ++l) out[l] = {e0[l], e1[l], e2[l]};
+    }
+};
+
+namespace {
+
+__attribute__((target("avx2"))) void reference_lanes_avx2(const ReferenceIrradiance& r, const Vec3* n, RGB* out) { ReferenceLanes::run(r, n, out); }
+void reference_lanes_portable(const ReferenceIrradiance& r, const Vec3* n, RGB* out) { ReferenceLanes::run(r, n, out); }
+#pragma GCC diagnostic pop
+
+#if defined(__x86_64__) || defined(__i386__)
+std::atomic<bool> reference_avx2{__builtin_cpu_supports("avx2") != 0};
+#else
+std::atomic<bool> reference_avx2{false};
+#endif
+
+}  // namespace
+
+bool detail::set_portable_reference(bool portable) {
+#if defined(__x86_64__) || defined(__i386__)
+    reference_avx2 = !portable && __builtin_cpu_supports("avx2");
+#else
+    (void)portable;
+#endif
+    return reference_avx2;
+}
+
+void ReferenceIrradiance::evaluate(std::span<const Vec3> normals, std::span<RGB> out) const {
+    if (out.size() != normals.size()) throw Error(ExitCode::internal, "ReferenceIrradiance::evaluate: as many outputs as normals");
+    const bool avx2 = reference_avx2;
+    for (std::size_t i = 0; i < normals.size(); i += ReferenceLanes::count) {
+        const std::size_t n = std::min<std::size_t>(ReferenceLanes::count, normals.size() - i);
+        Vec3 group[ReferenceLanes::count];
+        RGB result[ReferenceLanes::count];
+        for (std::size_t l = 0; l < ReferenceLanes::count; ++l) group[l] = normals[i + std::min(l, n - 1)];  // a short group repeats its last
+        if (avx2)
+            reference_lanes_avx2(*this, group, result);
+        else
+            reference_lanes_portable(*this, group, result);
+        std::copy_n(result, n, out.begin() + static_cast<std::ptrdiff_t>(i));
+    }
 }
 
 RGB ReferenceIrradiance::operator()(const Vec3& n) const {
@@ -353,10 +518,17 @@ ReconstructionError measure_reconstruction_error(const SHCoefficients& irradianc
     const std::vector<Vec3> dirs = fibonacci_directions(measurement_direction_count);
     const Mat3 inverse = transpose(frame);
     std::vector<RGB> ref(dirs.size()), sh(dirs.size());
-    detail::parallel_for(static_cast<int>(dirs.size()), detail::resolve_threads(threads), [&](int i) {
-        const std::size_t d = static_cast<std::size_t>(i);
-        ref[d] = reference(inverse * dirs[d]);
-        sh[d] = evaluate(irradiance, dirs[d]);
+    // Blocks of directions, each evaluated alone: the values do not depend on the partition.
+    constexpr int block = 64;
+    const int blocks = (static_cast<int>(dirs.size()) + block - 1) / block;
+    detail::parallel_for(blocks, detail::resolve_threads(threads), [&](int b) {
+        const std::size_t first = static_cast<std::size_t>(b) * block, end = std::min(dirs.size(), first + block);
+        std::vector<Vec3> canonical;
+        for (std::size_t d = first; d < end; ++d) {
+            canonical.push_back(inverse * dirs[d]);
+            sh[d] = evaluate(irradiance, dirs[d]);
+        }
+        reference.evaluate(canonical, std::span<RGB>(ref).subspan(first, end - first));
     });
     ReconstructionError out;
     out.order = irradiance.order;
@@ -391,7 +563,7 @@ ReconstructionError measure_reconstruction_error(const SHCoefficients& irradianc
 
 std::vector<std::vector<RGB>> reference_samples(const ReferenceIrradiance& reference, const MapSpec& spec, int threads,
                                                 const std::function<bool()>& cancelled) {
-    return sample_map(spec, [&](const Vec3& d) { return reference(d); }, threads, cancelled);
+    return sample_map_rows(spec, [&](std::span<const Vec3> d, std::span<RGB> out) { reference.evaluate(d, out); }, threads, cancelled);
 }
 
 EnvironmentMap error_map(const SHCoefficients& irradiance, const Mat3& frame, const MapSpec& spec, const std::vector<std::vector<RGB>>& reference,

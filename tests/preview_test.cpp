@@ -98,6 +98,13 @@ PreviewImage decode_png(const std::string& bytes, int* channels = nullptr, OIIO:
 // One code value of rounding, and one more for float versus double arithmetic near a rounding edge.
 constexpr int code_tolerance = 1;
 
+// A reference of one direction at a time, as PreviewInputs::reference takes it (a row at once).
+std::function<void(std::span<const Vec3>, std::span<RGB>)> each_direction(std::function<RGB(const Vec3&)> f) {
+    return [f = std::move(f)](std::span<const Vec3> d, std::span<RGB> out) {
+        for (std::size_t i = 0; i < d.size(); ++i) out[i] = f(d[i]);
+    };
+}
+
 TEST(Preview, HasTheDocumentedSizeAndIsAn8BitRgbPng) {
     PreviewInputs in;
     in.irradiance = directional_irradiance(sun, 3.0);
@@ -305,10 +312,10 @@ TEST(Preview, SourceAndReferencePanelsShowTheirInputs) {
     PreviewInputs in;
     in.source = grid;
     in.irradiance = directional_irradiance(sun, 3.0);
-    in.reference = [](const Vec3& n) {
+    in.reference = each_direction([](const Vec3& n) {
         const double e = 3.0 * std::max(0.0, n.x * sun.x + n.y * sun.y + n.z * sun.z);
         return RGB{e, e, e};
-    };
+    });
     const PreviewImage im = render_preview(in);
     const double k = preview_scale(in.irradiance, 0);
     const PreviewRect src = preview_panel_rect(PreviewPanel::source);
@@ -389,10 +396,10 @@ TEST(Preview, TheKeyPutsTheMeanRadianceAtEighteenPercent) {
 TEST(Preview, IsByteIdenticalForAnyThreadCount) {
     PreviewInputs in;
     in.irradiance = directional_irradiance(sun, 3.0, 4);
-    in.reference = [](const Vec3& n) {
+    in.reference = each_direction([](const Vec3& n) {
         const double e = 3.0 * std::max(0.0, n.x * sun.x + n.y * sun.y + n.z * sun.z);
         return RGB{e, 0.5 * e, 0.25 * e};
-    };
+    });
     PreviewOptions one, three;
     one.threads = 1;
     three.threads = 3;

@@ -10,12 +10,18 @@
 
 #include <gtest/gtest.h>
 
+#include "testing.h"  // src/: the library's test switches
+
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <numbers>
 #include <random>
+#include <span>
+#include <tuple>
 
 #include "support.h"
 
@@ -242,6 +248,88 @@ TEST(Reference, BandLimitedMapMatchesItsClosedForm) {
     // smooth map (second order in the cell size, ~1e-5).
     EXPECT_LT(worst, 3e-4) << worst;
     std::cout << "band-limited: worst relative |E_ref - closed form| = " << worst << "\n";
+}
+
+// A grid of rough, positive radiance (a bright cell, a negative cell's neighbour, random elsewhere).
+RadianceGrid rough_grid(int w, int h, unsigned seed) {
+    RadianceGrid g{w, h, std::vector<double>(static_cast<std::size_t>(w * h * 3))};
+    std::mt19937 gen(seed);
+    std::uniform_real_distribution<double> u(0, 1);
+    for (double& v : g.rgb) v = u(gen) * u(gen);
+    g.rgb[static_cast<std::size_t>((h / 3 * w + w / 5) * 3)] = 500;  // a sun
+    g.rgb[static_cast<std::size_t>((h / 2 * w + w / 2) * 3 + 1)] = -0.25;
+    return g;
+}
+
+// Directions anywhere, and many on and near the cells' horizons (the cells cut into sub-cells).
+std::vector<Vec3> reference_test_directions() {
+    std::vector<Vec3> d = comparison_directions();
+    std::mt19937 gen(11);
+    std::normal_distribution<double> nd;
+    for (int i = 0; i < 301; ++i) d.push_back(normalized({nd(gen), nd(gen), nd(gen)}));
+    for (const Vec3& axis : {Vec3{0, 1, 0}, Vec3{0, -1, 0}, Vec3{1, 0, 0}, Vec3{0, 0, -1}}) d.push_back(axis);
+    return d;
+}
+
+TEST(Reference, ManyNormalsAtOnceEqualOneAtATimeBitForBit) {
+    // evaluate() runs four normals in vector lanes and skips rows below all four horizons: each lane
+    // must give operator()'s bits, on the AVX2 lanes and the portable ones, for any group length.
+    for (const auto& [w, h] : {std::pair{128, 64}, std::pair{32, 16}, std::pair{6, 3}}) {
+        const ReferenceIrradiance ref(rough_grid(w, h, static_cast<unsigned>(w)));
+        const std::vector<Vec3> dirs = reference_test_directions();
+        std::vector<RGB> one(dirs.size());
+        for (std::size_t i = 0; i < dirs.size(); ++i) one[i] = ref(dirs[i]);
+        for (const bool portable : {true, false}) {
+            const bool avx2 = detail::set_portable_reference(portable);
+            for (const std::size_t len : {dirs.size(), std::size_t{7}, std::size_t{1}}) {
+                std::vector<RGB> many(len);
+                ref.evaluate(std::span<const Vec3>(dirs).first(len), many);
+                for (std::size_t i = 0; i < len; ++i)
+                    for (std::size_t c = 0; c < 3; ++c)
+                        ASSERT_EQ(std::bit_cast<std::uint64_t>(many[i][c]), std::bit_cast<std::uint64_t>(one[i][c]))
+                            << w << "x" << h << " direction " << i << " channel " << c << (avx2 ? " (AVX2)" : " (portable)") << " of " << len;
+            }
+        }
+        detail::set_portable_reference(false);
+    }
+}
+
+TEST(Reference, ALatLongBandLandsInTheGridAsTexelByTexel) {
+    // add_latlong_band finds a texel's cell row by row and column by column; add() finds it from the
+    // texel's direction. Sizes that nest in the grid, and sizes whose texel centres fall within
+    // rounding of cell edges (a 3·128-wide map has centres on them; 200 and 1000 columns do not nest).
+    for (const auto& [w, h, convention] : {std::tuple{256, 128, LatLongConvention::cells}, std::tuple{384, 192, LatLongConvention::cells},
+                                           std::tuple{200, 100, LatLongConvention::cells}, std::tuple{1000, 37, LatLongConvention::cells},
+                                           std::tuple{257, 129, LatLongConvention::openexr}, std::tuple{385, 65, LatLongConvention::openexr}}) {
+        const LatLongGeometry g(w, h, 0, convention);
+        std::vector<float> rgb(static_cast<std::size_t>(w * h * 3));
+        std::mt19937 gen(static_cast<unsigned>(w + h));
+        std::uniform_real_distribution<float> u(0, 2);
+        for (float& v : rgb) v = u(gen);
+        RadianceGridBuilder banded(128, 64), each(128, 64);
+        const int band_rows = 7;
+        for (int y0 = 0; y0 < h; y0 += band_rows) {
+            RowBand band;
+            band.first_row = y0;
+            band.rows = std::min(band_rows, h - y0);
+            band.first_column = 0;
+            band.end_column = w;
+            band.channels = 3;
+            band.row_stride = static_cast<std::size_t>(w) * 3;
+            band.data = rgb.data() + static_cast<std::size_t>(y0) * band.row_stride;
+            add_latlong_band(banded, band, g, {});
+        }
+        const double y00_inverse = 2 * std::sqrt(pi);
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) {
+                const float* p = &rgb[static_cast<std::size_t>((y * w + x) * 3)];
+                each.add(latlong_texel_direction(convention, w, h, x, y), g.texel_integral(x, y, 0, 0) * y00_inverse, {p[0], p[1], p[2]});
+            }
+        const RadianceGrid a = banded.finish(), b = each.finish();
+        ASSERT_EQ(a.rgb.size(), b.rgb.size());
+        for (std::size_t i = 0; i < a.rgb.size(); ++i)
+            ASSERT_EQ(std::bit_cast<std::uint64_t>(a.rgb[i]), std::bit_cast<std::uint64_t>(b.rgb[i])) << w << "x" << h << " value " << i;
+    }
 }
 
 TEST(Reference, EmptyCellsTakeTheirRowNeighbours) {

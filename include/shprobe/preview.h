@@ -59,6 +59,7 @@
 #include <cstddef>
 #include <functional>
 #include <optional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -108,9 +109,10 @@ struct PreviewInputs {
     SHCoefficients irradiance;
     // The output frame: output direction = frame_matrix · canonical direction (BakeResult::frame_matrix).
     Mat3 frame_matrix{{{1, 0, 0}, {0, 1, 0}, {0, 0, 1}}};
-    // The exact irradiance for a canonical direction; empty: "reference not computed". Called from
-    // several threads at once when PreviewOptions::threads > 1.
-    std::function<RGB(const Vec3& canonical_direction)> reference;
+    // The exact irradiance for canonical directions, out[i] for directions[i] (a row of a sphere's
+    // pixels at a time); empty: "reference not computed". Called from several threads at once when
+    // PreviewOptions::threads > 1.
+    std::function<void(std::span<const Vec3> canonical_directions, std::span<RGB> out)> reference;
 };
 
 struct PreviewOptions {

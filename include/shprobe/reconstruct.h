@@ -51,6 +51,7 @@
 #include <array>
 #include <functional>
 #include <iosfwd>
+#include <span>
 #include <string>
 #include <utility>
 #include <vector>
@@ -120,6 +121,11 @@ using DirectionFunction = std::function<RGB(const Vec3& canonical)>;
 // `cancelled`, when given, is asked before every row: true stops with Error(interrupted).
 std::vector<std::vector<RGB>> sample_map(const MapSpec& spec, const DirectionFunction& f, int threads,
                                          const std::function<bool()>& cancelled = nullptr);
+// The same with f given the directions of one row's texels at once (blank texels left out), out[i]
+// for directions[i]; f is called from several threads at once, one row each.
+using DirectionRowFunction = std::function<void(std::span<const Vec3> canonical, std::span<RGB> out)>;
+std::vector<std::vector<RGB>> sample_map_rows(const MapSpec& spec, const DirectionRowFunction& f, int threads,
+                                              const std::function<bool()>& cancelled = nullptr);
 EnvironmentMap to_map(const MapSpec& spec, const std::vector<std::vector<RGB>>& samples);
 
 // E at every texel: evaluate(irradiance, frame · d), `frame` the bake's frame matrix.
@@ -159,6 +165,12 @@ public:
     int height() const { return height_; }
 
 private:
+    friend void add_latlong_band(RadianceGridBuilder&, const RowBand&, const LatLongGeometry&, const NonFiniteOptions&);
+    // Where add() puts a direction: (φ/2π + ½)·W, its column floor() of that clamped, its row.
+    double column_position(const Vec3& d) const;
+    int column_of(double position) const;
+    int row_of(const Vec3& d) const;
+    void add_to_cell(int i, int j, double solid_angle, const RGB& radiance);
     int width_, height_;
     std::vector<double> weighted_;  // ΣLΩ, 3 a cell
     std::vector<double> weight_;    // ΣΩ
@@ -180,15 +192,24 @@ class ReferenceIrradiance {
 public:
     explicit ReferenceIrradiance(RadianceGrid grid);
     RGB operator()(const Vec3& canonical_normal) const;
+    // E_ref of many normals: out[i] = (*this)(normals[i]) bit for bit. Four normals at a time share
+    // each pass over the cells, one per vector lane, each lane doing the one-normal operations in the
+    // same order (AVX2 where the CPU has it, else the same lanes in portable code); a grid row that
+    // lies wholly below the horizon of all four is skipped, as each normal alone would skip its cells.
+    void evaluate(std::span<const Vec3> canonical_normals, std::span<RGB> out) const;
     const RadianceGrid& grid() const { return grid_; }
 
 private:
+    friend struct ReferenceLanes;
     RadianceGrid grid_;
     struct Cell {
         Vec3 centre, moment;  // unit centre direction; ∫_cell ω dω
         double horizon = 0;   // sin of the cell's angular radius about `centre` (with a margin)
     };
     std::vector<Cell> cells_;
+    // Per grid row: the centres' y (one latitude a row), the largest |(x, z)| of a centre, the largest
+    // horizon: n·centre ≤ n_y·y + |(n_x, n_z)|·reach, so a row is below n's horizon when that is < −horizon.
+    std::vector<double> row_y_, row_reach_, row_horizon_;
     // Per sub-column (W·k) and sub-row (H·k) factors of the sub-cell moments:
     // ∫ω dω = ((cos φ0 − cos φ1) R, (φ1 − φ0) S, (sin φ1 − sin φ0) R), R = ∫cos²λ dλ, S = ∫sinλ cosλ dλ.
     std::vector<double> sub_cx_, sub_cz_, sub_dphi_, sub_r_, sub_s_;
