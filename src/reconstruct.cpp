@@ -375,8 +375,8 @@ ReferenceIrradiance::ReferenceIrradiance(RadianceGrid grid) : grid_(std::move(gr
 // for its normal in the same order (IEEE double, no contraction: the build has -ffp-contract=off).
 // A cell below a lane's horizon adds an exact +0 to it where operator() adds nothing, and the sums
 // start at +0 and never become −0, so every lane's bits are operator()'s.
-// The vector types never cross a call boundary (every helper is inlined), so the ABI note does not apply.
-#pragma GCC diagnostic push
+// The vector types never cross a call boundary (every helper is inlined), so GCC's note on their ABI
+// does not apply (it is given at the end of the file, hence not popped).
 #pragma GCC diagnostic ignored "-Wpsabi"
 struct ReferenceLanes {
     using Lanes = double __attribute__((vector_size(32)));
@@ -400,10 +400,11 @@ struct ReferenceLanes {
 
     __attribute__((always_inline)) static inline void run(const ReferenceIrradiance& r, const Vec3* n, RGB* out) {
         const int w = r.grid_.width, h = r.grid_.height, k = reference_subdivision;
-        const Lanes nx = {n[0].x, n[1].x, n[2].x, n[3].x}, ny = {n[0].y, n[1].y, n[2].y, n[3].y}, nz = {n[0].z, n[1].z, n[2].z, n[3].z};
+        Lanes nx, ny, nz;
+        for (int l = 0; l < count; ++l) nx[l] = n[l].x, ny[l] = n[l].y, nz[l] = n[l].z;
         double across[count];
         for (int l = 0; l < count; ++l) across[l] = std::sqrt(nx[l] * nx[l] + nz[l] * nz[l]);
-        const Lanes zero = {0, 0, 0, 0};
+        const Lanes zero = splat(0);
         Lanes e0 = zero, e1 = zero, e2 = zero;
         for (int j = 0; j < h; ++j) {
             if (row_below(r, j, ny, across)) continue;
@@ -443,34 +444,34 @@ namespace {
 
 __attribute__((target("avx2"))) void reference_lanes_avx2(const ReferenceIrradiance& r, const Vec3* n, RGB* out) { ReferenceLanes::run(r, n, out); }
 void reference_lanes_portable(const ReferenceIrradiance& r, const Vec3* n, RGB* out) { ReferenceLanes::run(r, n, out); }
-#pragma GCC diagnostic pop
 
+// The widest lanes the CPU runs: 1 AVX2, 0 portable.
+int widest_reference_lanes() {
 #if defined(__x86_64__) || defined(__i386__)
-std::atomic<bool> reference_avx2{__builtin_cpu_supports("avx2") != 0};
+    return __builtin_cpu_supports("avx2") ? 1 : 0;
 #else
-std::atomic<bool> reference_avx2{false};
+    return 0;
 #endif
+}
+
+std::atomic<int> reference_lanes{widest_reference_lanes()};
 
 }  // namespace
 
-bool detail::set_portable_reference(bool portable) {
-#if defined(__x86_64__) || defined(__i386__)
-    reference_avx2 = !portable && __builtin_cpu_supports("avx2");
-#else
-    (void)portable;
-#endif
-    return reference_avx2;
+int detail::set_reference_lanes(int widest) {
+    reference_lanes = std::clamp(widest, 0, widest_reference_lanes());
+    return reference_lanes;
 }
 
 void ReferenceIrradiance::evaluate(std::span<const Vec3> normals, std::span<RGB> out) const {
     if (out.size() != normals.size()) throw Error(ExitCode::internal, "ReferenceIrradiance::evaluate: as many outputs as normals");
-    const bool avx2 = reference_avx2;
+    const int lanes = reference_lanes;
     for (std::size_t i = 0; i < normals.size(); i += ReferenceLanes::count) {
         const std::size_t n = std::min<std::size_t>(ReferenceLanes::count, normals.size() - i);
         Vec3 group[ReferenceLanes::count];
         RGB result[ReferenceLanes::count];
         for (std::size_t l = 0; l < ReferenceLanes::count; ++l) group[l] = normals[i + std::min(l, n - 1)];  // a short group repeats its last
-        if (avx2)
+        if (lanes == 1)
             reference_lanes_avx2(*this, group, result);
         else
             reference_lanes_portable(*this, group, result);

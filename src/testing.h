@@ -13,9 +13,10 @@ namespace shprobe::detail {
 // bit for bit). Returns whether the AVX2 kernel is in use afterwards.
 bool set_portable_kernel(bool portable);
 
-// Selects the portable lanes of ReferenceIrradiance::evaluate instead of the AVX2 ones (reconstruct.cpp;
-// the two must agree bit for bit). Returns whether the AVX2 lanes are in use afterwards.
-bool set_portable_reference(bool portable);
+// Caps the instructions of ReferenceIrradiance::evaluate's lanes (reconstruct.cpp): 0 portable, 1 AVX2
+// when the CPU has it (the two must agree bit for bit; the default is the widest).
+// Returns the lanes in use afterwards.
+int set_reference_lanes(int widest);
 
 // Selects the portable SHA-256 compression instead of the x86 SHA extensions (sha256.cpp; the two must
 // agree). Returns whether the SHA extensions are in use afterwards.

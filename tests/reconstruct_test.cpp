@@ -279,18 +279,18 @@ TEST(Reference, ManyNormalsAtOnceEqualOneAtATimeBitForBit) {
         const std::vector<Vec3> dirs = reference_test_directions();
         std::vector<RGB> one(dirs.size());
         for (std::size_t i = 0; i < dirs.size(); ++i) one[i] = ref(dirs[i]);
-        for (const bool portable : {true, false}) {
-            const bool avx2 = detail::set_portable_reference(portable);
+        for (const int widest : {0, 1}) {
+            const int lanes = detail::set_reference_lanes(widest);
             for (const std::size_t len : {dirs.size(), std::size_t{7}, std::size_t{1}}) {
                 std::vector<RGB> many(len);
                 ref.evaluate(std::span<const Vec3>(dirs).first(len), many);
                 for (std::size_t i = 0; i < len; ++i)
                     for (std::size_t c = 0; c < 3; ++c)
                         ASSERT_EQ(std::bit_cast<std::uint64_t>(many[i][c]), std::bit_cast<std::uint64_t>(one[i][c]))
-                            << w << "x" << h << " direction " << i << " channel " << c << (avx2 ? " (AVX2)" : " (portable)") << " of " << len;
+                            << w << "x" << h << " direction " << i << " channel " << c << " (lanes " << lanes << ") of " << len;
             }
         }
-        detail::set_portable_reference(false);
+        detail::set_reference_lanes(1);
     }
 }
 
