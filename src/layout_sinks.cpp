@@ -45,18 +45,27 @@ private:
 };
 
 // A lat-long map downsampled while it streams: the fine rows go through the area-weighted
-// downsampler, whose coarse rows a one-thread projector sums as they are completed.
+// downsampler, whose coarse rows a one-thread projector sums as they are completed. With more than one
+// thread, each band is downsampled and projected in one job beside the reading thread (which decodes
+// the next band meanwhile), in band order.
 class DownsampledLatLongSink final : public LayoutSink {
 public:
     DownsampledLatLongSink(const LayoutPlan& plan, const Coarsening& c, const SinkOptions& o)
         : coarse_(plan.width / c.factor, plan.height / c.factor, o.order, 0, o.nonfinite, plan.convention),
-          downsampler_(*c.geometry, o.bound_order, o.nonfinite, [this](const RowBand& b) { coarse_.project(b); }, nullptr) {}
+          downsampler_(*c.geometry, o.bound_order, o.nonfinite, [this](const RowBand& b) { coarse_.project(b); }, nullptr),
+          pool_(o.threads > 1 ? 1 : 0) {}
+    ~DownsampledLatLongSink() override { drain(); }
 
     void split(const SourceBand& band, std::vector<RegionRows>& out) const override { out.push_back({0, band.rows}); }
     void submit(std::span<const RegionRows> rows) override {
-        for (const RegionRows& r : rows) downsampler_.add_latlong_band(r.rows);
+        pool_.wait();
+        pending_.assign(rows.begin(), rows.end());
+        pool_.submit(1, [this](int, int) {
+            for (const RegionRows& r : pending_) downsampler_.add_latlong_band(r.rows);
+        });
     }
     SinkResult finish() override {
+        pool_.wait();
         downsampler_.finish();
         SinkResult r;
         r.projection = coarse_.result();
@@ -65,11 +74,18 @@ public:
         r.downsample_bound = downsampler_.relative();
         return r;
     }
-    void drain() noexcept override {}
+    void drain() noexcept override {
+        try {
+            pool_.wait();
+        } catch (...) {
+        }
+    }
 
 private:
     LatLongProjector coarse_;
     AreaDownsampler downsampler_;
+    std::vector<RegionRows> pending_;
+    RowPool pool_;  // last: destroyed (drained) first
 };
 
 // Cube faces: the face rows of each band are projected in one job beside the reading thread (with

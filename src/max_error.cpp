@@ -276,41 +276,46 @@ void AreaDownsampler::flush(Block& b, int face) {
     const int fine_width = cube ? g_.fine().face_size : g_.fine().width;
     const int coarse_width = cube ? g_.coarse().face_size : g_.coarse().width;
     const int jc = b.block_row;
-    // ω of each fine texel of the block: per row for a lat-long map, per texel on a face.
-    std::vector<double> omega;
+    // ω of each fine texel of the block: per texel on a face; per row for a lat-long map (one value,
+    // read through a zero column stride).
+    std::size_t column_stride = 1;
     if (cube) {
-        face_row_solid_angles(cube_grid_lines(fine_width, CubeGrid::cells), jc * k, k, omega);
+        face_row_solid_angles(cube_grid_lines(fine_width, CubeGrid::cells), jc * k, k, omega_);
     } else {
-        omega.resize(static_cast<std::size_t>(k) * static_cast<std::size_t>(fine_width));
-        for (int r = 0; r < k; ++r)
-            std::fill_n(omega.begin() + static_cast<std::ptrdiff_t>(r) * fine_width, fine_width,
-                        latlong_texel_solid_angle(g_.fine().width, g_.fine().height, jc * k + r));
+        omega_.resize(static_cast<std::size_t>(k));
+        for (int r = 0; r < k; ++r) omega_[static_cast<std::size_t>(r)] = latlong_texel_solid_angle(g_.fine().width, g_.fine().height, jc * k + r);
+        column_stride = 0;
     }
+    const std::size_t row_stride = cube ? static_cast<std::size_t>(fine_width) : 1;
     out_.assign(static_cast<std::size_t>(coarse_width) * 3, 0.0f);
     const std::size_t row_floats = static_cast<std::size_t>(fine_width) * 3;
+    // The three channels in one sweep over the block; each channel's sums in the order r, x.
     for (int xc = 0; xc < coarse_width; ++xc) {
         const int t = cube ? xc + jc * coarse_width : jc;
-        for (std::size_t c = 0; c < 3; ++c) {
-            double flux = 0, area = 0, absolute = 0;
-            for (int r = 0; r < k; ++r)
-                for (int x = xc * k; x < (xc + 1) * k; ++x) {
-                    const double w = omega[static_cast<std::size_t>(r) * static_cast<std::size_t>(fine_width) + static_cast<std::size_t>(x)];
-                    const double v = b.rows[row_floats * static_cast<std::size_t>(r) + static_cast<std::size_t>(x) * 3 + c];
-                    flux += w * v;
-                    area += w;
-                    absolute += w * std::abs(v);
+        double flux[3] = {0, 0, 0}, area[3] = {0, 0, 0}, absolute[3] = {0, 0, 0}, deviation[3] = {0, 0, 0};
+        for (int r = 0; r < k; ++r)
+            for (int x = xc * k; x < (xc + 1) * k; ++x) {
+                const double w = omega_[static_cast<std::size_t>(r) * row_stride + static_cast<std::size_t>(x) * column_stride];
+                const float* v = &b.rows[row_floats * static_cast<std::size_t>(r) + static_cast<std::size_t>(x) * 3];
+                for (std::size_t c = 0; c < 3; ++c) {
+                    flux[c] += w * v[c];
+                    area[c] += w;
+                    absolute[c] += w * std::abs(static_cast<double>(v[c]));
                 }
-            const double mean = flux / area;
-            double deviation = 0;
-            for (int r = 0; r < k; ++r)
-                for (int x = xc * k; x < (xc + 1) * k; ++x)
-                    deviation += omega[static_cast<std::size_t>(r) * static_cast<std::size_t>(fine_width) + static_cast<std::size_t>(x)] *
-                                 std::abs(b.rows[row_floats * static_cast<std::size_t>(r) + static_cast<std::size_t>(x) * 3 + c] - mean);
-            const float stored = static_cast<float>(mean);
+            }
+        const double mean[3] = {flux[0] / area[0], flux[1] / area[1], flux[2] / area[2]};
+        for (int r = 0; r < k; ++r)
+            for (int x = xc * k; x < (xc + 1) * k; ++x) {
+                const double w = omega_[static_cast<std::size_t>(r) * row_stride + static_cast<std::size_t>(x) * column_stride];
+                const float* v = &b.rows[row_floats * static_cast<std::size_t>(r) + static_cast<std::size_t>(x) * 3];
+                for (std::size_t c = 0; c < 3; ++c) deviation[c] += w * std::abs(v[c] - mean[c]);
+            }
+        for (std::size_t c = 0; c < 3; ++c) {
+            const float stored = static_cast<float>(mean[c]);
             out_[static_cast<std::size_t>(xc) * 3 + c] = stored;
-            width_sum_[c] += g_.diameter(t) * std::min(absolute, deviation);
-            stored_sum_[c] += area * std::abs(static_cast<double>(stored));
-            flux_[c] += flux;
+            width_sum_[c] += g_.diameter(t) * std::min(absolute[c], deviation[c]);
+            stored_sum_[c] += area[c] * std::abs(static_cast<double>(stored));
+            flux_[c] += flux[c];
         }
     }
     RowBand coarse;

@@ -164,6 +164,7 @@ private:
     Block latlong_;
     std::array<Block, 6> faces_;
     std::vector<float> out_;
+    std::vector<double> omega_;  // the solid angles of the block being flushed
     TexelCensus census_;
     std::array<TexelCensus, 6> face_census_{};
     RGB width_sum_{}, stored_sum_{}, flux_{};
