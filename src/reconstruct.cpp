@@ -405,6 +405,15 @@ struct ReferenceLanes {
         double across[count];
         for (int l = 0; l < count; ++l) across[l] = std::sqrt(nx[l] * nx[l] + nz[l] * nz[l]);
         const Lanes zero = splat(0);
+        // n_x·cx, n_y·Δφ and n_z·cz of every sub-column: the first products of each sub-cell's term.
+        const std::size_t sub_columns = r.sub_cx_.size();
+        thread_local std::vector<Lanes> products;
+        products.resize(3 * sub_columns);
+        for (std::size_t a = 0; a < sub_columns; ++a) {
+            products[3 * a] = nx * splat(r.sub_cx_[a]);
+            products[3 * a + 1] = ny * splat(r.sub_dphi_[a]);
+            products[3 * a + 2] = nz * splat(r.sub_cz_[a]);
+        }
         Lanes e0 = zero, e1 = zero, e2 = zero;
         for (int j = 0; j < h; ++j) {
             if (row_below(r, j, ny, across)) continue;
@@ -423,8 +432,8 @@ struct ReferenceLanes {
                     for (int b = j * k; b < (j + 1) * k; ++b) {
                         const Lanes rr = splat(r.sub_r_[static_cast<std::size_t>(b)]), s = splat(r.sub_s_[static_cast<std::size_t>(b)]);
                         for (int a = i * k; a < (i + 1) * k; ++a) {
-                            const std::size_t ai = static_cast<std::size_t>(a);
-                            const Lanes v = nx * splat(r.sub_cx_[ai]) * rr + ny * splat(r.sub_dphi_[ai]) * s + nz * splat(r.sub_cz_[ai]) * rr;
+                            const Lanes* p = &products[3 * static_cast<std::size_t>(a)];
+                            const Lanes v = p[0] * rr + p[1] * s + p[2] * rr;
                             part += v > zero ? v : zero;
                         }
                     }
