@@ -384,8 +384,15 @@ struct ReferenceLanes {
     static constexpr int count = 4;
 
     __attribute__((always_inline)) static inline Lanes splat(double x) { return Lanes{x, x, x, x}; }
-    __attribute__((always_inline)) static inline bool any(Mask m) { return (m[0] | m[1] | m[2] | m[3]) != 0; }
-    __attribute__((always_inline)) static inline bool all(Mask m) { return (m[0] & m[1] & m[2] & m[3]) != 0; }
+    // Lane reductions by two swaps, which compile to two shuffles (not four extractions).
+    __attribute__((always_inline)) static inline bool any(Mask m) {
+        const Mask pairs = m | __builtin_shuffle(m, Mask{2, 3, 0, 1});
+        return (pairs | __builtin_shuffle(pairs, Mask{1, 0, 3, 2}))[0] != 0;
+    }
+    __attribute__((always_inline)) static inline bool all(Mask m) {
+        const Mask pairs = m & __builtin_shuffle(m, Mask{2, 3, 0, 1});
+        return (pairs & __builtin_shuffle(pairs, Mask{1, 0, 3, 2}))[0] != 0;
+    }
 
     // A row whose every centre is farther below every lane's horizon than any cell's radius: each
     // normal alone skips each of its cells (t ≤ −horizon), so the row is skipped. The margin covers
