@@ -9,6 +9,7 @@
 #   json_memory.md                  peak RSS and time on large and hostile JSON (bench/json_memory.sh)
 
 #   readers.md, readers.csv         .hdr and PFM bakes against an OpenImageIO decode process (bench/readers.sh)
+#   costs.md                        --max-error, --preview and --reference against the plain bake (bench/costs.sh)
 #   structures.md                   many OpenEXR parts and TIFF directories: time and peak RSS (bench/structures.sh)
 #   strategies.md, .csv, .svg       run time against error (bench/strategies.sh)
 #   bench/run.sh            everything
@@ -73,6 +74,11 @@ elapsed json_memory $t0
 t0=$SECONDS
 bash bench/readers.sh
 elapsed readers $t0
+
+# What --max-error, --preview and --reference cost against the plain bake (bench/costs.sh: about 1.5 minutes).
+t0=$SECONDS
+bash bench/costs.sh
+elapsed costs $t0
 
 # Files whose cost is in their structure: many OpenEXR parts, many TIFF directories (bench/structures.sh:
 # about 2 minutes the first time, files kept).

@@ -354,9 +354,33 @@ double AreaDownsampler::relative() const {
     return worst;
 }
 
+namespace {
+
+// The area filter's a priori bound (a_priori_bound) of one coarse texel of a k-fold coarsening: the
+// middle texel of a face, or a texel of the row just below the equator. The bound is the largest of
+// these terms, each computed alike, so a factor whose one term exceeds E is refused without the
+// geometry of the others (what a tight E asks of every factor).
+double one_texel_area_bound(const CellGrid& fine, int k, int order) {
+    double diameter;
+    if (fine.cube) {
+        const std::vector<double> lines = cube_grid_lines(fine.face_size, CubeGrid::cells);
+        const int a = fine.face_size / k / 2;
+        const auto line = [&](int i) { return lines[static_cast<std::size_t>(i * k)]; };
+        diameter = face_cell_diameter(line(a), line(a + 1), line(a), line(a + 1));
+    } else {
+        const int jc = fine.height / k / 2;
+        diameter = latlong_cell_diameter(pi * jc * k / fine.height, pi * (jc + 1.0) * k / fine.height, 2 * pi * k / fine.width);
+    }
+    return 4 * (irradiance_gradient_constant(order) * diameter + irradiance_kernel_max(order) * float_rounding().relative);
+}
+
+}  // namespace
+
 int choose_downsample_factor(const CellGrid& fine, int order, double max_error) {
     for (int k = 64; k >= 2; k /= 2)
-        if (coarsening_nests(fine, k) && a_priori_bound(CoarseGeometry(fine, k), CoarseFilter::area, order, float_rounding()) <= max_error) return k;
+        if (coarsening_nests(fine, k) && one_texel_area_bound(fine, k, order) <= max_error &&
+            a_priori_bound(CoarseGeometry(fine, k), CoarseFilter::area, order, float_rounding()) <= max_error)
+            return k;
     return 1;
 }
 

@@ -381,6 +381,11 @@ ReferenceIrradiance::ReferenceIrradiance(RadianceGrid grid) : grid_(std::move(gr
 struct ReferenceLanes {
     using Lanes = double __attribute__((vector_size(32)));
     using Mask = long long __attribute__((vector_size(32)));
+    struct Loose {  // four lanes stored at double alignment (a std::vector of Lanes is not 32-byte aligned)
+        double v[4];
+    };
+    __attribute__((always_inline)) static inline Lanes load(const Loose& q) { return Lanes{q.v[0], q.v[1], q.v[2], q.v[3]}; }
+    __attribute__((always_inline)) static inline Loose store(Lanes x) { return Loose{{x[0], x[1], x[2], x[3]}}; }
     static constexpr int count = 4;
 
     __attribute__((always_inline)) static inline Lanes splat(double x) { return Lanes{x, x, x, x}; }
@@ -414,12 +419,12 @@ struct ReferenceLanes {
         const Lanes zero = splat(0);
         // n_x·cx, n_y·Δφ and n_z·cz of every sub-column: the first products of each sub-cell's term.
         const std::size_t sub_columns = r.sub_cx_.size();
-        thread_local std::vector<Lanes> products;
+        thread_local std::vector<Loose> products;
         products.resize(3 * sub_columns);
         for (std::size_t a = 0; a < sub_columns; ++a) {
-            products[3 * a] = nx * splat(r.sub_cx_[a]);
-            products[3 * a + 1] = ny * splat(r.sub_dphi_[a]);
-            products[3 * a + 2] = nz * splat(r.sub_cz_[a]);
+            products[3 * a] = store(nx * splat(r.sub_cx_[a]));
+            products[3 * a + 1] = store(ny * splat(r.sub_dphi_[a]));
+            products[3 * a + 2] = store(nz * splat(r.sub_cz_[a]));
         }
         Lanes e0 = zero, e1 = zero, e2 = zero;
         for (int j = 0; j < h; ++j) {
@@ -439,8 +444,8 @@ struct ReferenceLanes {
                     for (int b = j * k; b < (j + 1) * k; ++b) {
                         const Lanes rr = splat(r.sub_r_[static_cast<std::size_t>(b)]), s = splat(r.sub_s_[static_cast<std::size_t>(b)]);
                         for (int a = i * k; a < (i + 1) * k; ++a) {
-                            const Lanes* p = &products[3 * static_cast<std::size_t>(a)];
-                            const Lanes v = p[0] * rr + p[1] * s + p[2] * rr;
+                            const Loose* p = &products[3 * static_cast<std::size_t>(a)];
+                            const Lanes v = load(p[0]) * rr + load(p[1]) * s + load(p[2]) * rr;
                             part += v > zero ? v : zero;
                         }
                     }
