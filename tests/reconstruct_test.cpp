@@ -302,21 +302,18 @@ TEST(Reference, ALatLongBandLandsInTheGridAsTexelByTexel) {
                                            std::tuple{200, 100, LatLongConvention::cells}, std::tuple{1000, 37, LatLongConvention::cells},
                                            std::tuple{257, 129, LatLongConvention::openexr}, std::tuple{385, 65, LatLongConvention::openexr}}) {
         const LatLongGeometry g(w, h, 0, convention);
-        std::vector<float> rgb(static_cast<std::size_t>(w * h * 3));
+        test::Image im{w, h, 3, std::vector<float>(static_cast<std::size_t>(w * h * 3))};
         std::mt19937 gen(static_cast<unsigned>(w + h));
         std::uniform_real_distribution<float> u(0, 2);
-        for (float& v : rgb) v = u(gen);
+        for (float& v : im.texels) v = u(gen);
+        const std::vector<float>& rgb = im.texels;
         RadianceGridBuilder banded(128, 64), each(128, 64);
-        const int band_rows = 7;
+        const int band_rows = 7;  // bands of 7 rows, the last one shorter
         for (int y0 = 0; y0 < h; y0 += band_rows) {
-            RowBand band;
+            RowBand band = test::whole_band(im);
             band.first_row = y0;
             band.rows = std::min(band_rows, h - y0);
-            band.first_column = 0;
-            band.end_column = w;
-            band.channels = 3;
-            band.row_stride = static_cast<std::size_t>(w) * 3;
-            band.data = rgb.data() + static_cast<std::size_t>(y0) * band.row_stride;
+            band.data += static_cast<std::size_t>(y0) * band.row_stride;
             add_latlong_band(banded, band, g, {});
         }
         const double y00_inverse = 2 * std::sqrt(pi);
