@@ -9,6 +9,7 @@
 #   json_memory.md                  peak RSS and time on large and hostile JSON (bench/json_memory.sh)
 
 #   readers.md, readers.csv         .hdr and PFM bakes against an OpenImageIO decode process (bench/readers.sh)
+#   layouts.md, layouts.csv         one map in every layout, as half-ZIP EXR and .hdr, over the lat-long bake (bench/layouts.sh)
 #   structures.md                   many OpenEXR parts and TIFF directories: time and peak RSS (bench/structures.sh)
 #   strategies.md, .csv, .svg       run time against error (bench/strategies.sh)
 #   bench/run.sh            everything
@@ -73,6 +74,12 @@ elapsed json_memory $t0
 t0=$SECONDS
 bash bench/readers.sh
 elapsed readers $t0
+
+# One map's content in every layout and two formats, each bake over the lat-long's (bench/layouts.sh:
+# about 3 minutes the first time, maps kept).
+t0=$SECONDS
+bash bench/layouts.sh
+elapsed layouts $t0
 
 # Files whose cost is in their structure: many OpenEXR parts, many TIFF directories (bench/structures.sh:
 # about 2 minutes the first time, files kept).
