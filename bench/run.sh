@@ -7,7 +7,6 @@
 #   mip_levels.md                   --max-error reads a mip-mapped file at the level it needs (bench/mip_levels.sh)
 #   memory.md, memory.csv           peak RSS of the CLI as the map grows (bench/memory.sh)
 #   json_memory.md                  peak RSS and time on large and hostile JSON (bench/json_memory.sh)
-
 #   readers.md, readers.csv         .hdr and PFM bakes against an OpenImageIO decode process (bench/readers.sh)
 #   layouts.md, layouts.csv         one map in every layout, as half-ZIP EXR and .hdr, over the lat-long bake (bench/layouts.sh)
 #   structures.md                   many OpenEXR parts and TIFF directories: time and peak RSS (bench/structures.sh)
