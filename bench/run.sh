@@ -7,9 +7,9 @@
 #   mip_levels.md                   --max-error reads a mip-mapped file at the level it needs (bench/mip_levels.sh)
 #   memory.md, memory.csv           peak RSS of the CLI as the map grows (bench/memory.sh)
 #   json_memory.md                  peak RSS and time on large and hostile JSON (bench/json_memory.sh)
-
 #   readers.md, readers.csv         .hdr and PFM bakes against an OpenImageIO decode process (bench/readers.sh)
 #   costs.md                        --max-error, --preview and --reference against the plain bake (bench/costs.sh)
+#   layouts.md, layouts.csv         one map in every layout, as half-ZIP EXR and .hdr, over the lat-long bake (bench/layouts.sh)
 #   structures.md                   many OpenEXR parts and TIFF directories: time and peak RSS (bench/structures.sh)
 #   strategies.md, .csv, .svg       run time against error (bench/strategies.sh)
 #   bench/run.sh            everything
@@ -79,6 +79,12 @@ elapsed readers $t0
 t0=$SECONDS
 bash bench/costs.sh
 elapsed costs $t0
+
+# One map's content in every layout and two formats, each bake over the lat-long's (bench/layouts.sh:
+# about 3 minutes the first time, maps kept).
+t0=$SECONDS
+bash bench/layouts.sh
+elapsed layouts $t0
 
 # Files whose cost is in their structure: many OpenEXR parts, many TIFF directories (bench/structures.sh:
 # about 2 minutes the first time, files kept).
