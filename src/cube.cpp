@@ -2,13 +2,19 @@
 
 #include <shprobe/error.h>
 
-#include "texel_sums.h"
+#include "parallel.h"
+#include "row_pool.h"
 #include "testing.h"
+#include "texel_sums.h"
 
 #include <algorithm>
 #include <atomic>
+#include <cfloat>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
+#include <span>
+#include <utility>
 
 namespace shprobe {
 
@@ -83,41 +89,300 @@ double cube_texel_solid_angle(int size, CubeGrid grid, int a, int b) {
     return corner_solid_angle(u1, v1) - corner_solid_angle(u0, v1) - corner_solid_angle(u1, v0) + corner_solid_angle(u0, v0);
 }
 
+// --- the projector ---
+//
+// A face is cut into fixed column segments of vertices (the partition depends on the face size
+// alone). One task projects the rows of one face that a submission brings, over one segment: it
+// converts its texels to planar doubles, forms the mixed differences w of its vertices, adds
+// w·(α, sin kα, cos kα) to the moments of its own vertical lines (each line's sum in row order,
+// whoever runs the task), and leaves per vertex row its share of the horizontal moments and of the
+// l = 0 sum, each summed over four lanes in a fixed order. The caller then adds the segments' shares
+// of each vertex row in segment order, contracts them with the row's horizontal line, and adds the
+// result to the face's compensated sums in row order; the vertical lines are contracted in line order
+// when the face is complete. No value depends on the thread that computed it, on the band heights,
+// or on the instruction set: the same bits for any of them.
+
+namespace {
+
+constexpr int lanes = 4;
+
+// Four vertices as one GCC vector: element-wise IEEE arithmetic (the build has no fused multiply-add),
+// whichever instructions carry it, so the AVX2 kernel and the portable one give the same bits.
+typedef double v4d __attribute__((vector_size(lanes * sizeof(double))));
+typedef double v4d_unaligned __attribute__((vector_size(lanes * sizeof(double)), aligned(alignof(double))));
+
+// Macros, not functions: a vector argument or result of a function built for the portable target
+// would have another ABI than in the AVX2 kernel.
+#define SHPROBE_LOAD4(p) (*reinterpret_cast<const v4d_unaligned*>(p))
+#define SHPROBE_STORE4(p, v) (*reinterpret_cast<v4d_unaligned*>(p) = (v))
+#define SHPROBE_LANE_SUM(v) (((v)[0] + (v)[1]) + ((v)[2] + (v)[3]))
+
+// Lane-wise square root, correctly rounded: SSE2's (part of every x86-64) on each half, which does
+// not go through errno as std::sqrt does.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+typedef double v2d __attribute__((vector_size(2 * sizeof(double))));
+#define SHPROBE_SQRT4(x, out)                                                                   \
+    do {                                                                                        \
+        const v2d lo_ = __builtin_ia32_sqrtpd(v2d{(x)[0], (x)[1]}), hi_ = __builtin_ia32_sqrtpd(v2d{(x)[2], (x)[3]}); \
+        (out) = v4d{lo_[0], lo_[1], hi_[0], hi_[1]};                                            \
+    } while (false)
+#else
+#define SHPROBE_SQRT4(x, out) ((out) = v4d{std::sqrt((x)[0]), std::sqrt((x)[1]), std::sqrt((x)[2]), std::sqrt((x)[3])})
+#endif
+
+// One vertex row over one segment: vertices a … a + 4·vectors − 1 (those past the face have w = 0).
+struct VertexRow {
+    int vectors = 0;
+    int order = 0;
+    int nmom = 0;                                   // moments per channel (0 at order 0)
+    const double* cur[3];                           // texel row j: index p holds texel a − 1 + p
+    const double* prev[3];                          // texel row j − 1, likewise
+    const double* alpha = nullptr;                  // α and β of the vertices, index i − a
+    const double* beta = nullptr;
+    const double* u = nullptr;                      // grid line u_i and √(1 + u_i²), index i − a
+    const double* nu = nullptr;
+    double v = 0, v2 = 0, nv = 0;                   // line j: v, v², √(1 + v²)
+    const double* corner = nullptr;                 // the corner function on vertex rows j and j − 1,
+    const double* corner_prev = nullptr;            // index i − a (null: no texel row above)
+    std::size_t stride = 0;                         // of the vertical moments
+    double* moments = nullptr;                      // [(c·nmom + m)·stride + i − a]
+    double* out = nullptr;                          // 3·nmom horizontal moments, then 3 l = 0 sums
+};
+
+// KC > 0: the order, fixed at compile time (the moments stay in registers); 0: row.order.
+template <int KC>
+__attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row) {
+    const int order = KC > 0 ? KC : row.order;
+    const int nm = KC > 0 ? 2 * KC - 1 : row.nmom;
+    constexpr int cap = KC > 0 ? 2 * KC - 1 : 2 * max_order - 1;
+    v4d h[3][cap], ga[cap], gb[cap];
+    for (int c = 0; c < 3; ++c)
+        for (int m = 0; m < nm; ++m) h[c][m] = v4d{};
+    v4d l0[3] = {};
+    // Locals: the compiler cannot know that the stores to the moments leave `row` alone.
+    const double* const cur[3] = {row.cur[0], row.cur[1], row.cur[2]};
+    const double* const prev[3] = {row.prev[0], row.prev[1], row.prev[2]};
+    const double* const alpha = row.alpha;
+    const double* const beta = row.beta;
+    const double* const lu = row.u;
+    const double* const lnu = row.nu;
+    const double* const corner = row.corner;
+    const double* const corner_prev = row.corner_prev;
+    double* const moments = row.moments;
+    const std::size_t stride = row.stride;
+    const double v = row.v, v2 = row.v2, nv = row.nv;
+    const int vectors = row.vectors;
+    for (int q = 0; q < vectors; ++q) {
+        const int o = q * lanes;
+        v4d w[3];
+        for (int c = 0; c < 3; ++c)
+            w[c] = (SHPROBE_LOAD4(cur[c] + o + 1) - SHPROBE_LOAD4(prev[c] + o + 1)) - (SHPROBE_LOAD4(cur[c] + o) - SHPROBE_LOAD4(prev[c] + o));
+        if (nm > 0) {
+            ga[0] = SHPROBE_LOAD4(alpha + o);
+            gb[0] = SHPROBE_LOAD4(beta + o);
+            if (order > 1) {
+                const v4d u = SHPROBE_LOAD4(lu + o);
+                const v4d r2 = 1.0 + (u * u + v2);
+                v4d r;
+                SHPROBE_SQRT4(r2, r);
+                const v4d ir = 1.0 / r;
+                const v4d ca = SHPROBE_LOAD4(lnu + o) * ir, sa = v * ir, cb = nv * ir, sb = u * ir;
+                // [α, sin kα (k < order), cos kα] by the angle-addition recurrence; β likewise.
+                v4d ck = ca, sk = sa, dk = cb, ek = sb;
+                for (int k = 1; k < order; ++k) {
+                    ga[k] = sk;
+                    ga[order - 1 + k] = ck;
+                    gb[k] = ek;
+                    gb[order - 1 + k] = dk;
+                    const v4d nc = ck * ca - sk * sa;
+                    sk = sk * ca + ck * sa;
+                    ck = nc;
+                    const v4d nd = dk * cb - ek * sb;
+                    ek = ek * cb + dk * sb;
+                    dk = nd;
+                }
+            }
+            for (int c = 0; c < 3; ++c)
+                for (int m = 0; m < nm; ++m) {
+                    double* p = moments + (static_cast<std::size_t>(c) * nm + m) * stride + o;
+                    SHPROBE_STORE4(p, SHPROBE_LOAD4(p) + w[c] * ga[m]);
+                    h[c][m] += w[c] * gb[m];
+                }
+        }
+        if (corner_prev) {  // l = 0: texel row j − 1, between vertex rows j − 1 and j
+            const v4d omega = ((SHPROBE_LOAD4(corner + o + 1) - SHPROBE_LOAD4(corner + o)) - SHPROBE_LOAD4(corner_prev + o + 1)) + SHPROBE_LOAD4(corner_prev + o);
+            for (int c = 0; c < 3; ++c) l0[c] += omega * SHPROBE_LOAD4(prev[c] + o + 1);
+        }
+    }
+    for (int c = 0; c < 3; ++c)
+        for (int m = 0; m < nm; ++m) row.out[c * nm + m] = SHPROBE_LANE_SUM(h[c][m]);
+    for (int c = 0; c < 3; ++c) row.out[3 * nm + c] = SHPROBE_LANE_SUM(l0[c]);
+}
+
+typedef float v4f __attribute__((vector_size(lanes * sizeof(float))));
+typedef float v4f_unaligned __attribute__((vector_size(lanes * sizeof(float)), aligned(alignof(float))));
+typedef long long v4l __attribute__((vector_size(lanes * sizeof(long long))));
+
+// Texels [0, n) of a row (1 or 3 channels of float) into three planes of doubles (a grey value into
+// all three). Returns false when a value is negative or not finite: the caller then looks at the
+// texels one by one.
+__attribute__((always_inline)) inline bool deinterleave_body(const float* src, int n, int channels, double* r, double* g, double* b) {
+    v4d zero = {};  // Σ v·0: stays 0 unless a value is infinite or NaN
+    v4l negative = {};
+    int i = 0;
+    if (channels == 3) {
+        for (; i + lanes <= n; i += lanes) {
+            // x = r0 g0 b0 r1 | y = g1 b1 r2 g2 | z = b2 r3 g3 b3
+            const v4d x = __builtin_convertvector(static_cast<v4f>(*reinterpret_cast<const v4f_unaligned*>(src + 3 * i)), v4d);
+            const v4d y = __builtin_convertvector(static_cast<v4f>(*reinterpret_cast<const v4f_unaligned*>(src + 3 * i + 4)), v4d);
+            const v4d z = __builtin_convertvector(static_cast<v4f>(*reinterpret_cast<const v4f_unaligned*>(src + 3 * i + 8)), v4d);
+            const v4d vr = __builtin_shuffle(__builtin_shuffle(x, y, v4l{0, 3, 6, 6}), z, v4l{0, 1, 2, 5});
+            const v4d vg = __builtin_shuffle(__builtin_shuffle(x, y, v4l{1, 4, 7, 7}), z, v4l{0, 1, 2, 6});
+            const v4d vb = __builtin_shuffle(__builtin_shuffle(x, y, v4l{2, 5, 5, 5}), z, v4l{0, 1, 4, 7});
+            SHPROBE_STORE4(r + i, vr);
+            SHPROBE_STORE4(g + i, vg);
+            SHPROBE_STORE4(b + i, vb);
+            zero += (vr * 0.0 + vg * 0.0) + vb * 0.0;
+            negative |= (vr < 0.0) | (vg < 0.0) | (vb < 0.0);
+        }
+    } else {
+        for (; i + lanes <= n; i += lanes) {
+            const v4d v = __builtin_convertvector(static_cast<v4f>(*reinterpret_cast<const v4f_unaligned*>(src + i)), v4d);
+            SHPROBE_STORE4(r + i, v);
+            SHPROBE_STORE4(g + i, v);
+            SHPROBE_STORE4(b + i, v);
+            zero += v * 0.0;
+            negative |= v < 0.0;
+        }
+    }
+    bool plain = true;
+    for (int k = 0; k < lanes; ++k) plain = plain && zero[k] == 0.0 && negative[k] == 0;
+    for (; i < n; ++i)
+        for (int c = 0; c < channels; ++c) {
+            const float v = src[static_cast<std::size_t>(i) * static_cast<std::size_t>(channels) + static_cast<std::size_t>(c)];
+            plain = plain && std::fabs(v) <= FLT_MAX && !(v < 0.0f);
+            if (channels == 1)
+                r[i] = g[i] = b[i] = v;
+            else
+                (c == 0 ? r : c == 1 ? g : b)[i] = v;
+        }
+    return plain;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+template <int KC>
+__attribute__((target("avx2"))) void vertex_row_avx2(const VertexRow& row) {
+    vertex_row_body<KC>(row);
+}
+__attribute__((target("avx2"))) bool deinterleave_avx2(const float* src, int n, int channels, double* r, double* g, double* b) {
+    return deinterleave_body(src, n, channels, r, g, b);
+}
+std::atomic<bool> cube_avx2{__builtin_cpu_supports("avx2") != 0};
+#else
+std::atomic<bool> cube_avx2{false};
+#endif
+template <int KC>
+void vertex_row_portable(const VertexRow& row) {
+    vertex_row_body<KC>(row);
+}
+bool deinterleave_portable(const float* src, int n, int channels, double* r, double* g, double* b) {
+    return deinterleave_body(src, n, channels, r, g, b);
+}
+
+bool deinterleave(const float* src, int n, int channels, double* r, double* g, double* b) {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    if (cube_avx2.load(std::memory_order_relaxed)) return deinterleave_avx2(src, n, channels, r, g, b);
+#endif
+    return deinterleave_portable(src, n, channels, r, g, b);
+}
+
+void vertex_row_kernel(const VertexRow& row) {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    if (cube_avx2.load(std::memory_order_relaxed)) {
+        switch (row.order) {
+            case 1: return vertex_row_avx2<1>(row);
+            case 2: return vertex_row_avx2<2>(row);
+            case 3: return vertex_row_avx2<3>(row);
+            default: return vertex_row_avx2<0>(row);
+        }
+    }
+#endif
+    switch (row.order) {
+        case 1: return vertex_row_portable<1>(row);
+        case 2: return vertex_row_portable<2>(row);
+        case 3: return vertex_row_portable<3>(row);
+        default: return vertex_row_portable<0>(row);
+    }
+}
+
+std::size_t round_up(std::size_t n, std::size_t to) { return (n + to - 1) / to * to; }
+
+}  // namespace
+
+bool detail::set_portable_cube_kernel(bool portable) {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    cube_avx2 = !portable && __builtin_cpu_supports("avx2");
+#else
+    (void)portable;
+#endif
+    return cube_avx2;
+}
+
 struct CubeProjector::Impl {
     int size, order;
     CubeGrid grid;
     NonFiniteOptions nonfinite;
-    std::vector<double> lines;  // grid-line coordinates, shared by u and v
-    int ncoef;
+    int ncoef, nmom;
+    int half;                   // ⌊F/2⌋: line F − i is −(line i), so i ≤ half covers every |u|
+    std::vector<double> lines;  // grid-line coordinates, shared by u and v, padded with 0 past F
+    std::vector<double> nus;    // √(1 + u_i²), padded with 1
     // Fourier coefficients of ∂Y_lm/∂ν along each grid line, packed per line: for l ≥ 1 and every m,
     // [a0, A1, B1, …, A_{l−1}, B_{l−1}]; offset(l, m) locates them.
     std::vector<std::size_t> offset;
     std::vector<double> dft_trig;
     std::size_t per_line = 0;
     std::vector<double> vertical, horizontal;  // (size + 1) · per_line each
-    int nmom;                                  // moments per channel: α, cos kα (k < order), sin kα
     std::array<SHRotation, 6> rotations;
-    std::array<Mat3, 6> frames;
 
+    // The geometry of the vertices with i, j ≤ half (u, v ≤ 0), from which the grid's mirror
+    // symmetries give every vertex of every face: α(i, j) = atan2(u_j, √(1 + u_i²)) is odd in u_j,
+    // β(i, j) = α(j, i) is odd in u_i, and the corner function is odd in each and symmetric.
+    bool use_tables = false;
+    std::vector<double> alpha_q, beta_q, corner_q;  // [jq (half + 1) + iq]
+
+    int segment_width = 0, segments = 0;
+    std::size_t slot_size = 0;  // doubles a vertex row leaves per segment: 3 nmom + 3
+    struct Segment {
+        int a = 0, b = 0, width = 0;                  // vertices [a, b); width: b − a rounded up to 4 lanes
+        std::vector<double> prev, cur;                // 3 planes of width + 4 texels a − 1 …
+        std::vector<double> moments;                  // 3 nmom planes of width
+        std::vector<double> alpha, beta, corner, corner_prev;  // width + 4 vertices a …
+    };
     struct Face {
-        int rows_done = 0;
+        int rows_received = 0;  // texel rows submitted
         bool finished = false;
-        std::vector<double> previous;        // texel row j−1 (size · 3)
-        std::vector<double> moments;         // per vertical line: 3 · nmom
-        std::vector<double> previous_corner; // corner solid-angle function on vertex row j
-        std::vector<detail::CompensatedSum> local;   // ncoef · 3, face-local frame
+        std::vector<Segment> segs;
+        std::vector<detail::CompensatedSum> local;  // ncoef · 3, face-local frame
         TexelCensus census;
+        // The submission in flight: its bands, its vertex rows (the closing row F too when the
+        // face completes), and what each task left per vertex row and segment.
+        std::vector<RowBand> bands;
+        int first_vertex_row = 0, vertex_rows = 0;
+        bool completes = false;
+        std::vector<double> slots;
+        std::vector<TexelCensus> slot_census;
     };
     std::array<Face, 6> faces;
-    std::vector<double> current, row_moments, corner, cosa, sina, alpha, cosb, sinb, beta, trig;
-    std::vector<float> cleaned;
+    std::vector<std::pair<int, int>> tasks;  // (face, segment)
+    bool in_flight = false;
+    detail::RowPool pool;  // last: destroyed (drained) first
 
-    Impl(int f, int k, const std::array<Mat3, 6>& fr, CubeGrid g, NonFiniteOptions nf)
-        : size(f), order(k), grid(g), nonfinite(nf), lines(cube_grid_lines(f, g)), ncoef(coefficient_count(k)),
-          nmom(2 * std::max(k, 1) - 1),
+    Impl(int f, int k, const std::array<Mat3, 6>& fr, CubeGrid g, NonFiniteOptions nf, int workers)
+        : size(f), order(k), grid(g), nonfinite(nf), ncoef(coefficient_count(k)), nmom(k > 0 ? 2 * k - 1 : 0), half(f / 2),
+          lines(cube_grid_lines(f, g)),
           rotations{SHRotation(k, fr[0]), SHRotation(k, fr[1]), SHRotation(k, fr[2]), SHRotation(k, fr[3]), SHRotation(k, fr[4]),
                     SHRotation(k, fr[5])},
-          frames(fr) {
+          pool(std::max(0, workers)) {
         const int samples = 2 * std::max(k, 1);
         for (int t = 0; t < samples; ++t) {  // cos, sin of 2π t/M: the DFT's only angles
             const auto [c, sn] = cos_sin_pi_ratio(2LL * t, samples);
@@ -138,17 +403,35 @@ struct CubeProjector::Impl {
             line_coefficients({a / n, 0, 1 / n}, {0, 1, 0}, {1 / n, 0, -a / n}, vertical.data() + static_cast<std::size_t>(i) * per_line);
             line_coefficients({0, a / n, 1 / n}, {1, 0, 0}, {0, 1 / n, -a / n}, horizontal.data() + static_cast<std::size_t>(i) * per_line);
         }
-        for (Face& face : faces) {
-            face.previous.assign(static_cast<std::size_t>(size) * 3, 0.0);
-            face.moments.assign(static_cast<std::size_t>(size + 1) * 3 * static_cast<std::size_t>(nmom), 0.0);
-            face.local.assign(static_cast<std::size_t>(ncoef) * 3, {});
-        }
+
+        // Segments of a multiple of 4 vertices, about 8 a face (at least 32 vertices).
         const std::size_t nv = static_cast<std::size_t>(size) + 1;
-        current.assign(static_cast<std::size_t>(size) * 3, 0.0);
-        row_moments.assign(3 * static_cast<std::size_t>(nmom), 0.0);
-        for (auto* v : {&corner, &cosa, &sina, &alpha, &cosb, &sinb, &beta}) v->assign(nv, 0.0);
-        trig.assign(2 * static_cast<std::size_t>(std::max(order, 1)), 0.0);
-        use_tables = nv <= geometry_table_limit.load() / (3 * sizeof(double)) / nv;  // 24 nv² bytes, no overflow
+        segment_width = static_cast<int>(std::max<std::size_t>(32, round_up((nv + 7) / 8, lanes)));
+        segments = static_cast<int>((nv + static_cast<std::size_t>(segment_width) - 1) / static_cast<std::size_t>(segment_width));
+        slot_size = 3 * static_cast<std::size_t>(nmom) + 3;
+        const std::size_t padded = static_cast<std::size_t>(segments) * static_cast<std::size_t>(segment_width) + 2 * lanes;
+        lines.resize(padded, 0.0);
+        nus.assign(padded, 1.0);
+        for (std::size_t i = 0; i < nv; ++i) nus[i] = std::sqrt(1 + lines[i] * lines[i]);
+        for (Face& face : faces) {
+            face.local.assign(static_cast<std::size_t>(ncoef) * 3, {});
+            face.segs.resize(static_cast<std::size_t>(segments));
+            for (int s = 0; s < segments; ++s) {
+                Segment& seg = face.segs[static_cast<std::size_t>(s)];
+                seg.a = s * segment_width;
+                seg.b = std::min(size + 1, seg.a + segment_width);
+                seg.width = static_cast<int>(round_up(static_cast<std::size_t>(seg.b - seg.a), lanes));
+                const std::size_t w = static_cast<std::size_t>(seg.width);
+                seg.prev.assign(3 * (w + lanes), 0.0);
+                seg.cur.assign(3 * (w + lanes), 0.0);
+                seg.moments.assign(3 * static_cast<std::size_t>(nmom) * w, 0.0);
+                for (auto* v : {&seg.alpha, &seg.beta, &seg.corner, &seg.corner_prev}) v->assign(w + lanes, 0.0);
+            }
+        }
+
+        const std::size_t q = static_cast<std::size_t>(half) + 1;
+        use_tables = q <= geometry_table_limit.load() / (3 * sizeof(double)) / q;  // 24 q² bytes, no overflow
+        if (use_tables) fill_tables(workers + 1);
     }
 
     // The great circle d(α) = cos α p + sin α q, with unit normal `normal` (toward growing u or v):
@@ -190,184 +473,240 @@ struct CubeProjector::Impl {
         }
     }
 
-    // Adds w · (angle, cos kangle, sin kangle) to the moments of one line.
-    void accumulate(double* mom, const double w[3], double c1, double s1, double angle) {
-        // trig = [cos k, sin k] for k = 1 … order − 1 by the angle-addition recurrence.
-        double ck = c1, sk = s1;
-        for (int k = 1; k < order; ++k) {
-            trig[static_cast<std::size_t>(2 * k - 2)] = ck;
-            trig[static_cast<std::size_t>(2 * k - 1)] = sk;
-            const double nc = ck * c1 - sk * s1;
-            sk = sk * c1 + ck * s1;
-            ck = nc;
-        }
-        for (int c = 0; c < 3; ++c) {
-            if (w[c] == 0) continue;
-            double* m = mom + static_cast<std::size_t>(c) * nmom;
-            m[0] += w[c] * angle;
-            for (int k = 1; k < order; ++k) {
-                m[k] += w[c] * trig[static_cast<std::size_t>(2 * k - 1)];
-                m[order - 1 + k] += w[c] * trig[static_cast<std::size_t>(2 * k - 2)];
+    // The geometry of vertex (iq, jq), iq, jq ≤ half: the one definition the tables and the
+    // table-less path share, so that both give the same bits.
+    double quadrant_alpha(int iq, int jq) const {
+        return std::atan2(lines[static_cast<std::size_t>(jq)], nus[static_cast<std::size_t>(iq)]);
+    }
+    double quadrant_corner(int iq, int jq) const {
+        const double u = lines[static_cast<std::size_t>(iq)], v = lines[static_cast<std::size_t>(jq)];
+        return std::atan(u * v / std::sqrt(1 + (u * u + v * v)));  // symmetric in u and v, bit for bit
+    }
+
+    // The quadrant tables, their rows on `threads` threads: (half + 1)² atan2 for α (β is α
+    // transposed) and half of that for the corner function.
+    void fill_tables(int threads) {
+        const std::size_t q = static_cast<std::size_t>(half) + 1;
+        alpha_q.assign(q * q, 0.0);
+        beta_q.assign(q * q, 0.0);
+        corner_q.assign(q * q, 0.0);
+        detail::parallel_for(half + 1, threads, [&](int jq) {
+            const std::size_t j = static_cast<std::size_t>(jq);
+            for (int iq = 0; iq <= half; ++iq) alpha_q[j * q + static_cast<std::size_t>(iq)] = quadrant_alpha(iq, jq);
+            for (int iq = 0; iq <= jq; ++iq) {  // pairs (iq ≤ jq) are this row's alone
+                const double c = quadrant_corner(iq, jq);
+                corner_q[j * q + static_cast<std::size_t>(iq)] = c;
+                corner_q[static_cast<std::size_t>(iq) * q + j] = c;
             }
+        });
+        detail::parallel_for(half + 1, threads, [&](int jq) {
+            const std::size_t j = static_cast<std::size_t>(jq);
+            for (std::size_t i = 0; i < q; ++i) beta_q[j * q + i] = alpha_q[i * q + j];
+        });
+    }
+
+    // out[idx] = the geometry of vertex (a + idx, j) for idx < count (0 past the face): `get(iq)` on
+    // the quadrant row, times `forward` for i ≤ half and `mirrored` for the mirrored i = F − iq.
+    template <typename Get>
+    void fill_row(double* out, int a, int count, double forward, double mirrored, Get&& get) const {
+        const int end = std::min(a + count, size + 1);
+        int i = a;
+        for (; i < std::min(end, half + 1); ++i) out[i - a] = forward * get(i);
+        for (; i < end; ++i) out[i - a] = mirrored * get(size - i);
+        for (; i < a + count; ++i) out[i - a] = 0.0;
+    }
+
+    void row_geometry(Segment& s, int j) const {
+        const int jq = j <= half ? j : size - j;
+        const double sj = j <= half ? 1.0 : -1.0;
+        const int count = s.width + 1;
+        const std::size_t q = static_cast<std::size_t>(half) + 1, row = static_cast<std::size_t>(jq) * q;
+        if (use_tables) {
+            const double* at = alpha_q.data() + row;
+            const double* bt = beta_q.data() + row;
+            const double* ct = corner_q.data() + row;
+            fill_row(s.alpha.data(), s.a, count, sj, sj, [at](int iq) { return at[iq]; });
+            fill_row(s.beta.data(), s.a, count, 1.0, -1.0, [bt](int iq) { return bt[iq]; });
+            fill_row(s.corner.data(), s.a, count, sj, -sj, [ct](int iq) { return ct[iq]; });
+        } else {
+            fill_row(s.alpha.data(), s.a, count, sj, sj, [&](int iq) { return quadrant_alpha(iq, jq); });
+            fill_row(s.beta.data(), s.a, count, 1.0, -1.0, [&](int iq) { return quadrant_alpha(jq, iq); });
+            fill_row(s.corner.data(), s.a, count, sj, -sj, [&](int iq) { return quadrant_corner(iq, jq); });
         }
     }
 
-    // Vertex row j lies between texel rows j−1 (`above`) and j (`below`); either may be absent (zeros).
-    void vertex_row(Face& face, int j, const double* above, const double* below) {
-        // The geometry of vertex row j is the same on every face: faces side by side in a cross
-        // arrive row by row, so the last row computed is usually the one needed.
-        if (geometry_row != j) compute_geometry(j);
-        vertex_row_values(face, j, above, below);
-    }
-
-    int geometry_row = -1;
-    void compute_geometry(int j) {
-        if (use_tables && !alpha_table) fill_tables();
-        geometry_row = j;  // last: a throw above leaves nothing half computed
-        const std::size_t nv1 = static_cast<std::size_t>(size) + 1, jj = static_cast<std::size_t>(j);
-        const double v = lines[jj];
-        for (int i = 0; i <= size; ++i) {
-            const double u = lines[static_cast<std::size_t>(i)];
-            const double r = std::sqrt(1 + u * u + v * v);
-            const double nu = std::sqrt(1 + u * u), nv = std::sqrt(1 + v * v);
-            const std::size_t ii = static_cast<std::size_t>(i);
-            cosa[ii] = nu / r;
-            sina[ii] = v / r;
-            cosb[ii] = nv / r;
-            sinb[ii] = u / r;
-            if (use_tables) {
-                alpha[ii] = alpha_table[jj * nv1 + ii];
-                beta[ii] = beta_table[jj * nv1 + ii];
-                corner[ii] = corner_table[jj * nv1 + ii];
-            } else {
-                alpha[ii] = std::atan2(v, nu);
-                beta[ii] = std::atan2(u, nv);
-                corner[ii] = std::atan(u * v / r);
-            }
+    // Texel row j of the segment's texels a − 1 … b − 1 into s.cur (0 outside the face), with the
+    // non-finite policy; the census counts the segment's own texels a … b − 1.
+    TexelCensus convert(Segment& s, const float* texels, int channels, int j) const {
+        TexelCensus census;
+        const std::size_t pw = static_cast<std::size_t>(s.width) + lanes;
+        double* plane[3] = {s.cur.data(), s.cur.data() + pw, s.cur.data() + 2 * pw};
+        const int lo = std::max(s.a - 1, 0), hi = std::min(s.b, size);
+        const std::size_t p0 = static_cast<std::size_t>(lo - (s.a - 1));
+        if (!texels) {
+            for (int c = 0; c < 3; ++c) std::fill(plane[c] + p0, plane[c] + p0 + static_cast<std::size_t>(hi - lo), 0.0);
+            return census;
         }
-    }
-
-    // The arc angles and corner function of every vertex, for all six faces at once: the same
-    // expressions as compute_geometry's, evaluated once instead of once per face and vertex row (which
-    // makes them a large share of a cube's projection when the faces are read one after another).
-    // Row j of each table holds vertex row j: alpha_table[j (F+1) + i] = atan2(u_j, √(1 + u_i²)), and
-    // beta(i, j) = atan2(u_i, √(1 + u_j²)) is alpha's (i, j), copied to row-major order so that a row
-    // is read in sequence; corner_table holds the corner function at (u_i, u_j). 24 (F+1)² bytes.
-    bool use_tables = false;
-    std::unique_ptr<double[]> alpha_table, beta_table, corner_table;
-    void fill_tables() {
-        const std::size_t nv1 = static_cast<std::size_t>(size) + 1;
-        // Filled in locals and kept only when complete (an allocation that throws leaves none).
-        std::unique_ptr<double[]> alpha_t(new double[nv1 * nv1]), beta_t(new double[nv1 * nv1]), corner_t(new double[nv1 * nv1]);
-        double* const at = alpha_t.get();
-        double* const bt = beta_t.get();
-        double* const ct = corner_t.get();
-        for (std::size_t j = 0; j < nv1; ++j) {
-            const double v = lines[j];
-            for (std::size_t i = 0; i < nv1; ++i) {
-                const double u = lines[i];
-                const double r = std::sqrt(1 + u * u + v * v);
-                const double nu = std::sqrt(1 + u * u);
-                at[j * nv1 + i] = std::atan2(v, nu);
-                ct[j * nv1 + i] = std::atan(u * v / r);
-            }
-        }
-        constexpr std::size_t tile = 32;  // transposed in tiles: both sides stay in cache
-        for (std::size_t j0 = 0; j0 < nv1; j0 += tile)
-            for (std::size_t i0 = 0; i0 < nv1; i0 += tile)
-                for (std::size_t j = j0; j < std::min(j0 + tile, nv1); ++j)
-                    for (std::size_t i = i0; i < std::min(i0 + tile, nv1); ++i) bt[j * nv1 + i] = at[i * nv1 + j];
-        alpha_table = std::move(alpha_t);
-        beta_table = std::move(beta_t);
-        corner_table = std::move(corner_t);
-    }
-
-    void vertex_row_values(Face& face, int j, const double* above, const double* below) {
-        std::fill(row_moments.begin(), row_moments.end(), 0.0);
-        for (int i = 0; i <= size; ++i) {
-            double w[3];
-            bool any = false;
-            for (int c = 0; c < 3; ++c) {
-                auto at = [&](const double* row, int col) {
-                    return row && col >= 0 && col < size ? row[static_cast<std::size_t>(col) * 3 + static_cast<std::size_t>(c)] : 0.0;
-                };
-                w[c] = at(above, i - 1) - at(above, i) - at(below, i - 1) + at(below, i);
-                any = any || w[c] != 0;
-            }
-            if (!any) continue;
-            const std::size_t ii = static_cast<std::size_t>(i);
-            accumulate(face.moments.data() + ii * 3 * static_cast<std::size_t>(nmom), w, cosa[ii], sina[ii], alpha[ii]);
-            accumulate(row_moments.data(), w, cosb[ii], sinb[ii], beta[ii]);
-        }
-        contract(horizontal.data() + static_cast<std::size_t>(j) * per_line, row_moments.data(), face.local);
-        // l = 0: texel row j−1 lies between vertex rows j−1 and j.
-        if (above && !face.previous_corner.empty()) {
-            const double y00 = 0.5 / std::sqrt(std::numbers::pi);
-            for (int i = 0; i < size; ++i) {
-                const std::size_t ii = static_cast<std::size_t>(i);
-                const double omega = corner[ii + 1] - corner[ii] - face.previous_corner[ii + 1] + face.previous_corner[ii];
-                for (int c = 0; c < 3; ++c) face.local[static_cast<std::size_t>(c)].add(y00 * omega * above[ii * 3 + static_cast<std::size_t>(c)]);
-            }
-        }
-        face.previous_corner = corner;
-    }
-
-    void add_row(int f, const float* texels, int channels, int j) {
-        Face& face = faces[static_cast<std::size_t>(f)];
-        face.census.texels += static_cast<std::uint64_t>(size);
-        for (int i = 0; i < size; ++i)
-            for (int c = 0; c < 3; ++c) {
-                const int src = channels == 3 ? c : 0;
-                float v = texels[static_cast<std::size_t>(i) * channels + static_cast<std::size_t>(src)];
-                if (c == 0 || channels == 3) {
-                    if (!std::isfinite(v)) {
-                        if (!face.census.first_nonfinite) face.census.first_nonfinite = TexelPosition{i, j, src};
-                        ++face.census.nonfinite;
-                        v = detail::nonfinite_replacement(v, nonfinite);
-                    } else if (v < 0) {
-                        ++face.census.negative;
+        census.texels = static_cast<std::uint64_t>(std::max(0, hi - s.a));
+        const float* src = texels + static_cast<std::size_t>(lo) * static_cast<std::size_t>(channels);
+        if (deinterleave(src, hi - lo, channels, plane[0] + p0, plane[1] + p0, plane[2] + p0)) return census;
+        // Texel by texel: the census of the own texels, and the policy's value for every non-finite one.
+        // (A negative texel of the segment's left neighbour also comes here, and is not counted.)
+        src = texels + static_cast<std::size_t>(lo) * static_cast<std::size_t>(channels);
+        for (int i = lo; i < hi; ++i, src += channels) {
+            const std::size_t p = static_cast<std::size_t>(i - (s.a - 1));
+            const bool own = i >= s.a;
+            for (int c = 0; c < channels; ++c) {
+                const float v = src[c];
+                if (!std::isfinite(v)) {
+                    if (own) {
+                        if (!census.first_nonfinite) census.first_nonfinite = TexelPosition{i, j, c};
+                        ++census.nonfinite;
                     }
-                } else if (!std::isfinite(v)) {
-                    v = detail::nonfinite_replacement(v, nonfinite);
+                    const double x = detail::nonfinite_replacement(v, nonfinite);
+                    if (channels == 3)
+                        plane[c][p] = x;
+                    else
+                        plane[0][p] = plane[1][p] = plane[2][p] = x;
+                } else if (v < 0 && own) {
+                    ++census.negative;
                 }
-                current[static_cast<std::size_t>(i) * 3 + static_cast<std::size_t>(c)] = v;
             }
-        vertex_row(face, j, j == 0 ? nullptr : face.previous.data(), current.data());
-        std::swap(face.previous, current);
-        ++face.rows_done;
-        if (face.rows_done == size) {
-            vertex_row(face, size, face.previous.data(), nullptr);
-            for (int i = 0; i <= size; ++i)
-                contract(vertical.data() + static_cast<std::size_t>(i) * per_line,
-                         face.moments.data() + static_cast<std::size_t>(i) * 3 * static_cast<std::size_t>(nmom), face.local);
-            face.finished = true;
+        }
+        return census;
+    }
+
+    // The task of (face f, segment s) in the submission in flight.
+    void run_task(int f, int si) {
+        Face& face = faces[static_cast<std::size_t>(f)];
+        Segment& s = face.segs[static_cast<std::size_t>(si)];
+        const std::size_t pw = static_cast<std::size_t>(s.width) + lanes;
+        int vr = 0;
+        auto vertex_row = [&](const float* texels, int channels, int j) {
+            const std::size_t slot = static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(si);
+            face.slot_census[slot] = convert(s, texels, channels, j);
+            row_geometry(s, j);
+            VertexRow r;
+            r.vectors = s.width / lanes;
+            r.order = order;
+            r.nmom = nmom;
+            for (int c = 0; c < 3; ++c) {
+                r.cur[c] = s.cur.data() + static_cast<std::size_t>(c) * pw;
+                r.prev[c] = s.prev.data() + static_cast<std::size_t>(c) * pw;
+            }
+            r.alpha = s.alpha.data();
+            r.beta = s.beta.data();
+            r.u = lines.data() + s.a;
+            r.nu = nus.data() + s.a;
+            r.v = lines[static_cast<std::size_t>(j)];
+            r.v2 = r.v * r.v;
+            r.nv = nus[static_cast<std::size_t>(j)];
+            r.corner = s.corner.data();
+            r.corner_prev = j > 0 ? s.corner_prev.data() : nullptr;
+            r.stride = static_cast<std::size_t>(s.width);
+            r.moments = s.moments.data();
+            r.out = face.slots.data() + slot * slot_size;
+            vertex_row_kernel(r);
+            std::swap(s.prev, s.cur);
+            std::swap(s.corner, s.corner_prev);
+            ++vr;
+        };
+        for (const RowBand& b : face.bands)
+            for (int y = 0; y < b.rows; ++y) vertex_row(b.data + static_cast<std::size_t>(y) * b.row_stride, b.channels, b.first_row + y);
+        if (face.completes) vertex_row(nullptr, 3, size);
+    }
+
+    void submit(std::span<const CubeProjector::FaceRows> list) {
+        wait();
+        for (const CubeProjector::FaceRows& fr : list) {
+            const RowBand& band = fr.rows;
+            if (fr.face < 0 || fr.face >= 6 || band.first_column != 0 || band.end_column != size || (band.channels != 1 && band.channels != 3))
+                throw Error(ExitCode::internal, "CubeProjector: band does not cover a face row");
+            Face& face = faces[static_cast<std::size_t>(fr.face)];
+            if (band.rows <= 0) continue;
+            if (band.first_row != face.rows_received || band.rows > size - band.first_row)
+                throw Error(ExitCode::internal, "CubeProjector: face rows out of order");
+            if (face.bands.empty()) face.first_vertex_row = face.rows_received;
+            face.bands.push_back(band);
+            face.rows_received += band.rows;
+        }
+        tasks.clear();
+        for (int f = 0; f < 6; ++f) {
+            Face& face = faces[static_cast<std::size_t>(f)];
+            if (face.bands.empty()) continue;
+            face.completes = face.rows_received == size;
+            face.vertex_rows = face.rows_received - face.first_vertex_row + (face.completes ? 1 : 0);
+            const std::size_t n = static_cast<std::size_t>(face.vertex_rows) * static_cast<std::size_t>(segments);
+            face.slots.assign(n * slot_size, 0.0);
+            face.slot_census.assign(n, TexelCensus{});
+            for (int s = 0; s < segments; ++s) tasks.emplace_back(f, s);
+        }
+        if (tasks.empty()) return;
+        in_flight = true;
+        pool.submit(static_cast<int>(tasks.size()), [this](int, int t) {
+            run_task(tasks[static_cast<std::size_t>(t)].first, tasks[static_cast<std::size_t>(t)].second);
+        });
+    }
+
+    // Waits for the submission in flight and adds its rows to the faces' sums, in row order.
+    void wait() {
+        if (!in_flight) return;
+        in_flight = false;
+        pool.wait();
+        const double y00 = 0.5 / std::sqrt(std::numbers::pi);
+        std::vector<double> sum(slot_size), mu(3 * static_cast<std::size_t>(nmom));
+        const std::size_t nm = static_cast<std::size_t>(nmom);
+        for (Face& face : faces) {
+            if (face.bands.empty()) continue;
+            for (int vr = 0; vr < face.vertex_rows; ++vr) {
+                const int j = face.first_vertex_row + vr;
+                std::fill(sum.begin(), sum.end(), 0.0);
+                for (int s = 0; s < segments; ++s) {
+                    const std::size_t slot = static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(s);
+                    const double* part = face.slots.data() + slot * slot_size;
+                    for (std::size_t k = 0; k < slot_size; ++k) sum[k] += part[k];
+                    detail::add_census(face.census, face.slot_census[slot]);
+                }
+                if (nmom > 0) contract(horizontal.data() + static_cast<std::size_t>(j) * per_line, sum.data(), face.local);
+                if (j > 0)
+                    for (std::size_t c = 0; c < 3; ++c) face.local[c].add(y00 * sum[3 * nm + c]);
+            }
+            if (face.completes) {
+                for (int i = 0; i <= size && nmom > 0; ++i) {
+                    const Segment& s = face.segs[static_cast<std::size_t>(i / segment_width)];
+                    for (std::size_t m = 0; m < 3 * nm; ++m) mu[m] = s.moments[m * static_cast<std::size_t>(s.width) + static_cast<std::size_t>(i - s.a)];
+                    contract(vertical.data() + static_cast<std::size_t>(i) * per_line, mu.data(), face.local);
+                }
+                face.finished = true;
+            }
+            face.bands.clear();
         }
     }
 };
 
 std::size_t detail::set_cube_geometry_table_limit(std::size_t bytes) { return geometry_table_limit.exchange(bytes); }
 
-CubeProjector::CubeProjector(int face_size, int order, const std::array<Mat3, 6>& frames, CubeGrid grid, NonFiniteOptions nonfinite) {
+CubeProjector::CubeProjector(int face_size, int order, const std::array<Mat3, 6>& frames, CubeGrid grid, NonFiniteOptions nonfinite,
+                             int workers) {
     if (face_size < 1 || order < 0) throw Error(ExitCode::internal, "CubeProjector: bad size or order");
-    impl_ = std::make_unique<Impl>(face_size, order, frames, grid, nonfinite);
+    impl_ = std::make_unique<Impl>(face_size, order, frames, grid, nonfinite, workers);
 }
 CubeProjector::~CubeProjector() = default;
 
+void CubeProjector::submit(std::span<const FaceRows> bands) { impl_->submit(bands); }
+void CubeProjector::wait() { impl_->wait(); }
+
 void CubeProjector::add_face_rows(int face, const RowBand& band) {
-    Impl& s = *impl_;
-    if (face < 0 || face >= 6 || band.first_column != 0 || band.end_column != s.size || (band.channels != 1 && band.channels != 3))
-        throw Error(ExitCode::internal, "CubeProjector: band does not cover a face row");
-    for (int r = 0; r < band.rows; ++r) {
-        const int j = band.first_row + r;
-        if (j != s.faces[static_cast<std::size_t>(face)].rows_done) throw Error(ExitCode::internal, "CubeProjector: face rows out of order");
-        s.add_row(face, band.data + static_cast<std::size_t>(r) * band.row_stride, band.channels, j);
-    }
+    const FaceRows one{face, band};
+    impl_->submit(std::span(&one, 1));
+    impl_->wait();
 }
 
 const TexelCensus& CubeProjector::face_census(int face) const { return impl_->faces[static_cast<std::size_t>(face)].census; }
 
 Projection CubeProjector::result() {
     Impl& s = *impl_;
+    s.wait();
     Projection p;
     p.coefficients = SHCoefficients(s.order);
     // Faces are rotated into the canonical frame and added in face order, with compensation.

@@ -72,17 +72,19 @@ private:
     AreaDownsampler downsampler_;
 };
 
-// Cube faces: the face rows of each band are projected in one job beside the reading thread (with
-// more than one thread), in the order split() gave them.
+// Cube faces: at full resolution the projector projects the face rows of each band on the caller and
+// its workers while the caller reads on; a downsample runs in one job beside the reading thread (with
+// more than one thread), in the order split() gave the rows.
 class CubeSink final : public LayoutSink {
 public:
-    CubeSink(const LayoutPlan& plan, const Coarsening& c, const SinkOptions& o) : plan_(plan), pool_(o.threads > 1 ? 1 : 0) {
+    CubeSink(const LayoutPlan& plan, const Coarsening& c, const SinkOptions& o)
+        : plan_(plan), pool_(c.kind == Coarsening::Kind::downsample && o.threads > 1 ? 1 : 0) {
         if (c.kind == Coarsening::Kind::downsample) {
             coarse_.emplace(plan.face_size / c.factor, o.order, plan.face_frames, plan.grid, o.nonfinite);
             downsampler_.emplace(*c.geometry, o.bound_order, o.nonfinite, nullptr,
                                  [this](int face, const RowBand& b) { coarse_->add_face_rows(face, b); });
         } else {
-            full_.emplace(plan.face_size, o.order, plan.face_frames, plan.grid, o.nonfinite);
+            full_.emplace(plan.face_size, o.order, plan.face_frames, plan.grid, o.nonfinite, o.threads - 1);
         }
     }
     ~CubeSink() override { drain(); }
@@ -111,9 +113,15 @@ public:
     }
     void submit(std::span<const RegionRows> rows) override {
         wait();
+        if (full_) {
+            face_rows_.clear();
+            for (const RegionRows& r : rows) face_rows_.push_back({r.region, r.rows});
+            full_->submit(face_rows_);
+            return;
+        }
         pending_.assign(rows.begin(), rows.end());
         pool_.submit(1, [this](int, int) {
-            for (const RegionRows& r : pending_) add_face_rows(r.region, r.rows);
+            for (const RegionRows& r : pending_) downsampler_->add_face_rows(r.region, r.rows);
         });
     }
     SinkResult finish() override {
@@ -139,12 +147,9 @@ public:
     }
 
 private:
-    void wait() { pool_.wait(); }
-    void add_face_rows(int face, const RowBand& rows) {
-        if (downsampler_)
-            downsampler_->add_face_rows(face, rows);
-        else
-            full_->add_face_rows(face, rows);
+    void wait() {
+        pool_.wait();
+        if (full_) full_->wait();
     }
     const TexelCensus& face_census(int face) const { return downsampler_ ? downsampler_->face_census(face) : full_->face_census(face); }
 
@@ -167,6 +172,7 @@ private:
     std::optional<CubeProjector> full_, coarse_;
     std::optional<AreaDownsampler> downsampler_;
     std::vector<RegionRows> pending_;
+    std::vector<CubeProjector::FaceRows> face_rows_;
     RowPool pool_;  // last: destroyed (drained) first
 };
 

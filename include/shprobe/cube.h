@@ -31,6 +31,7 @@
 
 #include <array>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -64,15 +65,19 @@ double cube_texel_solid_angle(int size, CubeGrid grid, int a, int b);
 std::vector<double> cube_grid_lines(int size, CubeGrid grid);
 
 // Projects the six faces. Rows of each face arrive in order (any band height, faces interleaved in
-// any way); the result is the same for any arrival pattern. Not thread-safe: one caller at a time.
-// The arc angles and corner function of the face grid's vertices are the same on every face: the
-// projector computes them once for all six and keeps them, 24 (F+1)² bytes for faces of F texels,
-// when that is at most cube_geometry_table_bytes (faces up to 1181 texels); larger faces compute
-// them again for each face and vertex row. Either way the result has the same bits.
+// any way); the result is the same bits for any arrival pattern and any number of workers. Not
+// thread-safe: one caller at a time.
+// The arc angles and corner function of the face grid's vertices are the same on every face, and
+// the grid's mirror symmetries (u → −u, v → −v) give them all from the quarter with u, v ≤ 0: the
+// projector computes that quarter once for all six faces and keeps it, 24 (⌊F/2⌋+1)² bytes for faces
+// of F texels, when that is at most cube_geometry_table_bytes (faces up to 2363 texels); larger faces
+// compute them again for each face and vertex row. Either way the result has the same bits.
 inline constexpr std::size_t cube_geometry_table_bytes = std::size_t{32} << 20;
 class CubeProjector {
 public:
-    CubeProjector(int face_size, int order, const std::array<Mat3, 6>& frames, CubeGrid grid, NonFiniteOptions nonfinite = {});
+    // `workers` background threads project beside the caller (0: the caller alone).
+    CubeProjector(int face_size, int order, const std::array<Mat3, 6>& frames, CubeGrid grid, NonFiniteOptions nonfinite = {},
+                  int workers = 0);
     ~CubeProjector();
     CubeProjector(const CubeProjector&) = delete;
     CubeProjector& operator=(const CubeProjector&) = delete;
@@ -82,10 +87,21 @@ public:
     // face-local; callers translate it.
     void add_face_rows(int face, const RowBand& band);
 
-    // Every face must be complete. Coefficients are in the canonical frame.
+    // Rows of several faces at once (each face's rows in order), projected on the workers and the
+    // caller: submit() starts them (after waiting for the ones in flight) and returns; their memory
+    // must stay valid until the next submit(), wait() or result() returns.
+    struct FaceRows {
+        int face = 0;
+        RowBand rows;
+    };
+    void submit(std::span<const FaceRows> bands);
+    void wait();
+
+    // Waits, then returns the sum. Every face must be complete. Coefficients are in the canonical frame.
     Projection result();
 
-    // The census of each face so far (first non-finite texel in face-local coordinates).
+    // The census of each face so far, up to the last wait() (first non-finite texel in face-local
+    // coordinates).
     const TexelCensus& face_census(int face) const;
 
 private:
