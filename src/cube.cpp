@@ -130,27 +130,33 @@ typedef double v2d __attribute__((vector_size(2 * sizeof(double))));
 #define SHPROBE_SQRT4(x, out) ((out) = v4d{std::sqrt((x)[0]), std::sqrt((x)[1]), std::sqrt((x)[2]), std::sqrt((x)[3])})
 #endif
 
+typedef long long v4l __attribute__((vector_size(lanes * sizeof(long long))));
+
 // One vertex row over one segment: vertices a … a + 4·vectors − 1 (those past the face have w = 0).
+// The geometry comes either from arrays indexed i − a (forward), or from the quadrant tables read
+// backwards (mirrored: element −k of the array is vertex a + k, texel a + k for ω), times a sign.
 struct VertexRow {
     int vectors = 0;
     int order = 0;
     int nmom = 0;                                   // moments per channel (0 at order 0)
     const double* cur[3];                           // texel row j: index p holds texel a − 1 + p
     const double* prev[3];                          // texel row j − 1, likewise
-    const double* alpha = nullptr;                  // α and β of the vertices, index i − a
+    const double* alpha = nullptr;                  // α, β and 1/√(1 + u² + v²) of the vertices
     const double* beta = nullptr;
+    const double* inv_r = nullptr;
+    const double* omega = nullptr;                  // texel row j − 1's solid angles (null: no such row)
+    double alpha_sign = 1, beta_sign = 1;
     const double* u = nullptr;                      // grid line u_i and √(1 + u_i²), index i − a
     const double* nu = nullptr;
-    double v = 0, v2 = 0, nv = 0;                   // line j: v, v², √(1 + v²)
-    const double* corner = nullptr;                 // the corner function on vertex rows j and j − 1,
-    const double* corner_prev = nullptr;            // index i − a (null: no texel row above)
+    double v = 0, nv = 0;                           // line j: v, √(1 + v²)
     std::size_t stride = 0;                         // of the vertical moments
     double* moments = nullptr;                      // [(c·nmom + m)·stride + i − a]
     double* out = nullptr;                          // 3·nmom horizontal moments, then 3 l = 0 sums
 };
 
-// KC > 0: the order, fixed at compile time (the moments stay in registers); 0: row.order.
-template <int KC>
+// KC > 0: the order, fixed at compile time (the moments stay in registers); 0: row.order. M: the
+// geometry is read mirrored.
+template <int KC, bool M>
 __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row) {
     const int order = KC > 0 ? KC : row.order;
     const int nm = KC > 0 ? 2 * KC - 1 : row.nmom;
@@ -164,28 +170,27 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
     const double* const prev[3] = {row.prev[0], row.prev[1], row.prev[2]};
     const double* const alpha = row.alpha;
     const double* const beta = row.beta;
+    const double* const inv_r = row.inv_r;
+    const double* const omega = row.omega;
+    const double alpha_sign = row.alpha_sign, beta_sign = row.beta_sign;
     const double* const lu = row.u;
     const double* const lnu = row.nu;
-    const double* const corner = row.corner;
-    const double* const corner_prev = row.corner_prev;
     double* const moments = row.moments;
     const std::size_t stride = row.stride;
-    const double v = row.v, v2 = row.v2, nv = row.nv;
+    const double v = row.v, nv = row.nv;
     const int vectors = row.vectors;
+    // Four consecutive vertices (texels) from o on (a macro: see SHPROBE_LOAD4).
+#define SHPROBE_GEOMETRY(p, o) (M ? __builtin_shuffle(SHPROBE_LOAD4((p) - (o) - (lanes - 1)), v4l{3, 2, 1, 0}) : SHPROBE_LOAD4((p) + (o)))
     for (int q = 0; q < vectors; ++q) {
         const int o = q * lanes;
         v4d w[3];
         for (int c = 0; c < 3; ++c)
             w[c] = (SHPROBE_LOAD4(cur[c] + o + 1) - SHPROBE_LOAD4(prev[c] + o + 1)) - (SHPROBE_LOAD4(cur[c] + o) - SHPROBE_LOAD4(prev[c] + o));
         if (nm > 0) {
-            ga[0] = SHPROBE_LOAD4(alpha + o);
-            gb[0] = SHPROBE_LOAD4(beta + o);
+            ga[0] = SHPROBE_GEOMETRY(alpha, o) * alpha_sign;
+            gb[0] = SHPROBE_GEOMETRY(beta, o) * beta_sign;
             if (order > 1) {
-                const v4d u = SHPROBE_LOAD4(lu + o);
-                const v4d r2 = 1.0 + (u * u + v2);
-                v4d r;
-                SHPROBE_SQRT4(r2, r);
-                const v4d ir = 1.0 / r;
+                const v4d u = SHPROBE_LOAD4(lu + o), ir = SHPROBE_GEOMETRY(inv_r, o);
                 const v4d ca = SHPROBE_LOAD4(lnu + o) * ir, sa = v * ir, cb = nv * ir, sb = u * ir;
                 // [α, sin kα (k < order), cos kα] by the angle-addition recurrence; β likewise.
                 v4d ck = ca, sk = sa, dk = cb, ek = sb;
@@ -209,9 +214,9 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
                     h[c][m] += w[c] * gb[m];
                 }
         }
-        if (corner_prev) {  // l = 0: texel row j − 1, between vertex rows j − 1 and j
-            const v4d omega = ((SHPROBE_LOAD4(corner + o + 1) - SHPROBE_LOAD4(corner + o)) - SHPROBE_LOAD4(corner_prev + o + 1)) + SHPROBE_LOAD4(corner_prev + o);
-            for (int c = 0; c < 3; ++c) l0[c] += omega * SHPROBE_LOAD4(prev[c] + o + 1);
+        if (omega) {  // l = 0: texel row j − 1, between vertex rows j − 1 and j
+            const v4d om = SHPROBE_GEOMETRY(omega, o);
+            for (int c = 0; c < 3; ++c) l0[c] += om * SHPROBE_LOAD4(prev[c] + o + 1);
         }
     }
     for (int c = 0; c < 3; ++c)
@@ -221,7 +226,6 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
 
 typedef float v4f __attribute__((vector_size(lanes * sizeof(float))));
 typedef float v4f_unaligned __attribute__((vector_size(lanes * sizeof(float)), aligned(alignof(float))));
-typedef long long v4l __attribute__((vector_size(lanes * sizeof(long long))));
 
 // Texels [0, n) of a row (1 or 3 channels of float) into three planes of doubles (a grey value into
 // all three). Returns false when a value is negative or not finite: the caller then looks at the
@@ -270,9 +274,9 @@ __attribute__((always_inline)) inline bool deinterleave_body(const float* src, i
 }
 
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-template <int KC>
+template <int KC, bool M>
 __attribute__((target("avx2"))) void vertex_row_avx2(const VertexRow& row) {
-    vertex_row_body<KC>(row);
+    vertex_row_body<KC, M>(row);
 }
 __attribute__((target("avx2"))) bool deinterleave_avx2(const float* src, int n, int channels, double* r, double* g, double* b) {
     return deinterleave_body(src, n, channels, r, g, b);
@@ -281,9 +285,9 @@ std::atomic<bool> cube_avx2{__builtin_cpu_supports("avx2") != 0};
 #else
 std::atomic<bool> cube_avx2{false};
 #endif
-template <int KC>
+template <int KC, bool M>
 void vertex_row_portable(const VertexRow& row) {
-    vertex_row_body<KC>(row);
+    vertex_row_body<KC, M>(row);
 }
 bool deinterleave_portable(const float* src, int n, int channels, double* r, double* g, double* b) {
     return deinterleave_body(src, n, channels, r, g, b);
@@ -296,23 +300,31 @@ bool deinterleave(const float* src, int n, int channels, double* r, double* g, d
     return deinterleave_portable(src, n, channels, r, g, b);
 }
 
-void vertex_row_kernel(const VertexRow& row) {
+template <bool M>
+void vertex_row_dispatch(const VertexRow& row) {
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
     if (cube_avx2.load(std::memory_order_relaxed)) {
         switch (row.order) {
-            case 1: return vertex_row_avx2<1>(row);
-            case 2: return vertex_row_avx2<2>(row);
-            case 3: return vertex_row_avx2<3>(row);
-            default: return vertex_row_avx2<0>(row);
+            case 1: return vertex_row_avx2<1, M>(row);
+            case 2: return vertex_row_avx2<2, M>(row);
+            case 3: return vertex_row_avx2<3, M>(row);
+            default: return vertex_row_avx2<0, M>(row);
         }
     }
 #endif
     switch (row.order) {
-        case 1: return vertex_row_portable<1>(row);
-        case 2: return vertex_row_portable<2>(row);
-        case 3: return vertex_row_portable<3>(row);
-        default: return vertex_row_portable<0>(row);
+        case 1: return vertex_row_portable<1, M>(row);
+        case 2: return vertex_row_portable<2, M>(row);
+        case 3: return vertex_row_portable<3, M>(row);
+        default: return vertex_row_portable<0, M>(row);
     }
+}
+
+void vertex_row_kernel(const VertexRow& row, bool mirrored) {
+    if (mirrored)
+        vertex_row_dispatch<true>(row);
+    else
+        vertex_row_dispatch<false>(row);
 }
 
 std::size_t round_up(std::size_t n, std::size_t to) { return (n + to - 1) / to * to; }
@@ -333,7 +345,8 @@ struct CubeProjector::Impl {
     CubeGrid grid;
     NonFiniteOptions nonfinite;
     int ncoef, nmom;
-    int half;                   // ⌊F/2⌋: line F − i is −(line i), so i ≤ half covers every |u|
+    int half;                   // ⌊F/2⌋: line F − i is −(line i), so vertices i ≤ half cover every |u|
+    int texel_half;             // ⌈F/2⌉: texel F − 1 − t mirrors texel t, so t < texel_half covers all
     std::vector<double> lines;  // grid-line coordinates, shared by u and v, padded with 0 past F
     std::vector<double> nus;    // √(1 + u_i²), padded with 1
     // Fourier coefficients of ∂Y_lm/∂ν along each grid line, packed per line: for l ≥ 1 and every m,
@@ -346,9 +359,13 @@ struct CubeProjector::Impl {
 
     // The geometry of the vertices with i, j ≤ half (u, v ≤ 0), from which the grid's mirror
     // symmetries give every vertex of every face: α(i, j) = atan2(u_j, √(1 + u_i²)) is odd in u_j,
-    // β(i, j) = α(j, i) is odd in u_i, and the corner function is odd in each and symmetric.
+    // β(i, j) = α(j, i) is odd in u_i, 1/√(1 + u_i² + u_j²) is even in both; and the solid angles ω of
+    // the texels t, r < texel_half, even in both. Each table has `pad` zeros in front, which a row read
+    // backwards past its vertex 0 (the lanes past the face's last vertex) finds.
+    static constexpr std::size_t pad = lanes;
     bool use_tables = false;
-    std::vector<double> alpha_q, beta_q, corner_q;  // [jq (half + 1) + iq]
+    std::vector<double> alpha_q, beta_q, inv_r_q;  // [pad + jq (half + 1) + iq]
+    std::vector<double> omega_q;                   // [pad + rq texel_half + tq]
 
     int segment_width = 0, segments = 0;
     std::size_t slot_size = 0;  // doubles a vertex row leaves per segment: 3 nmom + 3
@@ -356,7 +373,7 @@ struct CubeProjector::Impl {
         int a = 0, b = 0, width = 0;                  // vertices [a, b); width: b − a rounded up to 4 lanes
         std::vector<double> prev, cur;                // 3 planes of width + 4 texels a − 1 …
         std::vector<double> moments;                  // 3 nmom planes of width
-        std::vector<double> alpha, beta, corner, corner_prev;  // width + 4 vertices a …
+        std::vector<double> alpha, beta, inv_r, omega;  // width + 4 vertices (texels) a …, when copied
     };
     struct Face {
         int rows_received = 0;  // texel rows submitted
@@ -378,7 +395,7 @@ struct CubeProjector::Impl {
     detail::RowPool pool;  // last: destroyed (drained) first
 
     Impl(int f, int k, const std::array<Mat3, 6>& fr, CubeGrid g, NonFiniteOptions nf, int workers)
-        : size(f), order(k), grid(g), nonfinite(nf), ncoef(coefficient_count(k)), nmom(k > 0 ? 2 * k - 1 : 0), half(f / 2),
+        : size(f), order(k), grid(g), nonfinite(nf), ncoef(coefficient_count(k)), nmom(k > 0 ? 2 * k - 1 : 0), half(f / 2), texel_half((f + 1) / 2),
           lines(cube_grid_lines(f, g)),
           rotations{SHRotation(k, fr[0]), SHRotation(k, fr[1]), SHRotation(k, fr[2]), SHRotation(k, fr[3]), SHRotation(k, fr[4]),
                     SHRotation(k, fr[5])},
@@ -425,12 +442,12 @@ struct CubeProjector::Impl {
                 seg.prev.assign(3 * (w + lanes), 0.0);
                 seg.cur.assign(3 * (w + lanes), 0.0);
                 seg.moments.assign(3 * static_cast<std::size_t>(nmom) * w, 0.0);
-                for (auto* v : {&seg.alpha, &seg.beta, &seg.corner, &seg.corner_prev}) v->assign(w + lanes, 0.0);
+                for (auto* v : {&seg.alpha, &seg.beta, &seg.inv_r, &seg.omega}) v->assign(w + lanes, 0.0);
             }
         }
 
-        const std::size_t q = static_cast<std::size_t>(half) + 1;
-        use_tables = q <= geometry_table_limit.load() / (3 * sizeof(double)) / q;  // 24 q² bytes, no overflow
+        const std::size_t q = static_cast<std::size_t>(half) + 1;  // ≥ texel_half
+        use_tables = q <= geometry_table_limit.load() / (4 * sizeof(double)) / q;  // at most 32 q² bytes, no overflow
         if (use_tables) fill_tables(workers + 1);
     }
 
@@ -473,65 +490,91 @@ struct CubeProjector::Impl {
         }
     }
 
-    // The geometry of vertex (iq, jq), iq, jq ≤ half: the one definition the tables and the
-    // table-less path share, so that both give the same bits.
+    // The geometry of vertex (iq, jq), iq, jq ≤ half, and of texel (tq, rq), tq, rq < texel_half: the
+    // one definition that the tables and the table-less path share, so that both give the same bits.
     double quadrant_alpha(int iq, int jq) const {
         return std::atan2(lines[static_cast<std::size_t>(jq)], nus[static_cast<std::size_t>(iq)]);
     }
+    double quadrant_inv_r(int iq, int jq) const {
+        const double u = lines[static_cast<std::size_t>(iq)], v = lines[static_cast<std::size_t>(jq)];
+        return 1.0 / std::sqrt(1 + (u * u + v * v));  // symmetric in u and v, bit for bit
+    }
     double quadrant_corner(int iq, int jq) const {
         const double u = lines[static_cast<std::size_t>(iq)], v = lines[static_cast<std::size_t>(jq)];
-        return std::atan(u * v / std::sqrt(1 + (u * u + v * v)));  // symmetric in u and v, bit for bit
+        return std::atan(u * v / std::sqrt(1 + (u * u + v * v)));
+    }
+    // ω of texel (tq, rq) from the corner function, `corner(iq, jq)` on the quadrant.
+    template <typename Corner>
+    double quadrant_omega(int tq, int rq, Corner&& corner) const {
+        auto at = [&](int i, int j) {  // odd in u and in v
+            const bool mi = i > half, mj = j > half;
+            const double c = corner(mi ? size - i : i, mj ? size - j : j);
+            return mi != mj ? -c : c;
+        };
+        return ((at(tq + 1, rq + 1) - at(tq, rq + 1)) - at(tq + 1, rq)) + at(tq, rq);
     }
 
-    // The quadrant tables, their rows on `threads` threads: (half + 1)² atan2 for α (β is α
-    // transposed) and half of that for the corner function.
+    // The tables, their rows on `threads` threads: (half + 1)² atan2 for α (β is α transposed) and
+    // half of that for the corner function (kept only while ω is formed).
     void fill_tables(int threads) {
-        const std::size_t q = static_cast<std::size_t>(half) + 1;
-        alpha_q.assign(q * q, 0.0);
-        beta_q.assign(q * q, 0.0);
-        corner_q.assign(q * q, 0.0);
+        const std::size_t q = static_cast<std::size_t>(half) + 1, tn = static_cast<std::size_t>(texel_half);
+        alpha_q.assign(pad + q * q, 0.0);
+        beta_q.assign(pad + q * q, 0.0);
+        inv_r_q.assign(pad + q * q, 0.0);
+        omega_q.assign(pad + tn * tn, 0.0);
+        std::vector<double> corner_q(q * q);
+        double* const at = alpha_q.data() + pad;
+        double* const bt = beta_q.data() + pad;
+        double* const rt = inv_r_q.data() + pad;
+        double* const ot = omega_q.data() + pad;
         detail::parallel_for(half + 1, threads, [&](int jq) {
             const std::size_t j = static_cast<std::size_t>(jq);
-            for (int iq = 0; iq <= half; ++iq) alpha_q[j * q + static_cast<std::size_t>(iq)] = quadrant_alpha(iq, jq);
+            for (int iq = 0; iq <= half; ++iq) at[j * q + static_cast<std::size_t>(iq)] = quadrant_alpha(iq, jq);
             for (int iq = 0; iq <= jq; ++iq) {  // pairs (iq ≤ jq) are this row's alone
-                const double c = quadrant_corner(iq, jq);
-                corner_q[j * q + static_cast<std::size_t>(iq)] = c;
-                corner_q[static_cast<std::size_t>(iq) * q + j] = c;
+                const std::size_t i = static_cast<std::size_t>(iq);
+                corner_q[j * q + i] = corner_q[i * q + j] = quadrant_corner(iq, jq);
+                rt[j * q + i] = rt[i * q + j] = quadrant_inv_r(iq, jq);
             }
         });
         detail::parallel_for(half + 1, threads, [&](int jq) {
             const std::size_t j = static_cast<std::size_t>(jq);
-            for (std::size_t i = 0; i < q; ++i) beta_q[j * q + i] = alpha_q[i * q + j];
+            for (std::size_t i = 0; i < q; ++i) bt[j * q + i] = at[i * q + j];
+            if (jq >= texel_half) return;
+            for (int tq = 0; tq < texel_half; ++tq)
+                ot[j * tn + static_cast<std::size_t>(tq)] =
+                    quadrant_omega(tq, jq, [&](int iq, int kq) { return corner_q[static_cast<std::size_t>(kq) * q + static_cast<std::size_t>(iq)]; });
         });
     }
 
-    // out[idx] = the geometry of vertex (a + idx, j) for idx < count (0 past the face): `get(iq)` on
-    // the quadrant row, times `forward` for i ≤ half and `mirrored` for the mirrored i = F − iq.
-    template <typename Get>
-    void fill_row(double* out, int a, int count, double forward, double mirrored, Get&& get) const {
-        const int end = std::min(a + count, size + 1);
-        int i = a;
-        for (; i < std::min(end, half + 1); ++i) out[i - a] = forward * get(i);
-        for (; i < end; ++i) out[i - a] = mirrored * get(size - i);
-        for (; i < a + count; ++i) out[i - a] = 0.0;
-    }
-
-    void row_geometry(Segment& s, int j) const {
-        const int jq = j <= half ? j : size - j;
-        const double sj = j <= half ? 1.0 : -1.0;
-        const int count = s.width + 1;
-        const std::size_t q = static_cast<std::size_t>(half) + 1, row = static_cast<std::size_t>(jq) * q;
-        if (use_tables) {
-            const double* at = alpha_q.data() + row;
-            const double* bt = beta_q.data() + row;
-            const double* ct = corner_q.data() + row;
-            fill_row(s.alpha.data(), s.a, count, sj, sj, [at](int iq) { return at[iq]; });
-            fill_row(s.beta.data(), s.a, count, 1.0, -1.0, [bt](int iq) { return bt[iq]; });
-            fill_row(s.corner.data(), s.a, count, sj, -sj, [ct](int iq) { return ct[iq]; });
-        } else {
-            fill_row(s.alpha.data(), s.a, count, sj, sj, [&](int iq) { return quadrant_alpha(iq, jq); });
-            fill_row(s.beta.data(), s.a, count, 1.0, -1.0, [&](int iq) { return quadrant_alpha(jq, iq); });
-            fill_row(s.corner.data(), s.a, count, sj, -sj, [&](int iq) { return quadrant_corner(iq, jq); });
+    // The geometry of vertex row j (and ω of texel row j − 1) of the segment, signs applied, into its
+    // arrays: for a segment across the face's middle, and for every segment without the tables.
+    void copy_geometry(Segment& s, int j) const {
+        const bool mj = j > half;
+        const int jq = mj ? size - j : j, r = j - 1, rq = r < texel_half ? r : size - 1 - r;
+        const std::size_t q = static_cast<std::size_t>(half) + 1, tn = static_cast<std::size_t>(texel_half);
+        for (int idx = 0; idx < s.width; ++idx) {
+            const int i = s.a + idx;
+            const std::size_t x = static_cast<std::size_t>(idx);
+            if (i > size) {
+                s.alpha[x] = s.beta[x] = s.inv_r[x] = s.omega[x] = 0.0;
+                continue;
+            }
+            const bool mi = i > half;
+            const int iq = mi ? size - i : i;
+            const int tq = i < texel_half ? i : size - 1 - i;
+            const double sj = mj ? -1.0 : 1.0, si = mi ? -1.0 : 1.0;
+            if (use_tables) {
+                const std::size_t at = pad + static_cast<std::size_t>(jq) * q + static_cast<std::size_t>(iq);
+                s.alpha[x] = sj * alpha_q[at];
+                s.beta[x] = si * beta_q[at];
+                s.inv_r[x] = inv_r_q[at];
+                s.omega[x] = j > 0 && i < size ? omega_q[pad + static_cast<std::size_t>(rq) * tn + static_cast<std::size_t>(tq)] : 0.0;
+            } else {
+                s.alpha[x] = sj * quadrant_alpha(iq, jq);
+                s.beta[x] = si * quadrant_alpha(jq, iq);
+                s.inv_r[x] = quadrant_inv_r(iq, jq);
+                s.omega[x] = j > 0 && i < size ? quadrant_omega(tq, rq, [this](int a, int b) { return quadrant_corner(a, b); }) : 0.0;
+            }
         }
     }
 
@@ -576,6 +619,32 @@ struct CubeProjector::Impl {
         return census;
     }
 
+    // Points `r` at the geometry of vertex row j over the segment; true when it is to be read mirrored.
+    // With the tables, a segment wholly on one side of the face's middle reads them in place.
+    bool geometry_of_row(Segment& s, int j, VertexRow& r) const {
+        const bool forward = s.b - 1 <= half && s.b - 1 < texel_half, mirrored = s.a > half && s.a >= texel_half;
+        if (!use_tables || !(forward || mirrored)) {
+            copy_geometry(s, j);
+            r.alpha = s.alpha.data();
+            r.beta = s.beta.data();
+            r.inv_r = s.inv_r.data();
+            r.omega = j > 0 ? s.omega.data() : nullptr;
+            return false;
+        }
+        const bool mj = j > half;
+        const int jq = mj ? size - j : j, rq = j - 1 < texel_half ? j - 1 : size - j;
+        const std::size_t row = pad + static_cast<std::size_t>(jq) * (static_cast<std::size_t>(half) + 1);
+        const std::size_t orow = pad + static_cast<std::size_t>(rq) * static_cast<std::size_t>(texel_half);
+        const std::size_t i0 = static_cast<std::size_t>(mirrored ? size - s.a : s.a), t0 = static_cast<std::size_t>(mirrored ? size - 1 - s.a : s.a);
+        r.alpha = alpha_q.data() + row + i0;
+        r.beta = beta_q.data() + row + i0;
+        r.inv_r = inv_r_q.data() + row + i0;
+        r.omega = j > 0 ? omega_q.data() + orow + t0 : nullptr;
+        r.alpha_sign = mj ? -1.0 : 1.0;
+        r.beta_sign = mirrored ? -1.0 : 1.0;
+        return mirrored;
+    }
+
     // The task of (face f, segment s) in the submission in flight.
     void run_task(int f, int si) {
         Face& face = faces[static_cast<std::size_t>(f)];
@@ -585,7 +654,6 @@ struct CubeProjector::Impl {
         auto vertex_row = [&](const float* texels, int channels, int j) {
             const std::size_t slot = static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(si);
             face.slot_census[slot] = convert(s, texels, channels, j);
-            row_geometry(s, j);
             VertexRow r;
             r.vectors = s.width / lanes;
             r.order = order;
@@ -594,21 +662,16 @@ struct CubeProjector::Impl {
                 r.cur[c] = s.cur.data() + static_cast<std::size_t>(c) * pw;
                 r.prev[c] = s.prev.data() + static_cast<std::size_t>(c) * pw;
             }
-            r.alpha = s.alpha.data();
-            r.beta = s.beta.data();
+            const bool mirrored = geometry_of_row(s, j, r);
             r.u = lines.data() + s.a;
             r.nu = nus.data() + s.a;
             r.v = lines[static_cast<std::size_t>(j)];
-            r.v2 = r.v * r.v;
             r.nv = nus[static_cast<std::size_t>(j)];
-            r.corner = s.corner.data();
-            r.corner_prev = j > 0 ? s.corner_prev.data() : nullptr;
             r.stride = static_cast<std::size_t>(s.width);
             r.moments = s.moments.data();
             r.out = face.slots.data() + slot * slot_size;
-            vertex_row_kernel(r);
+            vertex_row_kernel(r, mirrored);
             std::swap(s.prev, s.cur);
-            std::swap(s.corner, s.corner_prev);
             ++vr;
         };
         for (const RowBand& b : face.bands)
