@@ -137,6 +137,7 @@ typedef long long v4l __attribute__((vector_size(lanes * sizeof(long long))));
 // backwards (mirrored: element −k of the array is vertex a + k, texel a + k for ω), times a sign.
 struct VertexRow {
     int vectors = 0;
+    int last_lanes = lanes;                         // vertices of the last vector that are the segment's
     int order = 0;
     int nmom = 0;                                   // moments per channel (0 at order 0)
     const double* cur[3];                           // texel row j: index p holds texel a − 1 + p
@@ -179,13 +180,18 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
     const std::size_t stride = row.stride;
     const double v = row.v, nv = row.nv;
     const int vectors = row.vectors;
+    const v4l last_mask = v4l{0, 1, 2, 3} < row.last_lanes;  // w = 0 on the lanes past the segment
     // Four consecutive vertices (texels) from o on (a macro: see SHPROBE_LOAD4).
 #define SHPROBE_GEOMETRY(p, o) (M ? __builtin_shuffle(SHPROBE_LOAD4((p) - (o) - (lanes - 1)), v4l{3, 2, 1, 0}) : SHPROBE_LOAD4((p) + (o)))
     for (int q = 0; q < vectors; ++q) {
         const int o = q * lanes;
-        v4d w[3];
-        for (int c = 0; c < 3; ++c)
-            w[c] = (SHPROBE_LOAD4(cur[c] + o + 1) - SHPROBE_LOAD4(prev[c] + o + 1)) - (SHPROBE_LOAD4(cur[c] + o) - SHPROBE_LOAD4(prev[c] + o));
+        v4d w[3], above[3];
+        for (int c = 0; c < 3; ++c) {
+            above[c] = SHPROBE_LOAD4(prev[c] + o + 1);
+            w[c] = (SHPROBE_LOAD4(cur[c] + o + 1) - above[c]) - (SHPROBE_LOAD4(cur[c] + o) - SHPROBE_LOAD4(prev[c] + o));
+        }
+        if (q == vectors - 1)
+            for (int c = 0; c < 3; ++c) w[c] = reinterpret_cast<v4d>(reinterpret_cast<v4l>(w[c]) & last_mask);
         if (nm > 0) {
             ga[0] = SHPROBE_GEOMETRY(alpha, o) * alpha_sign;
             gb[0] = SHPROBE_GEOMETRY(beta, o) * beta_sign;
@@ -216,7 +222,7 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
         }
         if (omega) {  // l = 0: texel row j − 1, between vertex rows j − 1 and j
             const v4d om = SHPROBE_GEOMETRY(omega, o);
-            for (int c = 0; c < 3; ++c) l0[c] += om * SHPROBE_LOAD4(prev[c] + o + 1);
+            for (int c = 0; c < 3; ++c) l0[c] += om * above[c];
         }
     }
     for (int c = 0; c < 3; ++c)
@@ -360,14 +366,15 @@ struct CubeProjector::Impl {
     // The geometry of the vertices with i, j ≤ half (u, v ≤ 0), from which the grid's mirror
     // symmetries give every vertex of every face: α(i, j) = atan2(u_j, √(1 + u_i²)) is odd in u_j,
     // β(i, j) = α(j, i) is odd in u_i, 1/√(1 + u_i² + u_j²) is even in both; and the solid angles ω of
-    // the texels t, r < texel_half, even in both. Each table has `pad` zeros in front, which a row read
-    // backwards past its vertex 0 (the lanes past the face's last vertex) finds.
+    // the texels t, r < texel_half, even in both (column half too: for even F the mirror image of
+    // texel half, so that the segments left of the middle read every texel forward). Each table has
+    // `pad` zeros at both ends, which the lanes past a segment's end find (their w is 0).
     static constexpr std::size_t pad = lanes;
     bool use_tables = false;
     std::vector<double> alpha_q, beta_q, inv_r_q;  // [pad + jq (half + 1) + iq]
-    std::vector<double> omega_q;                   // [pad + rq texel_half + tq]
+    std::vector<double> omega_q;                   // [pad + rq (half + 1) + tq]
 
-    int segment_width = 0, segments = 0;
+    int segments = 0;
     std::size_t slot_size = 0;  // doubles a vertex row leaves per segment: 3 nmom + 3
     struct Segment {
         int a = 0, b = 0, width = 0;                  // vertices [a, b); width: b − a rounded up to 4 lanes
@@ -421,12 +428,17 @@ struct CubeProjector::Impl {
             line_coefficients({0, a / n, 1 / n}, {1, 0, 0}, {0, 1 / n, -a / n}, horizontal.data() + static_cast<std::size_t>(i) * per_line);
         }
 
-        // Segments of a multiple of 4 vertices, about 8 a face (at least 32 vertices).
+        // Segments of about an eighth of a face (at least 32 vertices): four on each side of the middle,
+        // vertices 0 … half and half + 1 … F, so that each reads the quadrant tables in one direction.
         const std::size_t nv = static_cast<std::size_t>(size) + 1;
-        segment_width = static_cast<int>(std::max<std::size_t>(32, round_up((nv + 7) / 8, lanes)));
-        segments = static_cast<int>((nv + static_cast<std::size_t>(segment_width) - 1) / static_cast<std::size_t>(segment_width));
+        std::vector<std::pair<int, int>> bounds;
+        for (const auto& [first, end] : {std::pair{0, half + 1}, std::pair{half + 1, size + 1}}) {
+            const int width = static_cast<int>(std::max<std::size_t>(32, round_up((static_cast<std::size_t>(end - first) + 3) / 4, lanes)));
+            for (int a = first; a < end; a += width) bounds.emplace_back(a, std::min(end, a + width));
+        }
+        segments = static_cast<int>(bounds.size());
         slot_size = 3 * static_cast<std::size_t>(nmom) + 3;
-        const std::size_t padded = static_cast<std::size_t>(segments) * static_cast<std::size_t>(segment_width) + 2 * lanes;
+        const std::size_t padded = nv + 2 * lanes;
         lines.resize(padded, 0.0);
         nus.assign(padded, 1.0);
         for (std::size_t i = 0; i < nv; ++i) nus[i] = std::sqrt(1 + lines[i] * lines[i]);
@@ -435,8 +447,8 @@ struct CubeProjector::Impl {
             face.segs.resize(static_cast<std::size_t>(segments));
             for (int s = 0; s < segments; ++s) {
                 Segment& seg = face.segs[static_cast<std::size_t>(s)];
-                seg.a = s * segment_width;
-                seg.b = std::min(size + 1, seg.a + segment_width);
+                seg.a = bounds[static_cast<std::size_t>(s)].first;
+                seg.b = bounds[static_cast<std::size_t>(s)].second;
                 seg.width = static_cast<int>(round_up(static_cast<std::size_t>(seg.b - seg.a), lanes));
                 const std::size_t w = static_cast<std::size_t>(seg.width);
                 seg.prev.assign(3 * (w + lanes), 0.0);
@@ -518,10 +530,10 @@ struct CubeProjector::Impl {
     // half of that for the corner function (kept only while ω is formed).
     void fill_tables(int threads) {
         const std::size_t q = static_cast<std::size_t>(half) + 1, tn = static_cast<std::size_t>(texel_half);
-        alpha_q.assign(pad + q * q, 0.0);
-        beta_q.assign(pad + q * q, 0.0);
-        inv_r_q.assign(pad + q * q, 0.0);
-        omega_q.assign(pad + tn * tn, 0.0);
+        alpha_q.assign(2 * pad + q * q, 0.0);
+        beta_q.assign(2 * pad + q * q, 0.0);
+        inv_r_q.assign(2 * pad + q * q, 0.0);
+        omega_q.assign(2 * pad + tn * q, 0.0);
         std::vector<double> corner_q(q * q);
         double* const at = alpha_q.data() + pad;
         double* const bt = beta_q.data() + pad;
@@ -540,41 +552,32 @@ struct CubeProjector::Impl {
             const std::size_t j = static_cast<std::size_t>(jq);
             for (std::size_t i = 0; i < q; ++i) bt[j * q + i] = at[i * q + j];
             if (jq >= texel_half) return;
+            double* const o = ot + j * q;
             for (int tq = 0; tq < texel_half; ++tq)
-                ot[j * tn + static_cast<std::size_t>(tq)] =
-                    quadrant_omega(tq, jq, [&](int iq, int kq) { return corner_q[static_cast<std::size_t>(kq) * q + static_cast<std::size_t>(iq)]; });
+                o[tq] = quadrant_omega(tq, jq, [&](int iq, int kq) { return corner_q[static_cast<std::size_t>(kq) * q + static_cast<std::size_t>(iq)]; });
+            if (texel_half == half) o[half] = o[half - 1];  // texel F − 1 − half
         });
     }
 
-    // The geometry of vertex row j (and ω of texel row j − 1) of the segment, signs applied, into its
-    // arrays: for a segment across the face's middle, and for every segment without the tables.
+    // Without the tables: the geometry of vertex row j (and ω of texel row j − 1) of the segment, signs
+    // applied, into its arrays, from the same quadrant values as the tables hold.
     void copy_geometry(Segment& s, int j) const {
         const bool mj = j > half;
         const int jq = mj ? size - j : j, r = j - 1, rq = r < texel_half ? r : size - 1 - r;
-        const std::size_t q = static_cast<std::size_t>(half) + 1, tn = static_cast<std::size_t>(texel_half);
         for (int idx = 0; idx < s.width; ++idx) {
             const int i = s.a + idx;
             const std::size_t x = static_cast<std::size_t>(idx);
-            if (i > size) {
+            if (i >= s.b) {
                 s.alpha[x] = s.beta[x] = s.inv_r[x] = s.omega[x] = 0.0;
                 continue;
             }
             const bool mi = i > half;
             const int iq = mi ? size - i : i;
             const int tq = i < texel_half ? i : size - 1 - i;
-            const double sj = mj ? -1.0 : 1.0, si = mi ? -1.0 : 1.0;
-            if (use_tables) {
-                const std::size_t at = pad + static_cast<std::size_t>(jq) * q + static_cast<std::size_t>(iq);
-                s.alpha[x] = sj * alpha_q[at];
-                s.beta[x] = si * beta_q[at];
-                s.inv_r[x] = inv_r_q[at];
-                s.omega[x] = j > 0 && i < size ? omega_q[pad + static_cast<std::size_t>(rq) * tn + static_cast<std::size_t>(tq)] : 0.0;
-            } else {
-                s.alpha[x] = sj * quadrant_alpha(iq, jq);
-                s.beta[x] = si * quadrant_alpha(jq, iq);
-                s.inv_r[x] = quadrant_inv_r(iq, jq);
-                s.omega[x] = j > 0 && i < size ? quadrant_omega(tq, rq, [this](int a, int b) { return quadrant_corner(a, b); }) : 0.0;
-            }
+            s.alpha[x] = (mj ? -1.0 : 1.0) * quadrant_alpha(iq, jq);
+            s.beta[x] = (mi ? -1.0 : 1.0) * quadrant_alpha(jq, iq);
+            s.inv_r[x] = quadrant_inv_r(iq, jq);
+            s.omega[x] = j > 0 && i < size ? quadrant_omega(tq, rq, [this](int a, int b) { return quadrant_corner(a, b); }) : 0.0;
         }
     }
 
@@ -620,10 +623,9 @@ struct CubeProjector::Impl {
     }
 
     // Points `r` at the geometry of vertex row j over the segment; true when it is to be read mirrored.
-    // With the tables, a segment wholly on one side of the face's middle reads them in place.
+    // With the tables, a segment left of the middle reads them in place forward, one right of it backward.
     bool geometry_of_row(Segment& s, int j, VertexRow& r) const {
-        const bool forward = s.b - 1 <= half && s.b - 1 < texel_half, mirrored = s.a > half && s.a >= texel_half;
-        if (!use_tables || !(forward || mirrored)) {
+        if (!use_tables) {
             copy_geometry(s, j);
             r.alpha = s.alpha.data();
             r.beta = s.beta.data();
@@ -631,10 +633,10 @@ struct CubeProjector::Impl {
             r.omega = j > 0 ? s.omega.data() : nullptr;
             return false;
         }
-        const bool mj = j > half;
+        const bool mirrored = s.a > half, mj = j > half;
         const int jq = mj ? size - j : j, rq = j - 1 < texel_half ? j - 1 : size - j;
-        const std::size_t row = pad + static_cast<std::size_t>(jq) * (static_cast<std::size_t>(half) + 1);
-        const std::size_t orow = pad + static_cast<std::size_t>(rq) * static_cast<std::size_t>(texel_half);
+        const std::size_t q = static_cast<std::size_t>(half) + 1;
+        const std::size_t row = pad + static_cast<std::size_t>(jq) * q, orow = pad + static_cast<std::size_t>(std::max(rq, 0)) * q;
         const std::size_t i0 = static_cast<std::size_t>(mirrored ? size - s.a : s.a), t0 = static_cast<std::size_t>(mirrored ? size - 1 - s.a : s.a);
         r.alpha = alpha_q.data() + row + i0;
         r.beta = beta_q.data() + row + i0;
@@ -656,6 +658,7 @@ struct CubeProjector::Impl {
             face.slot_census[slot] = convert(s, texels, channels, j);
             VertexRow r;
             r.vectors = s.width / lanes;
+            r.last_lanes = s.b - s.a - (s.width - lanes);
             r.order = order;
             r.nmom = nmom;
             for (int c = 0; c < 3; ++c) {
@@ -735,8 +738,10 @@ struct CubeProjector::Impl {
                     for (std::size_t c = 0; c < 3; ++c) face.local[c].add(y00 * sum[3 * nm + c]);
             }
             if (face.completes) {
+                std::size_t si = 0;
                 for (int i = 0; i <= size && nmom > 0; ++i) {
-                    const Segment& s = face.segs[static_cast<std::size_t>(i / segment_width)];
+                    if (i >= face.segs[si].b) ++si;
+                    const Segment& s = face.segs[si];
                     for (std::size_t m = 0; m < 3 * nm; ++m) mu[m] = s.moments[m * static_cast<std::size_t>(s.width) + static_cast<std::size_t>(i - s.a)];
                     contract(vertical.data() + static_cast<std::size_t>(i) * per_line, mu.data(), face.local);
                 }
