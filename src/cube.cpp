@@ -314,6 +314,11 @@ void vertex_row_dispatch(const VertexRow& row) {
             case 1: return vertex_row_avx2<1, M>(row);
             case 2: return vertex_row_avx2<2, M>(row);
             case 3: return vertex_row_avx2<3, M>(row);
+            case 4: return vertex_row_avx2<4, M>(row);
+            case 5: return vertex_row_avx2<5, M>(row);
+            case 6: return vertex_row_avx2<6, M>(row);
+            case 7: return vertex_row_avx2<7, M>(row);
+            case 8: return vertex_row_avx2<8, M>(row);
             default: return vertex_row_avx2<0, M>(row);
         }
     }
@@ -322,6 +327,11 @@ void vertex_row_dispatch(const VertexRow& row) {
         case 1: return vertex_row_portable<1, M>(row);
         case 2: return vertex_row_portable<2, M>(row);
         case 3: return vertex_row_portable<3, M>(row);
+        case 4: return vertex_row_portable<4, M>(row);
+        case 5: return vertex_row_portable<5, M>(row);
+        case 6: return vertex_row_portable<6, M>(row);
+        case 7: return vertex_row_portable<7, M>(row);
+        case 8: return vertex_row_portable<8, M>(row);
         default: return vertex_row_portable<0, M>(row);
     }
 }
@@ -356,7 +366,8 @@ struct CubeProjector::Impl {
     std::vector<double> lines;  // grid-line coordinates, shared by u and v, padded with 0 past F
     std::vector<double> nus;    // √(1 + u_i²), padded with 1
     // Fourier coefficients of ∂Y_lm/∂ν along each grid line, packed per line: for l ≥ 1 and every m,
-    // [a0, A1, B1, …, A_{l−1}, B_{l−1}]; offset(l, m) locates them.
+    // [a0, A1/1, B1/1, …, A_{l−1}/(l−1), B_{l−1}/(l−1)] (divided by k: the antiderivative's factors);
+    // offset(l, m) locates them.
     std::vector<std::size_t> offset;
     std::vector<double> dft_trig;
     std::size_t per_line = 0;
@@ -467,7 +478,8 @@ struct CubeProjector::Impl {
     // g(α) = ∂Y_lm/∂normal at d(α), a trigonometric polynomial of degree l − 1, from M = 2K samples.
     void line_coefficients(const Vec3& p, const Vec3& q, const Vec3& normal, double* out) const {
         const int samples = 2 * std::max(order, 1);
-        std::vector<double> g(static_cast<std::size_t>(ncoef));
+        std::vector<double> g(static_cast<std::size_t>(ncoef)), factor(static_cast<std::size_t>(std::max(order, 1)));
+        for (int k = 1; k < order; ++k) factor[static_cast<std::size_t>(k)] = 2.0 / (static_cast<double>(samples) * k);
         for (int s = 0; s < samples; ++s) {
             const auto [c, sn] = cos_sin_pi_ratio(2LL * s, samples);  // α_s = 2π s/M
             const Vec3 d{c * p.x + sn * q.x, c * p.y + sn * q.y, c * p.z + sn * q.z};
@@ -477,10 +489,11 @@ struct CubeProjector::Impl {
                     double* o = out + offset[static_cast<std::size_t>(sh_index(l, m))];
                     const double v = g[static_cast<std::size_t>(sh_index(l, m))];
                     o[0] += v / samples;
-                    for (int k = 1; k < l; ++k) {
-                        const std::size_t t = 2 * static_cast<std::size_t>((s * k) % samples);
-                        o[2 * k - 1] += 2.0 / samples * v * dft_trig[t];
-                        o[2 * k] += 2.0 / samples * v * dft_trig[t + 1];
+                    for (int k = 1, sk = s; k < l; ++k, sk = sk + s >= samples ? sk + s - samples : sk + s) {  // sk = s k mod M
+                        const std::size_t t = 2 * static_cast<std::size_t>(sk);
+                        const double f = factor[static_cast<std::size_t>(k)] * v;
+                        o[2 * k - 1] += f * dft_trig[t];
+                        o[2 * k] += f * dft_trig[t + 1];
                     }
                 }
         }
@@ -495,7 +508,7 @@ struct CubeProjector::Impl {
                 for (int c = 0; c < 3; ++c) {
                     const double* mu = moments + static_cast<std::size_t>(c) * nmom;
                     double s = a[0] * mu[0];
-                    for (int k = 1; k < l; ++k) s += (a[2 * k - 1] * mu[k] - a[2 * k] * mu[order - 1 + k]) / k;
+                    for (int k = 1; k < l; ++k) s += a[2 * k - 1] * mu[k] - a[2 * k] * mu[order - 1 + k];
                     local[static_cast<std::size_t>(sh_index(l, m)) * 3 + static_cast<std::size_t>(c)].add(scale * s);
                 }
             }
@@ -677,8 +690,20 @@ struct CubeProjector::Impl {
             std::swap(s.prev, s.cur);
             ++vr;
         };
+        // The segment's texels of the next row are fetched while this row is summed: a task reads
+        // short pieces of many rows, which the hardware prefetcher alone does not run ahead on.
+        const std::size_t first_byte = static_cast<std::size_t>(std::max(s.a - 1, 0)) * sizeof(float);
+        const std::size_t end_byte = static_cast<std::size_t>(std::min(s.b, size)) * sizeof(float);
         for (const RowBand& b : face.bands)
-            for (int y = 0; y < b.rows; ++y) vertex_row(b.data + static_cast<std::size_t>(y) * b.row_stride, b.channels, b.first_row + y);
+            for (int y = 0; y < b.rows; ++y) {
+                const float* texels = b.data + static_cast<std::size_t>(y) * b.row_stride;
+                if (y + 1 < b.rows) {
+                    const char* next = reinterpret_cast<const char*>(texels + b.row_stride);
+                    for (std::size_t at = first_byte * static_cast<std::size_t>(b.channels); at < end_byte * static_cast<std::size_t>(b.channels); at += 64)
+                        __builtin_prefetch(next + at);
+                }
+                vertex_row(texels, b.channels, b.first_row + y);
+            }
         if (face.completes) vertex_row(nullptr, 3, size);
     }
 
