@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstring>
 #include <functional>
+#include <limits>
 #include <numbers>
 #include <random>
 
@@ -66,7 +67,7 @@ TEST(CubeGeometryTable, SameBitsWithAndWithoutTheTable) {
     std::mt19937_64 rng(5);
     std::uniform_real_distribution<float> u(-0.5f, 8.0f);
     for (CubeGrid grid : {CubeGrid::cells, CubeGrid::points})
-        for (int size : {1, 2, 37})
+        for (int size : {1, 2, 37, 130})
             for (int order : {2, 8}) {
                 FaceImages faces;
                 for (auto& px : faces) {
@@ -102,6 +103,128 @@ TEST(CubeGeometryTable, SameBitsWithAndWithoutTheTable) {
                 EXPECT_EQ(std::memcmp(kept.values.data(), kept_interleaved.values.data(), bytes), 0) << size << " order " << order;
                 EXPECT_EQ(std::memcmp(kept.values.data(), computed_interleaved.values.data(), bytes), 0) << size << " order " << order;
             }
+}
+
+// Random faces (values in [lo, hi)) for the kernel's bit-for-bit tests.
+FaceImages random_faces(int size, int channels, std::uint64_t seed, float lo = -0.5f, float hi = 8.0f) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<float> u(lo, hi);
+    FaceImages faces;
+    for (auto& px : faces) {
+        px.resize(static_cast<std::size_t>(size) * size * static_cast<std::size_t>(channels));
+        for (float& v : px) v = u(rng);
+    }
+    return faces;
+}
+
+// Projects on `threads` threads (the caller and threads − 1 workers), the faces' rows submitted in
+// bands of `band` rows, the six faces' bands of each row range in one submission.
+Projection project_async(const FaceImages& faces, int size, int channels, int order, CubeGrid grid, int threads, int band,
+                         NonFiniteOptions nonfinite = {}) {
+    CubeProjector p(size, order, standard_frames(), grid, nonfinite, threads - 1);
+    std::vector<CubeProjector::FaceRows> rows;
+    for (int y = 0; y < size; y += band) {
+        rows.clear();
+        for (int f = 0; f < 6; ++f) {
+            RowBand b;
+            b.first_row = y;
+            b.rows = std::min(band, size - y);
+            b.end_column = size;
+            b.channels = channels;
+            b.row_stride = static_cast<std::size_t>(size) * static_cast<std::size_t>(channels);
+            b.data = faces[static_cast<std::size_t>(f)].data() + static_cast<std::size_t>(y) * b.row_stride;
+            rows.push_back({f, b});
+        }
+        p.submit(rows);
+    }
+    return p.result();
+}
+
+bool same_bits(const SHCoefficients& a, const SHCoefficients& b) {
+    return a.values.size() == b.values.size() && std::memcmp(a.values.data(), b.values.data(), a.values.size() * sizeof(RGB)) == 0;
+}
+
+// The faces are cut into column segments projected on the worker pool; a segment's vertical lines
+// are summed in row order, and the rows' sums are added in row order: the same bits on 1, 2, 3 and 7
+// threads and for bands of 1, 7 and 64 rows, at orders with a kernel of their own (1 … 8) and beyond
+// (10), for faces of one segment a side (37) and of several (130), both grids, grey and RGB.
+TEST(CubeKernel, SameBitsForAnyThreadCountAndBandHeight) {
+    for (CubeGrid grid : {CubeGrid::cells, CubeGrid::points})
+        for (int size : {1, 37, 130})
+            for (int channels : {1, 3})
+                for (int order : {0, 2, 8, 10}) {
+                    if (size == 130 && order == 10) continue;  // the slowest case adds nothing
+                    const FaceImages faces = random_faces(size, channels, static_cast<std::uint64_t>(size * 100 + order * 10 + channels));
+                    const Projection want = project_async(faces, size, channels, order, grid, 1, size);
+                    for (int threads : {1, 2, 3, 7})
+                        for (int band : {1, 7, 64}) {
+                            const Projection got = project_async(faces, size, channels, order, grid, threads, band);
+                            EXPECT_TRUE(same_bits(got.coefficients, want.coefficients))
+                                << "size " << size << " channels " << channels << " order " << order << " threads " << threads << " band " << band;
+                            EXPECT_EQ(got.census.texels, 6u * static_cast<std::uint64_t>(size) * static_cast<std::uint64_t>(size));
+                            EXPECT_EQ(got.census.negative, want.census.negative);
+                        }
+                }
+}
+
+// The AVX2 kernels and the portable ones do the same operations in the same order.
+TEST(CubeKernel, Avx2AndPortableAgreeBitForBit) {
+    for (int size : {1, 6, 37, 130})
+        for (int order : {1, 2, 3, 8, 10}) {
+            const FaceImages faces = random_faces(size, 3, static_cast<std::uint64_t>(7 * size + order));
+            detail::set_portable_cube_kernel(true);
+            const Projection portable = project_async(faces, size, 3, order, CubeGrid::cells, 2, 7);
+            const bool avx2 = detail::set_portable_cube_kernel(false);
+            const Projection fast = project_async(faces, size, 3, order, CubeGrid::cells, 2, 7);
+            if (!avx2) GTEST_SKIP() << "no AVX2 on this machine";
+            EXPECT_TRUE(same_bits(portable.coefficients, fast.coefficients)) << "size " << size << " order " << order;
+        }
+}
+
+// Each texel is counted once, by the segment that owns it, though its left neighbour segment also
+// reads it: non-finite and negative texels at the segments' edges (130: segments of 32 vertices from
+// 0 and from 66), counted and replaced by the policy, the first one in row order named face-locally.
+TEST(CubeKernel, CensusCountsEveryTexelOnceAtSegmentEdges) {
+    const int size = 130;
+    FaceImages faces = random_faces(size, 3, 11, 0.5f, 2.0f);
+    FaceImages zeroed = faces;
+    const float inf = std::numeric_limits<float>::infinity(), nan = std::numeric_limits<float>::quiet_NaN();
+    struct Hot {
+        int face, x, y, channel;
+        float value;
+    };
+    const Hot hot[] = {{0, 31, 5, 1, nan}, {0, 32, 5, 0, inf}, {0, 65, 9, 2, -inf}, {2, 66, 0, 0, nan}, {5, 129, 129, 2, inf}};
+    const Hot negative[] = {{1, 31, 3, 0, -1.0f}, {1, 32, 3, 2, -2.0f}, {4, 97, 50, 1, -0.25f}};
+    for (const Hot& h : hot) {
+        faces[static_cast<std::size_t>(h.face)][(static_cast<std::size_t>(h.y) * size + h.x) * 3 + h.channel] = h.value;
+        zeroed[static_cast<std::size_t>(h.face)][(static_cast<std::size_t>(h.y) * size + h.x) * 3 + h.channel] = 0.0f;
+    }
+    for (const Hot& h : negative)
+        for (FaceImages* f : {&faces, &zeroed}) (*f)[static_cast<std::size_t>(h.face)][(static_cast<std::size_t>(h.y) * size + h.x) * 3 + h.channel] = h.value;
+    const NonFiniteOptions zero{NonFinitePolicy::zero, 0};
+    for (int threads : {1, 3}) {
+        CubeProjector p(size, 2, standard_frames(), CubeGrid::cells, zero, threads - 1);
+        for (int f = 0; f < 6; ++f) {
+            RowBand b;
+            b.rows = size;
+            b.end_column = size;
+            b.row_stride = static_cast<std::size_t>(size) * 3;
+            b.data = faces[static_cast<std::size_t>(f)].data();
+            p.add_face_rows(f, b);
+        }
+        const Projection got = p.result();
+        EXPECT_EQ(got.census.nonfinite, 5u);
+        EXPECT_EQ(got.census.negative, 3u);
+        ASSERT_TRUE(p.face_census(0).first_nonfinite);
+        EXPECT_EQ(p.face_census(0).first_nonfinite->x, 31);
+        EXPECT_EQ(p.face_census(0).first_nonfinite->y, 5);
+        EXPECT_EQ(p.face_census(0).first_nonfinite->channel, 1);
+        EXPECT_EQ(p.face_census(0).nonfinite, 3u);
+        EXPECT_EQ(p.face_census(5).first_nonfinite->x, 129);
+        EXPECT_FALSE(p.face_census(3).first_nonfinite);
+        // Under `zero` the result is that of the faces with zeros in those texels, bit for bit.
+        EXPECT_TRUE(same_bits(got.coefficients, project_async(zeroed, size, 3, 2, CubeGrid::cells, threads, size).coefficients));
+    }
 }
 
 // The furnace: L00 = 2√π, the rest 0, at every face size (1×1 included) and for both grids.
