@@ -14,7 +14,7 @@
 //   RowKernel/N/…/threads:2  the row kernel on two threads at once, each on rows of its own.
 //   CubeProjector/F/N/G/T  the CubeProjector on six F×F float RGB faces fed one after another, at
 //                        order N, on T threads, with the face grid's geometry kept for all six faces
-//                        (G = 1, the default up to 2363-texel faces) or computed for each (G = 0).
+//                        (G = 1, the default up to 2287-texel faces) or computed for each (G = 0).
 //
 // After the runs it prints a table of Projector/N/T and ProjectorHot/N/T in Mtexel/s with the
 // speed-up of 2 threads over 1 (and writes it to --table FILE as markdown); with

@@ -67,12 +67,13 @@ std::vector<double> cube_grid_lines(int size, CubeGrid grid);
 // Projects the six faces. Rows of each face arrive in order (any band height, faces interleaved in
 // any way); the result is the same bits for any arrival pattern and any number of workers. Not
 // thread-safe: one caller at a time.
-// The arc angles and corner function of the face grid's vertices are the same on every face, and
-// the grid's mirror symmetries (u → −u, v → −v) give them all from the quarter with u, v ≤ 0: the
-// projector computes that quarter once for all six faces and keeps it, 24 (⌊F/2⌋+1)² bytes for faces
-// of F texels, when that is at most cube_geometry_table_bytes (faces up to 2363 texels); larger faces
-// compute them again for each face and vertex row. Either way the result has the same bits.
-inline constexpr std::size_t cube_geometry_table_bytes = std::size_t{32} << 20;
+// The geometry of the face grid's vertices and texels (arc angles, 1/√(1+u²+v²), texel solid angles)
+// is the same on every face, and the grid's mirror symmetries (u → −u, v → −v) give it all from the
+// quarter with u, v ≤ 0: the projector computes that quarter once for all six faces and keeps it, at
+// most 32 (⌊F/2⌋+1)² bytes for faces of F texels, when that is at most cube_geometry_table_bytes
+// (faces up to 2287 texels); larger faces compute it again for each face and vertex row. Either way
+// the result has the same bits.
+inline constexpr std::size_t cube_geometry_table_bytes = std::size_t{40} << 20;
 class CubeProjector {
 public:
     // `workers` background threads project beside the caller (0: the caller alone).
