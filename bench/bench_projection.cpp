@@ -164,8 +164,14 @@ void CubeProjector(benchmark::State& state) {
     shprobe::detail::set_cube_geometry_table_limit(limit);
     state.counters["Mtexel/s"] = benchmark::Counter(6.0 * f * f * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
 }
+void cube_then_threads(benchmark::internal::Benchmark* b) {
+    for (int f : {256, 1024})
+        for (int order : {2, 8})
+            for (int g : {1, 0})
+                for (int threads = 1; threads <= 2; ++threads) b->Args({f, order, g, threads});
+}
 BENCHMARK(CubeProjector)
-    ->ArgsProduct({{256, 1024}, {2, 8}, {1, 0}, {1, 2}})
+    ->Apply(cube_then_threads)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime()
     ->UseRealTime();
