@@ -8,6 +8,7 @@
 #include "texel_sums.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cfloat>
 #include <cmath>
@@ -306,41 +307,29 @@ bool deinterleave(const float* src, int n, int channels, double* r, double* g, d
     return deinterleave_portable(src, n, channels, r, g, b);
 }
 
-template <bool M>
-void vertex_row_dispatch(const VertexRow& row) {
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-    if (cube_avx2.load(std::memory_order_relaxed)) {
-        switch (row.order) {
-            case 1: return vertex_row_avx2<1, M>(row);
-            case 2: return vertex_row_avx2<2, M>(row);
-            case 3: return vertex_row_avx2<3, M>(row);
-            case 4: return vertex_row_avx2<4, M>(row);
-            case 5: return vertex_row_avx2<5, M>(row);
-            case 6: return vertex_row_avx2<6, M>(row);
-            case 7: return vertex_row_avx2<7, M>(row);
-            case 8: return vertex_row_avx2<8, M>(row);
-            default: return vertex_row_avx2<0, M>(row);
-        }
-    }
-#endif
-    switch (row.order) {
-        case 1: return vertex_row_portable<1, M>(row);
-        case 2: return vertex_row_portable<2, M>(row);
-        case 3: return vertex_row_portable<3, M>(row);
-        case 4: return vertex_row_portable<4, M>(row);
-        case 5: return vertex_row_portable<5, M>(row);
-        case 6: return vertex_row_portable<6, M>(row);
-        case 7: return vertex_row_portable<7, M>(row);
-        case 8: return vertex_row_portable<8, M>(row);
-        default: return vertex_row_portable<0, M>(row);
-    }
+// The kernels of each instruction set: [0] the one for any order, [k] the one for order k.
+using VertexRowKernel = void (*)(const VertexRow&);
+constexpr int fixed_orders = 8;
+template <bool M, std::size_t... K>
+constexpr std::array<VertexRowKernel, fixed_orders + 1> portable_kernels(std::index_sequence<K...>) {
+    return {&vertex_row_portable<static_cast<int>(K), M>...};
 }
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+template <bool M, std::size_t... K>
+constexpr std::array<VertexRowKernel, fixed_orders + 1> avx2_kernels(std::index_sequence<K...>) {
+    return {&vertex_row_avx2<static_cast<int>(K), M>...};
+}
+#endif
 
 void vertex_row_kernel(const VertexRow& row, bool mirrored) {
-    if (mirrored)
-        vertex_row_dispatch<true>(row);
-    else
-        vertex_row_dispatch<false>(row);
+    using Orders = std::make_index_sequence<fixed_orders + 1>;
+    static constexpr std::array<VertexRowKernel, fixed_orders + 1> portable[2] = {portable_kernels<false>(Orders{}), portable_kernels<true>(Orders{})};
+    const std::size_t k = static_cast<std::size_t>(row.order <= fixed_orders ? row.order : 0), m = mirrored ? 1 : 0;
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    static constexpr std::array<VertexRowKernel, fixed_orders + 1> avx2[2] = {avx2_kernels<false>(Orders{}), avx2_kernels<true>(Orders{})};
+    if (cube_avx2.load(std::memory_order_relaxed)) return avx2[m][k](row);
+#endif
+    portable[m][k](row);
 }
 
 std::size_t round_up(std::size_t n, std::size_t to) { return (n + to - 1) / to * to; }
