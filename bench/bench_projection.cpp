@@ -12,8 +12,8 @@
 //                        that the threads add no work, whatever the machine's load).
 //   ProjectorHot/N/T     the same with every band in cache, as a just-decoded band is in a bake.
 //   RowKernel/N/…/threads:2  the row kernel on two threads at once, each on rows of its own.
-//   CubeProjector/F/N/G/T  the CubeProjector on six F×F float RGB faces fed one after another, at
-//                        order N, on T threads, with the face grid's geometry kept for all six faces
+//   CubeProjector/F/N/G/T  the CubeProjector on six F×F float RGB faces fed one after another in
+//                        the bake reader's bands, at order N, on T threads, with the face grid's geometry kept for all six faces
 //                        (G = 1, the default up to 2287-texel faces) or computed for each (G = 0).
 //
 // After the runs it prints a table of Projector/N/T and ProjectorHot/N/T in Mtexel/s with the
@@ -141,13 +141,14 @@ BENCHMARK(Projector)->Apply(orders_then_threads)->Unit(benchmark::kMillisecond)-
 void ProjectorHot(benchmark::State& state) { project_map(state, true); }
 BENCHMARK(ProjectorHot)->Apply(orders_then_threads)->Unit(benchmark::kMillisecond)->MeasureProcessCPUTime()->UseRealTime();
 
-// CubeProjector/F/N/G/T: six faces of F×F texels (random, in memory), fed face after face in bands
-// of 64 rows as a face-per-file or OpenEXR cube input arrives, projected on T threads (the caller and
+// CubeProjector/F/N/G/T: six faces of F×F texels (random, in memory), fed face after face in the
+// bands of the bake's reader (8 MiB: whole 256² faces, 672 rows of a 1024² one) as face files
+// arrive, projected on T threads (the caller and
 // T − 1 workers, the projector built inside the timed loop); G = 0 computes the face grid's geometry
 // for every face and vertex row instead of keeping it. T = 1 and T = 2 are measured next to each other.
 void CubeProjector(benchmark::State& state) {
     const int f = static_cast<int>(state.range(0)), order = static_cast<int>(state.range(1));
-    const int threads = static_cast<int>(state.range(3));
+    const int threads = static_cast<int>(state.range(3)), rows = bake_band_rows(f);
     const std::size_t limit = shprobe::detail::set_cube_geometry_table_limit(state.range(2) ? shprobe::cube_geometry_table_bytes : 0);
     const std::vector<float> px = random_map(f, f);
     std::array<shprobe::Mat3, 6> frames;
@@ -155,9 +156,9 @@ void CubeProjector(benchmark::State& state) {
     for (auto _ : state) {
         shprobe::CubeProjector p(f, order, frames, shprobe::CubeGrid::cells, {}, threads - 1);
         for (int face = 0; face < 6; ++face)
-            for (int y = 0; y < f; y += 64) {
-                const shprobe::CubeProjector::FaceRows rows{face, band_of(px, f, y, std::min(64, f - y))};
-                p.submit(std::span(&rows, 1));
+            for (int y = 0; y < f; y += rows) {
+                const shprobe::CubeProjector::FaceRows band{face, band_of(px, f, y, std::min(rows, f - y))};
+                p.submit(std::span(&band, 1));
             }
         benchmark::DoNotOptimize(p.result());
     }

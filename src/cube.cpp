@@ -389,13 +389,16 @@ struct CubeProjector::Impl {
         std::vector<detail::CompensatedSum> local;  // ncoef · 3, face-local frame
         TexelCensus census;
         // The submission in flight: its bands, its vertex rows (the closing row F too when the
-        // face completes), and what each task left per vertex row and segment.
+        // face completes), and where in the slots its tasks leave their shares of each vertex row.
         std::vector<RowBand> bands;
         int first_vertex_row = 0, vertex_rows = 0;
         bool completes = false;
-        std::vector<double> slots;
-        std::vector<TexelCensus> slot_census;
+        std::size_t first_slot = 0;
     };
+    // What each task of the submission in flight left per vertex row and segment, face after face
+    // (kept from one submission to the next: a face file's bands are all of one size).
+    std::vector<double> slots;
+    std::vector<TexelCensus> slot_census;
     std::array<Face, 6> faces;
     std::vector<std::pair<int, int>> tasks;  // (face, segment)
     bool in_flight = false;
@@ -656,8 +659,8 @@ struct CubeProjector::Impl {
         const std::size_t pw = static_cast<std::size_t>(s.width) + lanes;
         int vr = 0;
         auto vertex_row = [&](const float* texels, int channels, int j) {
-            const std::size_t slot = static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(si);
-            face.slot_census[slot] = convert(s, texels, channels, j);
+            const std::size_t slot = face.first_slot + static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(si);
+            slot_census[slot] = convert(s, texels, channels, j);
             VertexRow r;
             r.vectors = s.width / lanes;
             r.last_lanes = s.b - s.a - (s.width - lanes);
@@ -674,7 +677,7 @@ struct CubeProjector::Impl {
             r.nv = nus[static_cast<std::size_t>(j)];
             r.stride = static_cast<std::size_t>(s.width);
             r.moments = s.moments.data();
-            r.out = face.slots.data() + slot * slot_size;
+            r.out = slots.data() + slot * slot_size;
             vertex_row_kernel(r, mirrored);
             std::swap(s.prev, s.cur);
             ++vr;
@@ -711,16 +714,18 @@ struct CubeProjector::Impl {
             face.rows_received += band.rows;
         }
         tasks.clear();
+        std::size_t n = 0;
         for (int f = 0; f < 6; ++f) {
             Face& face = faces[static_cast<std::size_t>(f)];
             if (face.bands.empty()) continue;
             face.completes = face.rows_received == size;
             face.vertex_rows = face.rows_received - face.first_vertex_row + (face.completes ? 1 : 0);
-            const std::size_t n = static_cast<std::size_t>(face.vertex_rows) * static_cast<std::size_t>(segments);
-            face.slots.assign(n * slot_size, 0.0);
-            face.slot_census.assign(n, TexelCensus{});
+            face.first_slot = n;
+            n += static_cast<std::size_t>(face.vertex_rows) * static_cast<std::size_t>(segments);
             for (int s = 0; s < segments; ++s) tasks.emplace_back(f, s);
         }
+        if (slots.size() < n * slot_size) slots.resize(n * slot_size);  // every slot in use is written
+        if (slot_census.size() < n) slot_census.resize(n);
         if (tasks.empty()) return;
         in_flight = true;
         pool.submit(static_cast<int>(tasks.size()), [this](int, int t) {
@@ -742,10 +747,10 @@ struct CubeProjector::Impl {
                 const int j = face.first_vertex_row + vr;
                 std::fill(sum.begin(), sum.end(), 0.0);
                 for (int s = 0; s < segments; ++s) {
-                    const std::size_t slot = static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(s);
-                    const double* part = face.slots.data() + slot * slot_size;
+                    const std::size_t slot = face.first_slot + static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(s);
+                    const double* part = slots.data() + slot * slot_size;
                     for (std::size_t k = 0; k < slot_size; ++k) sum[k] += part[k];
-                    detail::add_census(face.census, face.slot_census[slot]);
+                    detail::add_census(face.census, slot_census[slot]);
                 }
                 if (nmom > 0) contract(horizontal.data() + static_cast<std::size_t>(j) * per_line, sum.data(), face.local);
                 if (j > 0)
