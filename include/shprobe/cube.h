@@ -85,7 +85,7 @@ public:
 
     // Rows [band.first_row, band.first_row + band.rows) of face `face`, in face-local coordinates:
     // band.first_column == 0 and band.end_column == face_size. TexelPosition in the census is
-    // face-local; callers translate it.
+    // face-local; callers translate it. Projected before it returns (submit() and wait()).
     void add_face_rows(int face, const RowBand& band);
 
     // Rows of several faces at once (each face's rows in order), projected on the workers and the
