@@ -2,13 +2,20 @@
 
 #include <shprobe/error.h>
 
-#include "texel_sums.h"
+#include "parallel.h"
+#include "row_pool.h"
 #include "testing.h"
+#include "texel_sums.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
+#include <cfloat>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
+#include <span>
+#include <utility>
 
 namespace shprobe {
 
@@ -83,41 +90,326 @@ double cube_texel_solid_angle(int size, CubeGrid grid, int a, int b) {
     return corner_solid_angle(u1, v1) - corner_solid_angle(u0, v1) - corner_solid_angle(u1, v0) + corner_solid_angle(u0, v0);
 }
 
+// --- the projector ---
+//
+// A face is cut into fixed column segments of vertices (the partition depends on the face size
+// alone). One task projects the rows of one face that a submission brings, over one segment: it
+// converts its texels to planar doubles, forms the mixed differences w of its vertices, adds
+// w·(α, sin kα, cos kα) to the moments of its own vertical lines (each line's sum in row order,
+// whoever runs the task), and leaves per vertex row its share of the horizontal moments and of the
+// l = 0 sum, each summed over four lanes in a fixed order. The caller then adds the segments' shares
+// of each vertex row in segment order, contracts them with the row's horizontal line, and adds the
+// result to the face's compensated sums in row order; the vertical lines are contracted in line order
+// when the face is complete. No value depends on the thread that computed it, on the band heights,
+// or on the instruction set: the same bits for any of them.
+
+namespace {
+
+constexpr int lanes = 4;
+
+// Four vertices as one GCC vector: element-wise IEEE arithmetic (the build has no fused multiply-add),
+// whichever instructions carry it, so the AVX2 kernel and the portable one give the same bits.
+typedef double v4d __attribute__((vector_size(lanes * sizeof(double))));
+typedef double v4d_unaligned __attribute__((vector_size(lanes * sizeof(double)), aligned(alignof(double))));
+
+// Macros, not functions: a vector argument or result of a function built for the portable target
+// would have another ABI than in the AVX2 kernel.
+#define SHPROBE_LOAD4(p) (*reinterpret_cast<const v4d_unaligned*>(p))
+#define SHPROBE_STORE4(p, v) (*reinterpret_cast<v4d_unaligned*>(p) = (v))
+#define SHPROBE_LANE_SUM(v) (((v)[0] + (v)[1]) + ((v)[2] + (v)[3]))
+
+// Lane-wise square root, correctly rounded: SSE2's (part of every x86-64) on each half, which does
+// not go through errno as std::sqrt does.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+typedef double v2d __attribute__((vector_size(2 * sizeof(double))));
+#define SHPROBE_SQRT4(x, out)                                                                   \
+    do {                                                                                        \
+        const v2d lo_ = __builtin_ia32_sqrtpd(v2d{(x)[0], (x)[1]}), hi_ = __builtin_ia32_sqrtpd(v2d{(x)[2], (x)[3]}); \
+        (out) = v4d{lo_[0], lo_[1], hi_[0], hi_[1]};                                            \
+    } while (false)
+#else
+#define SHPROBE_SQRT4(x, out) ((out) = v4d{std::sqrt((x)[0]), std::sqrt((x)[1]), std::sqrt((x)[2]), std::sqrt((x)[3])})
+#endif
+
+typedef long long v4l __attribute__((vector_size(lanes * sizeof(long long))));
+
+// One vertex row over one segment: vertices a … a + 4·vectors − 1 (those past the face have w = 0).
+// The geometry comes either from arrays indexed i − a (forward), or from the quadrant tables read
+// backwards (mirrored: element −k of the array is vertex a + k, texel a + k for ω), times a sign.
+struct VertexRow {
+    int vectors = 0;
+    int last_lanes = lanes;                         // vertices of the last vector that are the segment's
+    int order = 0;
+    int nmom = 0;                                   // moments per channel (0 at order 0)
+    const double* cur[3];                           // texel row j: index p holds texel a − 1 + p
+    const double* prev[3];                          // texel row j − 1, likewise
+    const double* alpha = nullptr;                  // α, β and 1/√(1 + u² + v²) of the vertices
+    const double* beta = nullptr;
+    const double* inv_r = nullptr;
+    const double* omega = nullptr;                  // texel row j − 1's solid angles (null: no such row)
+    double alpha_sign = 1, beta_sign = 1;
+    const double* u = nullptr;                      // grid line u_i and √(1 + u_i²), index i − a
+    const double* nu = nullptr;
+    double v = 0, nv = 0;                           // line j: v, √(1 + v²)
+    std::size_t stride = 0;                         // of the vertical moments
+    double* moments = nullptr;                      // [(c·nmom + m)·stride + i − a]
+    double* out = nullptr;                          // 3·nmom horizontal moments, then 3 l = 0 sums
+};
+
+// KC > 0: the order, fixed at compile time (the moments stay in registers); 0: row.order. M: the
+// geometry is read mirrored.
+template <int KC, bool M>
+__attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row) {
+    const int order = KC > 0 ? KC : row.order;
+    const int nm = KC > 0 ? 2 * KC - 1 : row.nmom;
+    constexpr int cap = KC > 0 ? 2 * KC - 1 : 2 * max_order - 1;
+    v4d h[3][cap], ga[cap], gb[cap];
+    for (int c = 0; c < 3; ++c)
+        for (int m = 0; m < nm; ++m) h[c][m] = v4d{};
+    v4d l0[3] = {};
+    // Locals: the compiler cannot know that the stores to the moments leave `row` alone.
+    const double* const cur[3] = {row.cur[0], row.cur[1], row.cur[2]};
+    const double* const prev[3] = {row.prev[0], row.prev[1], row.prev[2]};
+    const double* const alpha = row.alpha;
+    const double* const beta = row.beta;
+    const double* const inv_r = row.inv_r;
+    const double* const omega = row.omega;
+    const double alpha_sign = row.alpha_sign, beta_sign = row.beta_sign;
+    const double* const lu = row.u;
+    const double* const lnu = row.nu;
+    double* const moments = row.moments;
+    const std::size_t stride = row.stride;
+    const double v = row.v, nv = row.nv;
+    const int vectors = row.vectors;
+    const v4l last_mask = v4l{0, 1, 2, 3} < row.last_lanes;  // w = 0 on the lanes past the segment
+    // Four consecutive vertices (texels) from o on (a macro: see SHPROBE_LOAD4).
+#define SHPROBE_GEOMETRY(p, o) (M ? __builtin_shuffle(SHPROBE_LOAD4((p) - (o) - (lanes - 1)), v4l{3, 2, 1, 0}) : SHPROBE_LOAD4((p) + (o)))
+    for (int q = 0; q < vectors; ++q) {
+        const int o = q * lanes;
+        v4d w[3], above[3];
+        for (int c = 0; c < 3; ++c) {
+            above[c] = SHPROBE_LOAD4(prev[c] + o + 1);
+            w[c] = (SHPROBE_LOAD4(cur[c] + o + 1) - above[c]) - (SHPROBE_LOAD4(cur[c] + o) - SHPROBE_LOAD4(prev[c] + o));
+        }
+        if (q == vectors - 1)
+            for (int c = 0; c < 3; ++c) w[c] = reinterpret_cast<v4d>(reinterpret_cast<v4l>(w[c]) & last_mask);
+        if (nm > 0) {
+            ga[0] = SHPROBE_GEOMETRY(alpha, o) * alpha_sign;
+            gb[0] = SHPROBE_GEOMETRY(beta, o) * beta_sign;
+            if (order > 1) {
+                const v4d u = SHPROBE_LOAD4(lu + o), ir = SHPROBE_GEOMETRY(inv_r, o);
+                const v4d ca = SHPROBE_LOAD4(lnu + o) * ir, sa = v * ir, cb = nv * ir, sb = u * ir;
+                // [α, sin kα (k < order), cos kα] by the angle-addition recurrence; β likewise.
+                v4d ck = ca, sk = sa, dk = cb, ek = sb;
+                for (int k = 1; k < order; ++k) {
+                    ga[k] = sk;
+                    ga[order - 1 + k] = ck;
+                    gb[k] = ek;
+                    gb[order - 1 + k] = dk;
+                    const v4d nc = ck * ca - sk * sa;
+                    sk = sk * ca + ck * sa;
+                    ck = nc;
+                    const v4d nd = dk * cb - ek * sb;
+                    ek = ek * cb + dk * sb;
+                    dk = nd;
+                }
+            }
+            for (int c = 0; c < 3; ++c)
+                for (int m = 0; m < nm; ++m) {
+                    double* p = moments + (static_cast<std::size_t>(c) * nm + m) * stride + o;
+                    SHPROBE_STORE4(p, SHPROBE_LOAD4(p) + w[c] * ga[m]);
+                    h[c][m] += w[c] * gb[m];
+                }
+        }
+        if (omega) {  // l = 0: texel row j − 1, between vertex rows j − 1 and j
+            const v4d om = SHPROBE_GEOMETRY(omega, o);
+            for (int c = 0; c < 3; ++c) l0[c] += om * above[c];
+        }
+    }
+    for (int c = 0; c < 3; ++c)
+        for (int m = 0; m < nm; ++m) row.out[c * nm + m] = SHPROBE_LANE_SUM(h[c][m]);
+    for (int c = 0; c < 3; ++c) row.out[3 * nm + c] = SHPROBE_LANE_SUM(l0[c]);
+}
+
+typedef float v4f __attribute__((vector_size(lanes * sizeof(float))));
+typedef float v4f_unaligned __attribute__((vector_size(lanes * sizeof(float)), aligned(alignof(float))));
+
+// Texels [0, n) of a row (1 or 3 channels of float) into three planes of doubles (a grey value into
+// all three). Returns false when a value is negative or not finite: the caller then looks at the
+// texels one by one.
+__attribute__((always_inline)) inline bool deinterleave_body(const float* src, int n, int channels, double* r, double* g, double* b) {
+    v4d zero = {};  // Σ v·0: stays 0 unless a value is infinite or NaN
+    v4l negative = {};
+    int i = 0;
+    if (channels == 3) {
+        for (; i + lanes <= n; i += lanes) {
+            // x = r0 g0 b0 r1 | y = g1 b1 r2 g2 | z = b2 r3 g3 b3
+            const v4d x = __builtin_convertvector(static_cast<v4f>(*reinterpret_cast<const v4f_unaligned*>(src + 3 * i)), v4d);
+            const v4d y = __builtin_convertvector(static_cast<v4f>(*reinterpret_cast<const v4f_unaligned*>(src + 3 * i + 4)), v4d);
+            const v4d z = __builtin_convertvector(static_cast<v4f>(*reinterpret_cast<const v4f_unaligned*>(src + 3 * i + 8)), v4d);
+            const v4d vr = __builtin_shuffle(__builtin_shuffle(x, y, v4l{0, 3, 6, 6}), z, v4l{0, 1, 2, 5});
+            const v4d vg = __builtin_shuffle(__builtin_shuffle(x, y, v4l{1, 4, 7, 7}), z, v4l{0, 1, 2, 6});
+            const v4d vb = __builtin_shuffle(__builtin_shuffle(x, y, v4l{2, 5, 5, 5}), z, v4l{0, 1, 4, 7});
+            SHPROBE_STORE4(r + i, vr);
+            SHPROBE_STORE4(g + i, vg);
+            SHPROBE_STORE4(b + i, vb);
+            zero += (vr * 0.0 + vg * 0.0) + vb * 0.0;
+            negative |= (vr < 0.0) | (vg < 0.0) | (vb < 0.0);
+        }
+    } else {
+        for (; i + lanes <= n; i += lanes) {
+            const v4d v = __builtin_convertvector(static_cast<v4f>(*reinterpret_cast<const v4f_unaligned*>(src + i)), v4d);
+            SHPROBE_STORE4(r + i, v);
+            SHPROBE_STORE4(g + i, v);
+            SHPROBE_STORE4(b + i, v);
+            zero += v * 0.0;
+            negative |= v < 0.0;
+        }
+    }
+    bool plain = true;
+    for (int k = 0; k < lanes; ++k) plain = plain && zero[k] == 0.0 && negative[k] == 0;
+    for (; i < n; ++i)
+        for (int c = 0; c < channels; ++c) {
+            const float v = src[static_cast<std::size_t>(i) * static_cast<std::size_t>(channels) + static_cast<std::size_t>(c)];
+            plain = plain && std::fabs(v) <= FLT_MAX && !(v < 0.0f);
+            if (channels == 1)
+                r[i] = g[i] = b[i] = v;
+            else
+                (c == 0 ? r : c == 1 ? g : b)[i] = v;
+        }
+    return plain;
+}
+
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+template <int KC, bool M>
+__attribute__((target("avx2"))) void vertex_row_avx2(const VertexRow& row) {
+    vertex_row_body<KC, M>(row);
+}
+__attribute__((target("avx2"))) bool deinterleave_avx2(const float* src, int n, int channels, double* r, double* g, double* b) {
+    return deinterleave_body(src, n, channels, r, g, b);
+}
+std::atomic<bool> cube_avx2{__builtin_cpu_supports("avx2") != 0};
+#else
+std::atomic<bool> cube_avx2{false};
+#endif
+template <int KC, bool M>
+void vertex_row_portable(const VertexRow& row) {
+    vertex_row_body<KC, M>(row);
+}
+bool deinterleave_portable(const float* src, int n, int channels, double* r, double* g, double* b) {
+    return deinterleave_body(src, n, channels, r, g, b);
+}
+
+bool deinterleave(const float* src, int n, int channels, double* r, double* g, double* b) {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    if (cube_avx2.load(std::memory_order_relaxed)) return deinterleave_avx2(src, n, channels, r, g, b);
+#endif
+    return deinterleave_portable(src, n, channels, r, g, b);
+}
+
+// The kernels of each instruction set: [0] the one for any order, [k] the one for order k.
+using VertexRowKernel = void (*)(const VertexRow&);
+constexpr int fixed_orders = 8;
+template <bool M, std::size_t... K>
+constexpr std::array<VertexRowKernel, fixed_orders + 1> portable_kernels(std::index_sequence<K...>) {
+    return {&vertex_row_portable<static_cast<int>(K), M>...};
+}
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+template <bool M, std::size_t... K>
+constexpr std::array<VertexRowKernel, fixed_orders + 1> avx2_kernels(std::index_sequence<K...>) {
+    return {&vertex_row_avx2<static_cast<int>(K), M>...};
+}
+#endif
+
+void vertex_row_kernel(const VertexRow& row, bool mirrored) {
+    using Orders = std::make_index_sequence<fixed_orders + 1>;
+    static constexpr std::array<VertexRowKernel, fixed_orders + 1> portable[2] = {portable_kernels<false>(Orders{}), portable_kernels<true>(Orders{})};
+    const std::size_t k = static_cast<std::size_t>(row.order <= fixed_orders ? row.order : 0), m = mirrored ? 1 : 0;
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    static constexpr std::array<VertexRowKernel, fixed_orders + 1> avx2[2] = {avx2_kernels<false>(Orders{}), avx2_kernels<true>(Orders{})};
+    if (cube_avx2.load(std::memory_order_relaxed)) return avx2[m][k](row);
+#endif
+    portable[m][k](row);
+}
+
+std::size_t round_up(std::size_t n, std::size_t to) { return (n + to - 1) / to * to; }
+
+}  // namespace
+
+bool detail::set_portable_cube_kernel(bool portable) {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    cube_avx2 = !portable && __builtin_cpu_supports("avx2");
+#else
+    (void)portable;
+#endif
+    return cube_avx2;
+}
+
 struct CubeProjector::Impl {
     int size, order;
     CubeGrid grid;
     NonFiniteOptions nonfinite;
-    std::vector<double> lines;  // grid-line coordinates, shared by u and v
-    int ncoef;
+    int ncoef, nmom;
+    int half;                   // ⌊F/2⌋: line F − i is −(line i), so vertices i ≤ half cover every |u|
+    int texel_half;             // ⌈F/2⌉: texel F − 1 − t mirrors texel t, so t < texel_half covers all
+    std::vector<double> lines;  // grid-line coordinates, shared by u and v, padded with 0 past F
+    std::vector<double> nus;    // √(1 + u_i²), padded with 1
     // Fourier coefficients of ∂Y_lm/∂ν along each grid line, packed per line: for l ≥ 1 and every m,
-    // [a0, A1, B1, …, A_{l−1}, B_{l−1}]; offset(l, m) locates them.
+    // [a0, A1/1, B1/1, …, A_{l−1}/(l−1), B_{l−1}/(l−1)] (divided by k: the antiderivative's factors);
+    // offset(l, m) locates them.
     std::vector<std::size_t> offset;
     std::vector<double> dft_trig;
     std::size_t per_line = 0;
     std::vector<double> vertical, horizontal;  // (size + 1) · per_line each
-    int nmom;                                  // moments per channel: α, cos kα (k < order), sin kα
     std::array<SHRotation, 6> rotations;
-    std::array<Mat3, 6> frames;
 
-    struct Face {
-        int rows_done = 0;
-        bool finished = false;
-        std::vector<double> previous;        // texel row j−1 (size · 3)
-        std::vector<double> moments;         // per vertical line: 3 · nmom
-        std::vector<double> previous_corner; // corner solid-angle function on vertex row j
-        std::vector<detail::CompensatedSum> local;   // ncoef · 3, face-local frame
-        TexelCensus census;
+    // The geometry of the vertices with i, j ≤ half (u, v ≤ 0), from which the grid's mirror
+    // symmetries give every vertex of every face: α(i, j) = atan2(u_j, √(1 + u_i²)) is odd in u_j,
+    // β(i, j) = α(j, i) is odd in u_i, 1/√(1 + u_i² + u_j²) is even in both; and the solid angles ω of
+    // the texels t, r < texel_half, even in both (column half too: for even F the mirror image of
+    // texel half, so that the segments left of the middle read every texel forward). Each table has
+    // `pad` zeros at both ends, which the lanes past a segment's end find (their w is 0).
+    static constexpr std::size_t pad = lanes;
+    bool use_tables = false;
+    std::vector<double> alpha_q, beta_q, inv_r_q;  // [pad + jq (half + 1) + iq]
+    std::vector<double> omega_q;                   // [pad + rq (half + 1) + tq]
+
+    int segments = 0;
+    std::size_t slot_size = 0;  // doubles a vertex row leaves per segment: 3 nmom + 3
+    struct Segment {
+        int a = 0, b = 0, width = 0;                  // vertices [a, b); width: b − a rounded up to 4 lanes
+        std::vector<double> prev, cur;                // 3 planes of width + 4 texels a − 1 …
+        std::vector<double> moments;                  // 3 nmom planes of width
+        std::vector<double> alpha, beta, inv_r, omega;  // width + 4 vertices (texels) a …, when copied
     };
+    struct Face {
+        int rows_received = 0;  // texel rows submitted
+        bool finished = false;
+        std::vector<Segment> segs;
+        std::vector<detail::CompensatedSum> local;  // ncoef · 3, face-local frame
+        TexelCensus census;
+        // The submission in flight: its bands, its vertex rows (the closing row F too when the
+        // face completes), and where in the slots its tasks leave their shares of each vertex row.
+        std::vector<RowBand> bands;
+        int first_vertex_row = 0, vertex_rows = 0;
+        bool completes = false;
+        std::size_t first_slot = 0;
+    };
+    // What each task of the submission in flight left per vertex row and segment, face after face
+    // (kept from one submission to the next: a face file's bands are all of one size).
+    std::vector<double> slots;
+    std::vector<TexelCensus> slot_census;
     std::array<Face, 6> faces;
-    std::vector<double> current, row_moments, corner, cosa, sina, alpha, cosb, sinb, beta, trig;
-    std::vector<float> cleaned;
+    std::vector<std::pair<int, int>> tasks;  // (face, segment)
+    bool in_flight = false;
+    detail::RowPool pool;  // last: destroyed (drained) first
 
-    Impl(int f, int k, const std::array<Mat3, 6>& fr, CubeGrid g, NonFiniteOptions nf)
-        : size(f), order(k), grid(g), nonfinite(nf), lines(cube_grid_lines(f, g)), ncoef(coefficient_count(k)),
-          nmom(2 * std::max(k, 1) - 1),
+    Impl(int f, int k, const std::array<Mat3, 6>& fr, CubeGrid g, NonFiniteOptions nf, int workers)
+        : size(f), order(k), grid(g), nonfinite(nf), ncoef(coefficient_count(k)), nmom(k > 0 ? 2 * k - 1 : 0), half(f / 2), texel_half((f + 1) / 2),
+          lines(cube_grid_lines(f, g)),
           rotations{SHRotation(k, fr[0]), SHRotation(k, fr[1]), SHRotation(k, fr[2]), SHRotation(k, fr[3]), SHRotation(k, fr[4]),
                     SHRotation(k, fr[5])},
-          frames(fr) {
+          pool(std::max(0, workers)) {
         const int samples = 2 * std::max(k, 1);
         for (int t = 0; t < samples; ++t) {  // cos, sin of 2π t/M: the DFT's only angles
             const auto [c, sn] = cos_sin_pi_ratio(2LL * t, samples);
@@ -138,24 +430,48 @@ struct CubeProjector::Impl {
             line_coefficients({a / n, 0, 1 / n}, {0, 1, 0}, {1 / n, 0, -a / n}, vertical.data() + static_cast<std::size_t>(i) * per_line);
             line_coefficients({0, a / n, 1 / n}, {1, 0, 0}, {0, 1 / n, -a / n}, horizontal.data() + static_cast<std::size_t>(i) * per_line);
         }
-        for (Face& face : faces) {
-            face.previous.assign(static_cast<std::size_t>(size) * 3, 0.0);
-            face.moments.assign(static_cast<std::size_t>(size + 1) * 3 * static_cast<std::size_t>(nmom), 0.0);
-            face.local.assign(static_cast<std::size_t>(ncoef) * 3, {});
-        }
+
+        // Segments of about an eighth of a face (at least 32 vertices): four on each side of the middle,
+        // vertices 0 … half and half + 1 … F, so that each reads the quadrant tables in one direction.
         const std::size_t nv = static_cast<std::size_t>(size) + 1;
-        current.assign(static_cast<std::size_t>(size) * 3, 0.0);
-        row_moments.assign(3 * static_cast<std::size_t>(nmom), 0.0);
-        for (auto* v : {&corner, &cosa, &sina, &alpha, &cosb, &sinb, &beta}) v->assign(nv, 0.0);
-        trig.assign(2 * static_cast<std::size_t>(std::max(order, 1)), 0.0);
-        use_tables = nv <= geometry_table_limit.load() / (3 * sizeof(double)) / nv;  // 24 nv² bytes, no overflow
+        std::vector<std::pair<int, int>> bounds;
+        for (const auto& [first, end] : {std::pair{0, half + 1}, std::pair{half + 1, size + 1}}) {
+            const int width = static_cast<int>(std::max<std::size_t>(32, round_up((static_cast<std::size_t>(end - first) + 3) / 4, lanes)));
+            for (int a = first; a < end; a += width) bounds.emplace_back(a, std::min(end, a + width));
+        }
+        segments = static_cast<int>(bounds.size());
+        slot_size = 3 * static_cast<std::size_t>(nmom) + 3;
+        const std::size_t padded = nv + 2 * lanes;
+        lines.resize(padded, 0.0);
+        nus.assign(padded, 1.0);
+        for (std::size_t i = 0; i < nv; ++i) nus[i] = std::sqrt(1 + lines[i] * lines[i]);
+        for (Face& face : faces) {
+            face.local.assign(static_cast<std::size_t>(ncoef) * 3, {});
+            face.segs.resize(static_cast<std::size_t>(segments));
+            for (int s = 0; s < segments; ++s) {
+                Segment& seg = face.segs[static_cast<std::size_t>(s)];
+                seg.a = bounds[static_cast<std::size_t>(s)].first;
+                seg.b = bounds[static_cast<std::size_t>(s)].second;
+                seg.width = static_cast<int>(round_up(static_cast<std::size_t>(seg.b - seg.a), lanes));
+                const std::size_t w = static_cast<std::size_t>(seg.width);
+                seg.prev.assign(3 * (w + lanes), 0.0);
+                seg.cur.assign(3 * (w + lanes), 0.0);
+                seg.moments.assign(3 * static_cast<std::size_t>(nmom) * w, 0.0);
+                for (auto* v : {&seg.alpha, &seg.beta, &seg.inv_r, &seg.omega}) v->assign(w + lanes, 0.0);
+            }
+        }
+
+        const std::size_t q = static_cast<std::size_t>(half) + 1;  // ≥ texel_half
+        use_tables = q <= geometry_table_limit.load() / (4 * sizeof(double)) / q;  // at most 32 q² bytes, no overflow
+        if (use_tables) fill_tables(workers + 1);
     }
 
     // The great circle d(α) = cos α p + sin α q, with unit normal `normal` (toward growing u or v):
     // g(α) = ∂Y_lm/∂normal at d(α), a trigonometric polynomial of degree l − 1, from M = 2K samples.
     void line_coefficients(const Vec3& p, const Vec3& q, const Vec3& normal, double* out) const {
         const int samples = 2 * std::max(order, 1);
-        std::vector<double> g(static_cast<std::size_t>(ncoef));
+        std::vector<double> g(static_cast<std::size_t>(ncoef)), factor(static_cast<std::size_t>(std::max(order, 1)));
+        for (int k = 1; k < order; ++k) factor[static_cast<std::size_t>(k)] = 2.0 / (static_cast<double>(samples) * k);
         for (int s = 0; s < samples; ++s) {
             const auto [c, sn] = cos_sin_pi_ratio(2LL * s, samples);  // α_s = 2π s/M
             const Vec3 d{c * p.x + sn * q.x, c * p.y + sn * q.y, c * p.z + sn * q.z};
@@ -165,10 +481,11 @@ struct CubeProjector::Impl {
                     double* o = out + offset[static_cast<std::size_t>(sh_index(l, m))];
                     const double v = g[static_cast<std::size_t>(sh_index(l, m))];
                     o[0] += v / samples;
-                    for (int k = 1; k < l; ++k) {
-                        const std::size_t t = 2 * static_cast<std::size_t>((s * k) % samples);
-                        o[2 * k - 1] += 2.0 / samples * v * dft_trig[t];
-                        o[2 * k] += 2.0 / samples * v * dft_trig[t + 1];
+                    for (int k = 1, sk = s; k < l; ++k, sk = sk + s >= samples ? sk + s - samples : sk + s) {  // sk = s k mod M
+                        const std::size_t t = 2 * static_cast<std::size_t>(sk);
+                        const double f = factor[static_cast<std::size_t>(k)] * v;
+                        o[2 * k - 1] += f * dft_trig[t];
+                        o[2 * k] += f * dft_trig[t + 1];
                     }
                 }
         }
@@ -183,191 +500,300 @@ struct CubeProjector::Impl {
                 for (int c = 0; c < 3; ++c) {
                     const double* mu = moments + static_cast<std::size_t>(c) * nmom;
                     double s = a[0] * mu[0];
-                    for (int k = 1; k < l; ++k) s += (a[2 * k - 1] * mu[k] - a[2 * k] * mu[order - 1 + k]) / k;
+                    for (int k = 1; k < l; ++k) s += a[2 * k - 1] * mu[k] - a[2 * k] * mu[order - 1 + k];
                     local[static_cast<std::size_t>(sh_index(l, m)) * 3 + static_cast<std::size_t>(c)].add(scale * s);
                 }
             }
         }
     }
 
-    // Adds w · (angle, cos kangle, sin kangle) to the moments of one line.
-    void accumulate(double* mom, const double w[3], double c1, double s1, double angle) {
-        // trig = [cos k, sin k] for k = 1 … order − 1 by the angle-addition recurrence.
-        double ck = c1, sk = s1;
-        for (int k = 1; k < order; ++k) {
-            trig[static_cast<std::size_t>(2 * k - 2)] = ck;
-            trig[static_cast<std::size_t>(2 * k - 1)] = sk;
-            const double nc = ck * c1 - sk * s1;
-            sk = sk * c1 + ck * s1;
-            ck = nc;
-        }
-        for (int c = 0; c < 3; ++c) {
-            if (w[c] == 0) continue;
-            double* m = mom + static_cast<std::size_t>(c) * nmom;
-            m[0] += w[c] * angle;
-            for (int k = 1; k < order; ++k) {
-                m[k] += w[c] * trig[static_cast<std::size_t>(2 * k - 1)];
-                m[order - 1 + k] += w[c] * trig[static_cast<std::size_t>(2 * k - 2)];
+    // The geometry of vertex (iq, jq), iq, jq ≤ half, and of texel (tq, rq), tq, rq < texel_half: the
+    // one definition that the tables and the table-less path share, so that both give the same bits.
+    double quadrant_alpha(int iq, int jq) const {
+        return std::atan2(lines[static_cast<std::size_t>(jq)], nus[static_cast<std::size_t>(iq)]);
+    }
+    double quadrant_inv_r(int iq, int jq) const {
+        const double u = lines[static_cast<std::size_t>(iq)], v = lines[static_cast<std::size_t>(jq)];
+        return 1.0 / std::sqrt(1 + (u * u + v * v));  // symmetric in u and v, bit for bit
+    }
+    double quadrant_corner(int iq, int jq) const {
+        const double u = lines[static_cast<std::size_t>(iq)], v = lines[static_cast<std::size_t>(jq)];
+        return std::atan(u * v / std::sqrt(1 + (u * u + v * v)));
+    }
+    // ω of texel (tq, rq) from the corner function, `corner(iq, jq)` on the quadrant.
+    template <typename Corner>
+    double quadrant_omega(int tq, int rq, Corner&& corner) const {
+        auto at = [&](int i, int j) {  // odd in u and in v
+            const bool mi = i > half, mj = j > half;
+            const double c = corner(mi ? size - i : i, mj ? size - j : j);
+            return mi != mj ? -c : c;
+        };
+        return ((at(tq + 1, rq + 1) - at(tq, rq + 1)) - at(tq + 1, rq)) + at(tq, rq);
+    }
+
+    // The tables, their rows on `threads` threads: (half + 1)² atan2 for α (β is α transposed) and
+    // half of that for the corner function (kept only while ω is formed).
+    void fill_tables(int threads) {
+        const std::size_t q = static_cast<std::size_t>(half) + 1, tn = static_cast<std::size_t>(texel_half);
+        alpha_q.assign(2 * pad + q * q, 0.0);
+        beta_q.assign(2 * pad + q * q, 0.0);
+        inv_r_q.assign(2 * pad + q * q, 0.0);
+        omega_q.assign(2 * pad + tn * q, 0.0);
+        std::vector<double> corner_q(q * q);
+        double* const at = alpha_q.data() + pad;
+        double* const bt = beta_q.data() + pad;
+        double* const rt = inv_r_q.data() + pad;
+        double* const ot = omega_q.data() + pad;
+        detail::parallel_for(half + 1, threads, [&](int jq) {
+            const std::size_t j = static_cast<std::size_t>(jq);
+            for (int iq = 0; iq <= half; ++iq) at[j * q + static_cast<std::size_t>(iq)] = quadrant_alpha(iq, jq);
+            for (int iq = 0; iq <= jq; ++iq) {  // pairs (iq ≤ jq) are this row's alone
+                const std::size_t i = static_cast<std::size_t>(iq);
+                corner_q[j * q + i] = corner_q[i * q + j] = quadrant_corner(iq, jq);
+                rt[j * q + i] = rt[i * q + j] = quadrant_inv_r(iq, jq);
             }
+        });
+        detail::parallel_for(half + 1, threads, [&](int jq) {
+            const std::size_t j = static_cast<std::size_t>(jq);
+            for (std::size_t i = 0; i < q; ++i) bt[j * q + i] = at[i * q + j];
+            if (jq >= texel_half) return;
+            double* const o = ot + j * q;
+            for (int tq = 0; tq < texel_half; ++tq)
+                o[tq] = quadrant_omega(tq, jq, [&](int iq, int kq) { return corner_q[static_cast<std::size_t>(kq) * q + static_cast<std::size_t>(iq)]; });
+            if (texel_half == half) o[half] = o[half - 1];  // texel F − 1 − half
+        });
+    }
+
+    // Without the tables: the geometry of vertex row j (and ω of texel row j − 1) of the segment, signs
+    // applied, into its arrays, from the same quadrant values as the tables hold.
+    void copy_geometry(Segment& s, int j) const {
+        const bool mj = j > half;
+        const int jq = mj ? size - j : j, r = j - 1, rq = r < texel_half ? r : size - 1 - r;
+        for (int idx = 0; idx < s.width; ++idx) {
+            const int i = s.a + idx;
+            const std::size_t x = static_cast<std::size_t>(idx);
+            if (i >= s.b) {
+                s.alpha[x] = s.beta[x] = s.inv_r[x] = s.omega[x] = 0.0;
+                continue;
+            }
+            const bool mi = i > half;
+            const int iq = mi ? size - i : i;
+            const int tq = i < texel_half ? i : size - 1 - i;
+            s.alpha[x] = (mj ? -1.0 : 1.0) * quadrant_alpha(iq, jq);
+            s.beta[x] = (mi ? -1.0 : 1.0) * quadrant_alpha(jq, iq);
+            s.inv_r[x] = quadrant_inv_r(iq, jq);
+            s.omega[x] = j > 0 && i < size ? quadrant_omega(tq, rq, [this](int a, int b) { return quadrant_corner(a, b); }) : 0.0;
         }
     }
 
-    // Vertex row j lies between texel rows j−1 (`above`) and j (`below`); either may be absent (zeros).
-    void vertex_row(Face& face, int j, const double* above, const double* below) {
-        // The geometry of vertex row j is the same on every face: faces side by side in a cross
-        // arrive row by row, so the last row computed is usually the one needed.
-        if (geometry_row != j) compute_geometry(j);
-        vertex_row_values(face, j, above, below);
-    }
-
-    int geometry_row = -1;
-    void compute_geometry(int j) {
-        if (use_tables && !alpha_table) fill_tables();
-        geometry_row = j;  // last: a throw above leaves nothing half computed
-        const std::size_t nv1 = static_cast<std::size_t>(size) + 1, jj = static_cast<std::size_t>(j);
-        const double v = lines[jj];
-        for (int i = 0; i <= size; ++i) {
-            const double u = lines[static_cast<std::size_t>(i)];
-            const double r = std::sqrt(1 + u * u + v * v);
-            const double nu = std::sqrt(1 + u * u), nv = std::sqrt(1 + v * v);
-            const std::size_t ii = static_cast<std::size_t>(i);
-            cosa[ii] = nu / r;
-            sina[ii] = v / r;
-            cosb[ii] = nv / r;
-            sinb[ii] = u / r;
-            if (use_tables) {
-                alpha[ii] = alpha_table[jj * nv1 + ii];
-                beta[ii] = beta_table[jj * nv1 + ii];
-                corner[ii] = corner_table[jj * nv1 + ii];
-            } else {
-                alpha[ii] = std::atan2(v, nu);
-                beta[ii] = std::atan2(u, nv);
-                corner[ii] = std::atan(u * v / r);
-            }
+    // Texel row j of the segment's texels a − 1 … b − 1 into s.cur (0 outside the face), with the
+    // non-finite policy; the census counts the segment's own texels a … b − 1.
+    TexelCensus convert(Segment& s, const float* texels, int channels, int j) const {
+        TexelCensus census;
+        const std::size_t pw = static_cast<std::size_t>(s.width) + lanes;
+        double* plane[3] = {s.cur.data(), s.cur.data() + pw, s.cur.data() + 2 * pw};
+        const int lo = std::max(s.a - 1, 0), hi = std::min(s.b, size);
+        const std::size_t p0 = static_cast<std::size_t>(lo - (s.a - 1));
+        if (!texels) {
+            for (int c = 0; c < 3; ++c) std::fill(plane[c] + p0, plane[c] + p0 + static_cast<std::size_t>(hi - lo), 0.0);
+            return census;
         }
-    }
-
-    // The arc angles and corner function of every vertex, for all six faces at once: the same
-    // expressions as compute_geometry's, evaluated once instead of once per face and vertex row (which
-    // makes them a large share of a cube's projection when the faces are read one after another).
-    // Row j of each table holds vertex row j: alpha_table[j (F+1) + i] = atan2(u_j, √(1 + u_i²)), and
-    // beta(i, j) = atan2(u_i, √(1 + u_j²)) is alpha's (i, j), copied to row-major order so that a row
-    // is read in sequence; corner_table holds the corner function at (u_i, u_j). 24 (F+1)² bytes.
-    bool use_tables = false;
-    std::unique_ptr<double[]> alpha_table, beta_table, corner_table;
-    void fill_tables() {
-        const std::size_t nv1 = static_cast<std::size_t>(size) + 1;
-        // Filled in locals and kept only when complete (an allocation that throws leaves none).
-        std::unique_ptr<double[]> alpha_t(new double[nv1 * nv1]), beta_t(new double[nv1 * nv1]), corner_t(new double[nv1 * nv1]);
-        double* const at = alpha_t.get();
-        double* const bt = beta_t.get();
-        double* const ct = corner_t.get();
-        for (std::size_t j = 0; j < nv1; ++j) {
-            const double v = lines[j];
-            for (std::size_t i = 0; i < nv1; ++i) {
-                const double u = lines[i];
-                const double r = std::sqrt(1 + u * u + v * v);
-                const double nu = std::sqrt(1 + u * u);
-                at[j * nv1 + i] = std::atan2(v, nu);
-                ct[j * nv1 + i] = std::atan(u * v / r);
-            }
-        }
-        constexpr std::size_t tile = 32;  // transposed in tiles: both sides stay in cache
-        for (std::size_t j0 = 0; j0 < nv1; j0 += tile)
-            for (std::size_t i0 = 0; i0 < nv1; i0 += tile)
-                for (std::size_t j = j0; j < std::min(j0 + tile, nv1); ++j)
-                    for (std::size_t i = i0; i < std::min(i0 + tile, nv1); ++i) bt[j * nv1 + i] = at[i * nv1 + j];
-        alpha_table = std::move(alpha_t);
-        beta_table = std::move(beta_t);
-        corner_table = std::move(corner_t);
-    }
-
-    void vertex_row_values(Face& face, int j, const double* above, const double* below) {
-        std::fill(row_moments.begin(), row_moments.end(), 0.0);
-        for (int i = 0; i <= size; ++i) {
-            double w[3];
-            bool any = false;
-            for (int c = 0; c < 3; ++c) {
-                auto at = [&](const double* row, int col) {
-                    return row && col >= 0 && col < size ? row[static_cast<std::size_t>(col) * 3 + static_cast<std::size_t>(c)] : 0.0;
-                };
-                w[c] = at(above, i - 1) - at(above, i) - at(below, i - 1) + at(below, i);
-                any = any || w[c] != 0;
-            }
-            if (!any) continue;
-            const std::size_t ii = static_cast<std::size_t>(i);
-            accumulate(face.moments.data() + ii * 3 * static_cast<std::size_t>(nmom), w, cosa[ii], sina[ii], alpha[ii]);
-            accumulate(row_moments.data(), w, cosb[ii], sinb[ii], beta[ii]);
-        }
-        contract(horizontal.data() + static_cast<std::size_t>(j) * per_line, row_moments.data(), face.local);
-        // l = 0: texel row j−1 lies between vertex rows j−1 and j.
-        if (above && !face.previous_corner.empty()) {
-            const double y00 = 0.5 / std::sqrt(std::numbers::pi);
-            for (int i = 0; i < size; ++i) {
-                const std::size_t ii = static_cast<std::size_t>(i);
-                const double omega = corner[ii + 1] - corner[ii] - face.previous_corner[ii + 1] + face.previous_corner[ii];
-                for (int c = 0; c < 3; ++c) face.local[static_cast<std::size_t>(c)].add(y00 * omega * above[ii * 3 + static_cast<std::size_t>(c)]);
-            }
-        }
-        face.previous_corner = corner;
-    }
-
-    void add_row(int f, const float* texels, int channels, int j) {
-        Face& face = faces[static_cast<std::size_t>(f)];
-        face.census.texels += static_cast<std::uint64_t>(size);
-        for (int i = 0; i < size; ++i)
-            for (int c = 0; c < 3; ++c) {
-                const int src = channels == 3 ? c : 0;
-                float v = texels[static_cast<std::size_t>(i) * channels + static_cast<std::size_t>(src)];
-                if (c == 0 || channels == 3) {
-                    if (!std::isfinite(v)) {
-                        if (!face.census.first_nonfinite) face.census.first_nonfinite = TexelPosition{i, j, src};
-                        ++face.census.nonfinite;
-                        v = detail::nonfinite_replacement(v, nonfinite);
-                    } else if (v < 0) {
-                        ++face.census.negative;
+        census.texels = static_cast<std::uint64_t>(std::max(0, hi - s.a));
+        const float* src = texels + static_cast<std::size_t>(lo) * static_cast<std::size_t>(channels);
+        if (deinterleave(src, hi - lo, channels, plane[0] + p0, plane[1] + p0, plane[2] + p0)) return census;
+        // Texel by texel: the census of the own texels, and the policy's value for every non-finite one.
+        // (A negative texel of the segment's left neighbour also comes here, and is not counted.)
+        src = texels + static_cast<std::size_t>(lo) * static_cast<std::size_t>(channels);
+        for (int i = lo; i < hi; ++i, src += channels) {
+            const std::size_t p = static_cast<std::size_t>(i - (s.a - 1));
+            const bool own = i >= s.a;
+            for (int c = 0; c < channels; ++c) {
+                const float v = src[c];
+                if (!std::isfinite(v)) {
+                    if (own) {
+                        if (!census.first_nonfinite) census.first_nonfinite = TexelPosition{i, j, c};
+                        ++census.nonfinite;
                     }
-                } else if (!std::isfinite(v)) {
-                    v = detail::nonfinite_replacement(v, nonfinite);
+                    const double x = detail::nonfinite_replacement(v, nonfinite);
+                    if (channels == 3)
+                        plane[c][p] = x;
+                    else
+                        plane[0][p] = plane[1][p] = plane[2][p] = x;
+                } else if (v < 0 && own) {
+                    ++census.negative;
                 }
-                current[static_cast<std::size_t>(i) * 3 + static_cast<std::size_t>(c)] = v;
             }
-        vertex_row(face, j, j == 0 ? nullptr : face.previous.data(), current.data());
-        std::swap(face.previous, current);
-        ++face.rows_done;
-        if (face.rows_done == size) {
-            vertex_row(face, size, face.previous.data(), nullptr);
-            for (int i = 0; i <= size; ++i)
-                contract(vertical.data() + static_cast<std::size_t>(i) * per_line,
-                         face.moments.data() + static_cast<std::size_t>(i) * 3 * static_cast<std::size_t>(nmom), face.local);
-            face.finished = true;
+        }
+        return census;
+    }
+
+    // Points `r` at the geometry of vertex row j over the segment; true when it is to be read mirrored.
+    // With the tables, a segment left of the middle reads them in place forward, one right of it backward.
+    bool geometry_of_row(Segment& s, int j, VertexRow& r) const {
+        if (!use_tables) {
+            copy_geometry(s, j);
+            r.alpha = s.alpha.data();
+            r.beta = s.beta.data();
+            r.inv_r = s.inv_r.data();
+            r.omega = j > 0 ? s.omega.data() : nullptr;
+            return false;
+        }
+        const bool mirrored = s.a > half, mj = j > half;
+        const int jq = mj ? size - j : j, rq = j - 1 < texel_half ? j - 1 : size - j;
+        const std::size_t q = static_cast<std::size_t>(half) + 1;
+        const std::size_t row = pad + static_cast<std::size_t>(jq) * q, orow = pad + static_cast<std::size_t>(std::max(rq, 0)) * q;
+        const std::size_t i0 = static_cast<std::size_t>(mirrored ? size - s.a : s.a), t0 = static_cast<std::size_t>(mirrored ? size - 1 - s.a : s.a);
+        r.alpha = alpha_q.data() + row + i0;
+        r.beta = beta_q.data() + row + i0;
+        r.inv_r = inv_r_q.data() + row + i0;
+        r.omega = j > 0 ? omega_q.data() + orow + t0 : nullptr;
+        r.alpha_sign = mj ? -1.0 : 1.0;
+        r.beta_sign = mirrored ? -1.0 : 1.0;
+        return mirrored;
+    }
+
+    // The task of (face f, segment s) in the submission in flight.
+    void run_task(int f, int si) {
+        Face& face = faces[static_cast<std::size_t>(f)];
+        Segment& s = face.segs[static_cast<std::size_t>(si)];
+        const std::size_t pw = static_cast<std::size_t>(s.width) + lanes;
+        int vr = 0;
+        auto vertex_row = [&](const float* texels, int channels, int j) {
+            const std::size_t slot = face.first_slot + static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(si);
+            slot_census[slot] = convert(s, texels, channels, j);
+            VertexRow r;
+            r.vectors = s.width / lanes;
+            r.last_lanes = s.b - s.a - (s.width - lanes);
+            r.order = order;
+            r.nmom = nmom;
+            for (int c = 0; c < 3; ++c) {
+                r.cur[c] = s.cur.data() + static_cast<std::size_t>(c) * pw;
+                r.prev[c] = s.prev.data() + static_cast<std::size_t>(c) * pw;
+            }
+            const bool mirrored = geometry_of_row(s, j, r);
+            r.u = lines.data() + s.a;
+            r.nu = nus.data() + s.a;
+            r.v = lines[static_cast<std::size_t>(j)];
+            r.nv = nus[static_cast<std::size_t>(j)];
+            r.stride = static_cast<std::size_t>(s.width);
+            r.moments = s.moments.data();
+            r.out = slots.data() + slot * slot_size;
+            vertex_row_kernel(r, mirrored);
+            std::swap(s.prev, s.cur);
+            ++vr;
+        };
+        // The segment's texels of the next row are fetched while this row is summed: a task reads
+        // short pieces of many rows, which the hardware prefetcher alone does not run ahead on.
+        const std::size_t first_byte = static_cast<std::size_t>(std::max(s.a - 1, 0)) * sizeof(float);
+        const std::size_t end_byte = static_cast<std::size_t>(std::min(s.b, size)) * sizeof(float);
+        for (const RowBand& b : face.bands)
+            for (int y = 0; y < b.rows; ++y) {
+                const float* texels = b.data + static_cast<std::size_t>(y) * b.row_stride;
+                if (y + 1 < b.rows) {
+                    const char* next = reinterpret_cast<const char*>(texels + b.row_stride);
+                    for (std::size_t at = first_byte * static_cast<std::size_t>(b.channels); at < end_byte * static_cast<std::size_t>(b.channels); at += 64)
+                        __builtin_prefetch(next + at);
+                }
+                vertex_row(texels, b.channels, b.first_row + y);
+            }
+        if (face.completes) vertex_row(nullptr, 3, size);
+    }
+
+    void submit(std::span<const CubeProjector::FaceRows> list) {
+        wait();
+        for (const CubeProjector::FaceRows& fr : list) {
+            const RowBand& band = fr.rows;
+            if (fr.face < 0 || fr.face >= 6 || band.first_column != 0 || band.end_column != size || (band.channels != 1 && band.channels != 3))
+                throw Error(ExitCode::internal, "CubeProjector: band does not cover a face row");
+            Face& face = faces[static_cast<std::size_t>(fr.face)];
+            if (band.rows <= 0) continue;
+            if (band.first_row != face.rows_received || band.rows > size - band.first_row)
+                throw Error(ExitCode::internal, "CubeProjector: face rows out of order");
+            if (face.bands.empty()) face.first_vertex_row = face.rows_received;
+            face.bands.push_back(band);
+            face.rows_received += band.rows;
+        }
+        tasks.clear();
+        std::size_t n = 0;
+        for (int f = 0; f < 6; ++f) {
+            Face& face = faces[static_cast<std::size_t>(f)];
+            if (face.bands.empty()) continue;
+            face.completes = face.rows_received == size;
+            face.vertex_rows = face.rows_received - face.first_vertex_row + (face.completes ? 1 : 0);
+            face.first_slot = n;
+            n += static_cast<std::size_t>(face.vertex_rows) * static_cast<std::size_t>(segments);
+            for (int s = 0; s < segments; ++s) tasks.emplace_back(f, s);
+        }
+        if (slots.size() < n * slot_size) slots.resize(n * slot_size);  // every slot in use is written
+        if (slot_census.size() < n) slot_census.resize(n);
+        if (tasks.empty()) return;
+        in_flight = true;
+        pool.submit(static_cast<int>(tasks.size()), [this](int, int t) {
+            run_task(tasks[static_cast<std::size_t>(t)].first, tasks[static_cast<std::size_t>(t)].second);
+        });
+    }
+
+    // Waits for the submission in flight and adds its rows to the faces' sums, in row order.
+    void wait() {
+        if (!in_flight) return;
+        in_flight = false;
+        pool.wait();
+        const double y00 = 0.5 / std::sqrt(std::numbers::pi);
+        std::vector<double> sum(slot_size), mu(3 * static_cast<std::size_t>(nmom));
+        const std::size_t nm = static_cast<std::size_t>(nmom);
+        for (Face& face : faces) {
+            if (face.bands.empty()) continue;
+            for (int vr = 0; vr < face.vertex_rows; ++vr) {
+                const int j = face.first_vertex_row + vr;
+                std::fill(sum.begin(), sum.end(), 0.0);
+                for (int s = 0; s < segments; ++s) {
+                    const std::size_t slot = face.first_slot + static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(s);
+                    const double* part = slots.data() + slot * slot_size;
+                    for (std::size_t k = 0; k < slot_size; ++k) sum[k] += part[k];
+                    detail::add_census(face.census, slot_census[slot]);
+                }
+                if (nmom > 0) contract(horizontal.data() + static_cast<std::size_t>(j) * per_line, sum.data(), face.local);
+                if (j > 0)
+                    for (std::size_t c = 0; c < 3; ++c) face.local[c].add(y00 * sum[3 * nm + c]);
+            }
+            if (face.completes) {
+                std::size_t si = 0;
+                for (int i = 0; i <= size && nmom > 0; ++i) {
+                    if (i >= face.segs[si].b) ++si;
+                    const Segment& s = face.segs[si];
+                    for (std::size_t m = 0; m < 3 * nm; ++m) mu[m] = s.moments[m * static_cast<std::size_t>(s.width) + static_cast<std::size_t>(i - s.a)];
+                    contract(vertical.data() + static_cast<std::size_t>(i) * per_line, mu.data(), face.local);
+                }
+                face.finished = true;
+            }
+            face.bands.clear();
         }
     }
 };
 
 std::size_t detail::set_cube_geometry_table_limit(std::size_t bytes) { return geometry_table_limit.exchange(bytes); }
 
-CubeProjector::CubeProjector(int face_size, int order, const std::array<Mat3, 6>& frames, CubeGrid grid, NonFiniteOptions nonfinite) {
+CubeProjector::CubeProjector(int face_size, int order, const std::array<Mat3, 6>& frames, CubeGrid grid, NonFiniteOptions nonfinite,
+                             int workers) {
     if (face_size < 1 || order < 0) throw Error(ExitCode::internal, "CubeProjector: bad size or order");
-    impl_ = std::make_unique<Impl>(face_size, order, frames, grid, nonfinite);
+    impl_ = std::make_unique<Impl>(face_size, order, frames, grid, nonfinite, workers);
 }
 CubeProjector::~CubeProjector() = default;
 
+void CubeProjector::submit(std::span<const FaceRows> bands) { impl_->submit(bands); }
+void CubeProjector::wait() { impl_->wait(); }
+
 void CubeProjector::add_face_rows(int face, const RowBand& band) {
-    Impl& s = *impl_;
-    if (face < 0 || face >= 6 || band.first_column != 0 || band.end_column != s.size || (band.channels != 1 && band.channels != 3))
-        throw Error(ExitCode::internal, "CubeProjector: band does not cover a face row");
-    for (int r = 0; r < band.rows; ++r) {
-        const int j = band.first_row + r;
-        if (j != s.faces[static_cast<std::size_t>(face)].rows_done) throw Error(ExitCode::internal, "CubeProjector: face rows out of order");
-        s.add_row(face, band.data + static_cast<std::size_t>(r) * band.row_stride, band.channels, j);
-    }
+    const FaceRows one{face, band};
+    impl_->submit(std::span(&one, 1));
+    impl_->wait();
 }
 
 const TexelCensus& CubeProjector::face_census(int face) const { return impl_->faces[static_cast<std::size_t>(face)].census; }
 
 Projection CubeProjector::result() {
     Impl& s = *impl_;
+    s.wait();
     Projection p;
     p.coefficients = SHCoefficients(s.order);
     // Faces are rotated into the canonical frame and added in face order, with compensation.
