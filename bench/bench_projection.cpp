@@ -21,6 +21,7 @@
 // --benchmark_repetitions it takes the medians.
 #include <shprobe/bake.h>
 #include <shprobe/cube.h>
+#include <shprobe/disc.h>
 #include <shprobe/projection.h>
 
 #include <benchmark/benchmark.h>
@@ -158,6 +159,33 @@ void CubeProjector(benchmark::State& state) {
     state.counters["Mtexel/s"] = benchmark::Counter(6.0 * f * f * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
 }
 BENCHMARK(CubeProjector)->ArgsProduct({{256, 1024}, {2, 8}, {0, 1}})->Unit(benchmark::kMillisecond);
+
+// DiscProjector/M/S/N/T: an S×S disc image (M = 0 angular probe, 1 mirror ball; random float RGB in
+// memory), order N, on T threads (the caller + T − 1 workers), fed in bands of the bake's height for
+// an S-wide float RGB map. Mtexel/s counts the S² texels of the image; T = 1 and T = 2 run next to
+// each other.
+void DiscProjector(benchmark::State& state) {
+    const auto mapping = state.range(0) ? shprobe::DiscMapping::mirrorball : shprobe::DiscMapping::angular;
+    const int s = static_cast<int>(state.range(1)), order = static_cast<int>(state.range(2));
+    const int threads = static_cast<int>(state.range(3)), rows = bake_band_rows(s);
+    const std::vector<float> px = random_map(s, std::min(s, rows));
+    for (auto _ : state) {
+        shprobe::DiscProjector p(s, order, mapping, threads - 1);
+        for (int y = 0; y < s; y += rows) {
+            shprobe::RowBand b = band_of(px, s, 0, std::min(rows, s - y));  // every band the same memory, as a just-decoded band
+            b.first_row = y;
+            p.submit(b);
+        }
+        benchmark::DoNotOptimize(p.result());
+    }
+    state.counters["Mtexel/s"] = benchmark::Counter(static_cast<double>(s) * s * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
+}
+BENCHMARK(DiscProjector)
+    ->ArgNames({"mirror", "size", "order", "threads"})
+    ->ArgsProduct({{0, 1}, {1024, 4096}, {2, 8}, {1, 2}})
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime();
 
 // Collects the Projector runs (wall-clock seconds per iteration) while the console reporter prints.
 class TableReporter : public benchmark::ConsoleReporter {

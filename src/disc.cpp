@@ -3,9 +3,11 @@
 #include <shprobe/error.h>
 
 #include "band_projector.h"
+#include "testing.h"
 #include "texel_sums.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -14,13 +16,8 @@
 #include <vector>
 
 // The tensor and accumulation kernels are element-wise loops over a fixed number of lanes: every lane
-// does the same IEEE operations in the same order whatever the vector width, so the AVX2 clone and the
-// portable one give the same bits.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define SHPROBE_DISC_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define SHPROBE_DISC_CLONES
-#endif
+// does the same IEEE operations in the same order whatever the vector width, so the AVX2 build of them
+// and the portable one give the same bits (detail::set_portable_disc_kernel picks one).
 
 namespace shprobe {
 
@@ -323,9 +320,13 @@ typedef double v4d_unaligned __attribute__((vector_size(4 * sizeof(double)), ali
 static_assert(lanes == 4);
 #define splat(x) (v4d{} + (x))
 
-// Lane-wise square root of non-negative lanes. In the kernels (built without errno) this is one vector
-// square root, correctly rounded, so the bits are those of std::sqrt.
-#define sqrt4(x) (v4d{__builtin_sqrt((x)[0]), __builtin_sqrt((x)[1]), __builtin_sqrt((x)[2]), __builtin_sqrt((x)[3])})
+// Lane-wise square root of non-negative lanes (a statement: `to` = √x). In the kernels (built without
+// errno) each lane is one correctly rounded square root, so the bits are those of std::sqrt.
+#define sqrt4(to, x)                                                                                                   \
+    do {                                                                                                               \
+        const v4d x_ = (x);                                                                                            \
+        to = v4d{__builtin_sqrt(x_[0]), __builtin_sqrt(x_[1]), __builtin_sqrt(x_[2]), __builtin_sqrt(x_[3])};          \
+    } while (false)
 
 // How a tensor batch turns nodes into directions.
 enum class Regime {
@@ -337,12 +338,14 @@ enum class Regime {
 // Uc, Vc: cell-centre numerators (integers), G = D² − Uc² − Vc² (an exact integer), so that at a node
 //     D² (1 − r²) = G − 2 Uc x_a − x_a² − 2 Vc x_b − x_b²
 // without the cancellation of 1 − u² − v² near the rim.
-template <Regime regime>
+// Order: the order as a constant (the loops unroll and the accumulators stay in registers), or −1 for
+// tb.order. Either way every lane does the same operations in the same order, so the bits are the same.
+template <Regime regime, int Order>
 __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc_,
                                                              const double* G_, double* I) {
-    const int order = tb.order;
-    const int ncoef = tb.ncoef;
-    v4d_unaligned* acc = reinterpret_cast<v4d_unaligned*>(I);  // one vector of lanes per coefficient
+    const int order = Order >= 0 ? Order : tb.order;
+    const int ncoef = Order >= 0 ? (Order + 1) * (Order + 1) : tb.ncoef;
+    v4d acc[Order >= 0 ? (Order + 1) * (Order + 1) : (max_order + 1) * (max_order + 1)];  // one vector of lanes per coefficient
     for (int c = 0; c < ncoef; ++c) acc[c] = splat(0.0);
     const double* xu = tb.nodes[static_cast<std::size_t>(nu)].data();
     const double* wu = tb.weights[static_cast<std::size_t>(nu)].data();
@@ -357,45 +360,79 @@ __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, 
     const v4d G{G_[0], G_[1], G_[2], G_[3]};
     const v4d Dv = splat(D);
 
+    // The directions of one node row (one v node, every u node) first, the polynomials of all its nodes
+    // advanced together: independent chains instead of one chain's latency. Each lane's operations and
+    // their order are those of one node alone.
+    v4d X_[max_nodes], Y_[max_nodes], Z_[max_nodes], W_[max_nodes];
+    v4d u[max_nodes], uu[max_nodes], P[max_nodes];  // per u node: u, u², D²(1 − u²) − (the v part)
+    for (int a = 0; a < nu; ++a) {
+        u[a] = (Uc + xu[a]) / Dv;
+        uu[a] = u[a] * u[a];
+        P[a] = (G - 2 * Uc * xu[a]) - xu[a] * xu[a];
+    }
     for (int b = 0; b < nv; ++b) {
         const double v = (Vc + xv[b]) / D;
         const double v2 = v * v;
         const double vterm = 2 * Vc * xv[b] + xv[b] * xv[b];
-        for (int a = 0; a < nu; ++a) {
-            const double wab = wu[a] * wv[b] * area;
-            const v4d u = (Uc + xu[a]) / Dv;
-            const v4d om = ((G - 2 * Uc * xu[a]) - xu[a] * xu[a] - vterm) * area;  // 1 − r²
-            v4d X, Y, Z, W;
-            if constexpr (regime == Regime::angular_centre) {
-                const v4d r2 = u * u + v2;
-                v4d c = splat(half_angle.c[cos_terms - 1]), s = splat(half_angle.s[sin_terms - 1]);
-                for (int i = cos_terms - 2; i >= 0; --i) c = c * r2 + half_angle.c[i];
-                for (int i = sin_terms - 2; i >= 0; --i) s = s * r2 + half_angle.s[i];
-                const v4d sr = 2 * c * s;  // sin(πr)/r
-                X = sr * u;
-                Y = sr * v;
-                Z = c * c - r2 * (s * s);  // cos(πr) = cos²(πr/2) − sin²(πr/2)
-                W = wab * (pi * sr);
-            } else if constexpr (regime == Regime::angular_rim) {
-                const v4d r2 = u * u + v2;
-                const v4d r = sqrt4(r2);
-                const v4d x = 2 * om / (1 + r);  // 2s
-                const v4d x2 = x * x;
-                v4d c = splat(half_angle.c[cos_terms - 1]), s = splat(half_angle.s[sin_terms - 1]);
-                for (int i = cos_terms - 2; i >= 0; --i) c = c * x2 + half_angle.c[i];
-                for (int i = sin_terms - 2; i >= 0; --i) s = s * x2 + half_angle.s[i];
-                const v4d sr = s * x / r;  // sin(πs)/r = sin(πr)/r
-                X = sr * u;
-                Y = sr * v;
-                Z = -c;  // cos(πr) = −cos(πs)
-                W = wab * (pi * sr);
-            } else {
-                const v4d w = sqrt4(om);
-                X = 2 * u * w;
-                Y = 2 * v * w;
-                Z = 2 * om - 1;
-                W = splat(wab * 4.0);
+        if constexpr (regime == Regime::angular_centre) {
+            v4d r2[max_nodes], c[max_nodes], s[max_nodes];
+            for (int a = 0; a < nu; ++a) {
+                r2[a] = uu[a] + v2;
+                c[a] = splat(half_angle.c[cos_terms - 1]);
+                s[a] = splat(half_angle.s[sin_terms - 1]);
             }
+            static_assert(cos_terms == sin_terms);
+            for (int i = cos_terms - 2; i >= 0; --i)
+                for (int a = 0; a < nu; ++a) {
+                    c[a] = c[a] * r2[a] + half_angle.c[i];
+                    s[a] = s[a] * r2[a] + half_angle.s[i];
+                }
+            for (int a = 0; a < nu; ++a) {
+                const double wab = wu[a] * wv[b] * area;
+                const v4d sr = 2 * c[a] * s[a];  // sin(πr)/r
+                X_[a] = sr * u[a];
+                Y_[a] = sr * v;
+                Z_[a] = c[a] * c[a] - r2[a] * (s[a] * s[a]);  // cos(πr) = cos²(πr/2) − sin²(πr/2)
+                W_[a] = wab * (pi * sr);
+            }
+        } else if constexpr (regime == Regime::angular_rim) {
+            v4d r[max_nodes], x[max_nodes], x2[max_nodes], c[max_nodes], s[max_nodes];
+            for (int a = 0; a < nu; ++a) {
+                const v4d om = (P[a] - vterm) * area;  // 1 − r²
+                const v4d r2 = uu[a] + v2;
+                sqrt4(r[a], r2);
+                x[a] = 2 * om / (1 + r[a]);  // 2s
+                x2[a] = x[a] * x[a];
+                c[a] = splat(half_angle.c[cos_terms - 1]);
+                s[a] = splat(half_angle.s[sin_terms - 1]);
+            }
+            for (int i = cos_terms - 2; i >= 0; --i)
+                for (int a = 0; a < nu; ++a) {
+                    c[a] = c[a] * x2[a] + half_angle.c[i];
+                    s[a] = s[a] * x2[a] + half_angle.s[i];
+                }
+            for (int a = 0; a < nu; ++a) {
+                const double wab = wu[a] * wv[b] * area;
+                const v4d sr = s[a] * x[a] / r[a];  // sin(πs)/r = sin(πr)/r
+                X_[a] = sr * u[a];
+                Y_[a] = sr * v;
+                Z_[a] = -c[a];  // cos(πr) = −cos(πs)
+                W_[a] = wab * (pi * sr);
+            }
+        } else {
+            for (int a = 0; a < nu; ++a) {
+                const double wab = wu[a] * wv[b] * area;
+                const v4d om = (P[a] - vterm) * area;  // 1 − r²
+                v4d w;
+                sqrt4(w, om);
+                X_[a] = 2 * u[a] * w;
+                Y_[a] = 2 * v * w;
+                Z_[a] = 2 * om - 1;
+                W_[a] = splat(wab * 4.0);
+            }
+        }
+        for (int a = 0; a < nu; ++a) {
+            const v4d X = X_[a], Y = Y_[a], Z = Z_[a], W = W_[a];
             v4d re = splat(1.0), im = splat(0.0);
             for (int m = 0; m <= order; ++m) {
                 if (m > 0) {
@@ -423,27 +460,46 @@ __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, 
             }
         }
     }
+    for (int c = 0; c < ncoef; ++c) reinterpret_cast<v4d_unaligned*>(I)[c] = acc[c];
 }
 
-SHPROBE_DISC_CLONES __attribute__((optimize("no-math-errno")))
-void tensor_kernel_centre(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
-    tensor_kernel_impl<Regime::angular_centre>(tb, D, Vc, nu, nv, Uc, G, I);
+template <Regime regime>
+__attribute__((always_inline)) inline void tensor_kernel_orders(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc,
+                                                               const double* G, double* I) {
+    switch (tb.order) {
+        case 0: return tensor_kernel_impl<regime, 0>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 1: return tensor_kernel_impl<regime, 1>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 2: return tensor_kernel_impl<regime, 2>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 3: return tensor_kernel_impl<regime, 3>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 4: return tensor_kernel_impl<regime, 4>(tb, D, Vc, nu, nv, Uc, G, I);
+        default: return tensor_kernel_impl<regime, -1>(tb, D, Vc, nu, nv, Uc, G, I);
+    }
 }
-SHPROBE_DISC_CLONES __attribute__((optimize("no-math-errno")))
-void tensor_kernel_rim(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
-    tensor_kernel_impl<Regime::angular_rim>(tb, D, Vc, nu, nv, Uc, G, I);
-}
-SHPROBE_DISC_CLONES __attribute__((optimize("no-math-errno")))
-void tensor_kernel_mirror(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
-    tensor_kernel_impl<Regime::mirrorball>(tb, D, Vc, nu, nv, Uc, G, I);
-}
+
+// The tensor kernel for AVX2 and for any x86-64 (or other) CPU: the same source, the same bits.
+#define SHPROBE_TENSOR_KERNELS(suffix, attributes)                                                                           \
+    attributes void tensor_kernel_##suffix(const Tables& tb, Regime regime, double D, double Vc, int nu, int nv,          \
+                                           const double* Uc, const double* G, double* I) {                               \
+        switch (regime) {                                                                                                \
+            case Regime::angular_centre: return tensor_kernel_orders<Regime::angular_centre>(tb, D, Vc, nu, nv, Uc, G, I); \
+            case Regime::angular_rim: return tensor_kernel_orders<Regime::angular_rim>(tb, D, Vc, nu, nv, Uc, G, I);       \
+            case Regime::mirrorball: return tensor_kernel_orders<Regime::mirrorball>(tb, D, Vc, nu, nv, Uc, G, I);         \
+        }                                                                                                                \
+    }
+SHPROBE_TENSOR_KERNELS(portable, __attribute__((optimize("no-math-errno"))))
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+SHPROBE_TENSOR_KERNELS(avx2, __attribute__((target("avx2"), optimize("no-math-errno"))))
+std::atomic<bool> disc_avx2{__builtin_cpu_supports("avx2") != 0};
+#else
+std::atomic<bool> disc_avx2{false};
+#endif
+#undef SHPROBE_TENSOR_KERNELS
 
 void tensor_kernel(const Tables& tb, Regime regime, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
-    switch (regime) {
-        case Regime::angular_centre: return tensor_kernel_centre(tb, D, Vc, nu, nv, Uc, G, I);
-        case Regime::angular_rim: return tensor_kernel_rim(tb, D, Vc, nu, nv, Uc, G, I);
-        case Regime::mirrorball: return tensor_kernel_mirror(tb, D, Vc, nu, nv, Uc, G, I);
-    }
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    if (disc_avx2.load(std::memory_order_relaxed)) return tensor_kernel_avx2(tb, regime, D, Vc, nu, nv, Uc, G, I);
+#endif
+    tensor_kernel_portable(tb, regime, D, Vc, nu, nv, Uc, G, I);
 }
 
 #undef splat
@@ -812,8 +868,8 @@ private:
 // acc[(c·planes + p)·4 + k] = Σ T[c][i] · plane_p[i] over i = k (mod 4), n a multiple of 4: in blocks of 64
 // columns, each summed in increasing i and then added to the lane's total, so that a long row of
 // near-equal terms does not drift (a 4096-wide furnace row would otherwise lose ~1e-14).
-SHPROBE_DISC_CLONES
-void accumulate_row(const double* T, std::size_t stride, int ncoef, const double* const* planes, int nplanes, int n, double* acc) {
+__attribute__((always_inline)) inline void accumulate_row_impl(const double* T, std::size_t stride, int ncoef, const double* const* planes,
+                                                              int nplanes, int n, double* acc) {
     constexpr int block = 64;
     for (int c = 0; c < ncoef; ++c) {
         const double* f = T + static_cast<std::size_t>(c) * stride;
@@ -831,6 +887,23 @@ void accumulate_row(const double* T, std::size_t stride, int ncoef, const double
             for (int t = 0; t < 4; ++t) o[t] = a[t];
         }
     }
+}
+
+void accumulate_row_portable(const double* T, std::size_t stride, int ncoef, const double* const* planes, int nplanes, int n, double* acc) {
+    accumulate_row_impl(T, stride, ncoef, planes, nplanes, n, acc);
+}
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target("avx2"))) void accumulate_row_avx2(const double* T, std::size_t stride, int ncoef, const double* const* planes,
+                                                         int nplanes, int n, double* acc) {
+    accumulate_row_impl(T, stride, ncoef, planes, nplanes, n, acc);
+}
+#endif
+
+void accumulate_row(const double* T, std::size_t stride, int ncoef, const double* const* planes, int nplanes, int n, double* acc) {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    if (disc_avx2.load(std::memory_order_relaxed)) return accumulate_row_avx2(T, stride, ncoef, planes, nplanes, n, acc);
+#endif
+    accumulate_row_portable(T, stride, ncoef, planes, nplanes, n, acc);
 }
 
 class DiscRowKernel {
@@ -896,6 +969,15 @@ private:
 };
 
 }  // namespace
+
+bool detail::set_portable_disc_kernel(bool portable) {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    disc_avx2 = !portable && __builtin_cpu_supports("avx2");
+#else
+    (void)portable;
+#endif
+    return disc_avx2;
+}
 
 double disc_texel_solid_angle(DiscMapping mapping, int size, int i, int j) {
     if (i < 0 || j < 0 || i >= size || j >= size) throw Error(ExitCode::internal, "disc_texel_solid_angle: texel outside the image");

@@ -13,6 +13,10 @@ namespace shprobe::detail {
 // bit for bit). Returns whether the AVX2 kernel is in use afterwards.
 bool set_portable_kernel(bool portable);
 
+// Selects the portable disc kernels (texel integrals and row sums, disc.cpp) instead of the AVX2 ones
+// (the two must agree bit for bit). Returns whether the AVX2 kernels are in use afterwards.
+bool set_portable_disc_kernel(bool portable);
+
 // Selects the portable SHA-256 compression instead of the x86 SHA extensions (sha256.cpp; the two must
 // agree). Returns whether the SHA extensions are in use afterwards.
 bool set_portable_sha256(bool portable);

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <limits>
 #include <numbers>
@@ -16,6 +17,7 @@
 #include <vector>
 
 #include "support.h"
+#include "testing.h"  // src/: the portable disc kernels
 
 namespace shprobe {
 namespace {
@@ -475,6 +477,31 @@ TEST(DiscProjector, BitIdenticalForAnyWorkersAndBands) {
                 EXPECT_EQ(p.census.texels, reference.census.texels);
             }
     }
+}
+
+// The AVX2 kernels and the portable ones do the same operations in the same order: every order with a
+// kernel of its own (0 … 4) and two without, both mappings, RGB and grey, sizes under 8 (k×k cells a
+// texel), odd and even, and one with rows wider than the accumulation's 64-column blocks.
+TEST(DiscProjector, Avx2AndPortableKernelsAgreeBitForBit) {
+    for (DiscMapping mp : both_mappings)
+        for (int n : {3, 8, 37, 150})
+            for (int order : {0, 1, 2, 3, 4, 5, 8})
+                for (int channels : {1, 3}) {
+                    std::vector<float> px = random_image(n, 11 + static_cast<unsigned>(n));
+                    if (channels == 1) px.resize(static_cast<std::size_t>(n) * n);
+                    const auto run = [&] {
+                        DiscProjector p(n, order, mp, 0);
+                        p.project(band_of(px, n, 0, n, channels));
+                        return p.result().coefficients;
+                    };
+                    detail::set_portable_disc_kernel(true);
+                    const SHCoefficients portable = run();
+                    const bool avx2 = detail::set_portable_disc_kernel(false);
+                    const SHCoefficients fast = run();
+                    if (!avx2) GTEST_SKIP() << "no AVX2 on this machine";
+                    EXPECT_EQ(std::memcmp(portable.values.data(), fast.values.data(), fast.values.size() * sizeof(RGB)), 0)
+                        << to_string(mp) << " N=" << n << " order " << order << ", " << channels << " channels";
+                }
 }
 
 TEST(DiscProjector, CensusCountsOnlyTexelsInsideTheDisc) {
