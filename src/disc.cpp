@@ -320,13 +320,26 @@ typedef double v4d_unaligned __attribute__((vector_size(4 * sizeof(double)), ali
 static_assert(lanes == 4);
 #define splat(x) (v4d{} + (x))
 
-// Lane-wise square root of non-negative lanes (a statement: `to` = √x). In the kernels (built without
-// errno) each lane is one correctly rounded square root, so the bits are those of std::sqrt.
-#define sqrt4(to, x)                                                                                                   \
+// Lane-wise square root of non-negative lanes (a statement: `to` = √x), correctly rounded on either path,
+// so the bits are those of std::sqrt: one vsqrtpd on the AVX2 path (written out: GCC does not vectorise
+// the lanes' square roots), each lane's square root (built without errno) on the portable one.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define sqrt4(avx2, to, x)                                                                                             \
+    do {                                                                                                               \
+        const v4d x_ = (x);                                                                                            \
+        if constexpr (avx2) {                                                                                          \
+            asm("vsqrtpd %1, %0" : "=x"(to) : "x"(x_));                                                                \
+        } else {                                                                                                       \
+            to = v4d{__builtin_sqrt(x_[0]), __builtin_sqrt(x_[1]), __builtin_sqrt(x_[2]), __builtin_sqrt(x_[3])};      \
+        }                                                                                                              \
+    } while (false)
+#else
+#define sqrt4(avx2, to, x)                                                                                             \
     do {                                                                                                               \
         const v4d x_ = (x);                                                                                            \
         to = v4d{__builtin_sqrt(x_[0]), __builtin_sqrt(x_[1]), __builtin_sqrt(x_[2]), __builtin_sqrt(x_[3])};          \
     } while (false)
+#endif
 
 // How a tensor batch turns nodes into directions.
 enum class Regime {
@@ -340,7 +353,7 @@ enum class Regime {
 // without the cancellation of 1 − u² − v² near the rim.
 // Order: the order as a constant (the loops unroll and the accumulators stay in registers), or −1 for
 // tb.order. Either way every lane does the same operations in the same order, so the bits are the same.
-template <Regime regime, int Order>
+template <Regime regime, int Order, bool Avx2>
 __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc_,
                                                              const double* G_, double* I) {
     const int order = Order >= 0 ? Order : tb.order;
@@ -400,7 +413,7 @@ __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, 
             for (int a = 0; a < nu; ++a) {
                 const v4d om = (P[a] - vterm) * area;  // 1 − r²
                 const v4d r2 = uu[a] + v2;
-                sqrt4(r[a], r2);
+                sqrt4(Avx2, r[a], r2);
                 x[a] = 2 * om / (1 + r[a]);  // 2s
                 x2[a] = x[a] * x[a];
                 c[a] = splat(half_angle.c[cos_terms - 1]);
@@ -424,7 +437,7 @@ __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, 
                 const double wab = wu[a] * wv[b] * area;
                 const v4d om = (P[a] - vterm) * area;  // 1 − r²
                 v4d w;
-                sqrt4(w, om);
+                sqrt4(Avx2, w, om);
                 X_[a] = 2 * u[a] * w;
                 Y_[a] = 2 * v * w;
                 Z_[a] = 2 * om - 1;
@@ -463,32 +476,32 @@ __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, 
     for (int c = 0; c < ncoef; ++c) reinterpret_cast<v4d_unaligned*>(I)[c] = acc[c];
 }
 
-template <Regime regime>
+template <Regime regime, bool Avx2>
 __attribute__((always_inline)) inline void tensor_kernel_orders(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc,
                                                                const double* G, double* I) {
     switch (tb.order) {
-        case 0: return tensor_kernel_impl<regime, 0>(tb, D, Vc, nu, nv, Uc, G, I);
-        case 1: return tensor_kernel_impl<regime, 1>(tb, D, Vc, nu, nv, Uc, G, I);
-        case 2: return tensor_kernel_impl<regime, 2>(tb, D, Vc, nu, nv, Uc, G, I);
-        case 3: return tensor_kernel_impl<regime, 3>(tb, D, Vc, nu, nv, Uc, G, I);
-        case 4: return tensor_kernel_impl<regime, 4>(tb, D, Vc, nu, nv, Uc, G, I);
-        default: return tensor_kernel_impl<regime, -1>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 0: return tensor_kernel_impl<regime, 0, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 1: return tensor_kernel_impl<regime, 1, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 2: return tensor_kernel_impl<regime, 2, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 3: return tensor_kernel_impl<regime, 3, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 4: return tensor_kernel_impl<regime, 4, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        default: return tensor_kernel_impl<regime, -1, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
     }
 }
 
 // The tensor kernel for AVX2 and for any x86-64 (or other) CPU: the same source, the same bits.
-#define SHPROBE_TENSOR_KERNELS(suffix, attributes)                                                                           \
+#define SHPROBE_TENSOR_KERNELS(suffix, avx2, attributes)                                                                     \
     attributes void tensor_kernel_##suffix(const Tables& tb, Regime regime, double D, double Vc, int nu, int nv,          \
                                            const double* Uc, const double* G, double* I) {                               \
         switch (regime) {                                                                                                \
-            case Regime::angular_centre: return tensor_kernel_orders<Regime::angular_centre>(tb, D, Vc, nu, nv, Uc, G, I); \
-            case Regime::angular_rim: return tensor_kernel_orders<Regime::angular_rim>(tb, D, Vc, nu, nv, Uc, G, I);       \
-            case Regime::mirrorball: return tensor_kernel_orders<Regime::mirrorball>(tb, D, Vc, nu, nv, Uc, G, I);         \
+            case Regime::angular_centre: return tensor_kernel_orders<Regime::angular_centre, avx2>(tb, D, Vc, nu, nv, Uc, G, I); \
+            case Regime::angular_rim: return tensor_kernel_orders<Regime::angular_rim, avx2>(tb, D, Vc, nu, nv, Uc, G, I);       \
+            case Regime::mirrorball: return tensor_kernel_orders<Regime::mirrorball, avx2>(tb, D, Vc, nu, nv, Uc, G, I);         \
         }                                                                                                                \
     }
-SHPROBE_TENSOR_KERNELS(portable, __attribute__((optimize("no-math-errno"))))
+SHPROBE_TENSOR_KERNELS(portable, false, __attribute__((optimize("no-math-errno"))))
 #if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-SHPROBE_TENSOR_KERNELS(avx2, __attribute__((target("avx2"), optimize("no-math-errno"))))
+SHPROBE_TENSOR_KERNELS(avx2, true, __attribute__((target("avx2"), optimize("no-math-errno"))))
 std::atomic<bool> disc_avx2{__builtin_cpu_supports("avx2") != 0};
 #else
 std::atomic<bool> disc_avx2{false};
