@@ -351,6 +351,32 @@ enum class Regime {
 // Uc, Vc: cell-centre numerators (integers), G = D² − Uc² − Vc² (an exact integer), so that at a node
 //     D² (1 − r²) = G − 2 Uc x_a − x_a² − 2 Vc x_b − x_b²
 // without the cancellation of 1 − u² − v² near the rim.
+// c[a] = cos(πx/2), s[a] = sin(πx/2)/x by Horner in x2[a] = x², for a < n: four nodes at a time, their eight
+// chains in registers (each lane's operations are those of one Horner evaluation). x2 and the outputs
+// have room for n + 3 entries; the entries past n are filled and computed, and mean nothing.
+__attribute__((always_inline)) inline void half_angle_polynomials(v4d* x2, int n, v4d* c, v4d* s) {
+    static_assert(cos_terms == sin_terms);
+    for (int a = n; a < n + 3; ++a) x2[a] = splat(0.0);
+    for (int a0 = 0; a0 < n; a0 += 4) {
+        v4d c0 = splat(half_angle.c[cos_terms - 1]), c1 = c0, c2 = c0, c3 = c0;
+        v4d s0 = splat(half_angle.s[sin_terms - 1]), s1 = s0, s2 = s0, s3 = s0;
+        const v4d x0 = x2[a0], x1 = x2[a0 + 1], xx2 = x2[a0 + 2], x3 = x2[a0 + 3];
+        for (int i = cos_terms - 2; i >= 0; --i) {
+            const double ci = half_angle.c[i], si = half_angle.s[i];
+            c0 = c0 * x0 + ci;
+            c1 = c1 * x1 + ci;
+            c2 = c2 * xx2 + ci;
+            c3 = c3 * x3 + ci;
+            s0 = s0 * x0 + si;
+            s1 = s1 * x1 + si;
+            s2 = s2 * xx2 + si;
+            s3 = s3 * x3 + si;
+        }
+        c[a0] = c0, c[a0 + 1] = c1, c[a0 + 2] = c2, c[a0 + 3] = c3;
+        s[a0] = s0, s[a0 + 1] = s1, s[a0 + 2] = s2, s[a0 + 3] = s3;
+    }
+}
+
 // Order: the order as a constant (the loops unroll and the accumulators stay in registers), or −1 for
 // tb.order. Either way every lane does the same operations in the same order, so the bits are the same.
 template <Regime regime, int Order, bool Avx2>
@@ -388,18 +414,11 @@ __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, 
         const double v2 = v * v;
         const double vterm = 2 * Vc * xv[b] + xv[b] * xv[b];
         if constexpr (regime == Regime::angular_centre) {
-            v4d r2[max_nodes], c[max_nodes], s[max_nodes];
+            v4d r2[max_nodes + 3], c[max_nodes + 3], s[max_nodes + 3];
             for (int a = 0; a < nu; ++a) {
                 r2[a] = uu[a] + v2;
-                c[a] = splat(half_angle.c[cos_terms - 1]);
-                s[a] = splat(half_angle.s[sin_terms - 1]);
             }
-            static_assert(cos_terms == sin_terms);
-            for (int i = cos_terms - 2; i >= 0; --i)
-                for (int a = 0; a < nu; ++a) {
-                    c[a] = c[a] * r2[a] + half_angle.c[i];
-                    s[a] = s[a] * r2[a] + half_angle.s[i];
-                }
+            half_angle_polynomials(r2, nu, c, s);
             for (int a = 0; a < nu; ++a) {
                 const double wab = wu[a] * wv[b] * area;
                 const v4d sr = 2 * c[a] * s[a];  // sin(πr)/r
@@ -409,21 +428,15 @@ __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, 
                 W_[a] = wab * (pi * sr);
             }
         } else if constexpr (regime == Regime::angular_rim) {
-            v4d r[max_nodes], x[max_nodes], x2[max_nodes], c[max_nodes], s[max_nodes];
+            v4d r[max_nodes], x[max_nodes], x2[max_nodes + 3], c[max_nodes + 3], s[max_nodes + 3];
             for (int a = 0; a < nu; ++a) {
                 const v4d om = (P[a] - vterm) * area;  // 1 − r²
                 const v4d r2 = uu[a] + v2;
                 sqrt4(Avx2, r[a], r2);
                 x[a] = 2 * om / (1 + r[a]);  // 2s
                 x2[a] = x[a] * x[a];
-                c[a] = splat(half_angle.c[cos_terms - 1]);
-                s[a] = splat(half_angle.s[sin_terms - 1]);
             }
-            for (int i = cos_terms - 2; i >= 0; --i)
-                for (int a = 0; a < nu; ++a) {
-                    c[a] = c[a] * x2[a] + half_angle.c[i];
-                    s[a] = s[a] * x2[a] + half_angle.s[i];
-                }
+            half_angle_polynomials(x2, nu, c, s);
             for (int a = 0; a < nu; ++a) {
                 const double wab = wu[a] * wv[b] * area;
                 const v4d sr = s[a] * x[a] / r[a];  // sin(πs)/r = sin(πr)/r
