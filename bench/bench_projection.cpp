@@ -160,10 +160,12 @@ void CubeProjector(benchmark::State& state) {
 }
 BENCHMARK(CubeProjector)->ArgsProduct({{256, 1024}, {2, 8}, {0, 1}})->Unit(benchmark::kMillisecond);
 
-// DiscProjector/M/S/N/T: an S×S disc image (M = 0 angular probe, 1 mirror ball; random float RGB in
-// memory), order N, on T threads (the caller + T − 1 workers), fed in bands of the bake's height for
-// an S-wide float RGB map. Mtexel/s counts the S² texels of the image; T = 1 and T = 2 run next to
-// each other.
+// DiscProjector/mirror:M/size:S/order:N/threads:T: the DiscProjector on an S×S disc image (M = 0 the
+// angular probe, 1 the mirror ball; random float RGB), order N, on T threads (the caller + T − 1
+// workers), built inside the timed loop and fed bands of the bake's height for an S-wide float RGB map,
+// every band the same memory (in cache, as a just-decoded band). Mtexel/s counts the S² texels of the
+// image (the disc is π/4 of them); T = 1 and T = 2 run next to each other; the CPU column is every
+// thread's.
 void DiscProjector(benchmark::State& state) {
     const auto mapping = state.range(0) ? shprobe::DiscMapping::mirrorball : shprobe::DiscMapping::angular;
     const int s = static_cast<int>(state.range(1)), order = static_cast<int>(state.range(2));
@@ -180,9 +182,15 @@ void DiscProjector(benchmark::State& state) {
     }
     state.counters["Mtexel/s"] = benchmark::Counter(static_cast<double>(s) * s * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
 }
+void disc_cases(benchmark::internal::Benchmark* b) {
+    b->ArgNames({"mirror", "size", "order", "threads"});
+    for (int mirror : {0, 1})
+        for (int size : {1024, 4096})
+            for (int order : {2, 8})
+                for (int threads : {1, 2}) b->Args({mirror, size, order, threads});
+}
 BENCHMARK(DiscProjector)
-    ->ArgNames({"mirror", "size", "order", "threads"})
-    ->ArgsProduct({{0, 1}, {1024, 4096}, {2, 8}, {1, 2}})
+    ->Apply(disc_cases)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime()
     ->UseRealTime();

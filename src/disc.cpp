@@ -817,11 +817,11 @@ public:
                     T[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(i)] = sum;
                 }
         // The right half: Y_lm(−x, y, z) = ±Y_lm(x, y, z), and the mirror of texel i is texel N − 1 − i.
-        for (int i = std::max(lo, 0); i <= std::min(hi, half - 1); ++i)
-            for (int c = 0; c < nc; ++c) {
-                const std::size_t row = static_cast<std::size_t>(c) * stride;
-                T[row + static_cast<std::size_t>(N - 1 - i)] = g.tables.mirror[static_cast<std::size_t>(c)] * T[row + static_cast<std::size_t>(i)];
-            }
+        for (int c = 0; c < nc; ++c) {
+            double* row = T + static_cast<std::size_t>(c) * stride;
+            const double sign = g.tables.mirror[static_cast<std::size_t>(c)];
+            for (int i = std::max(lo, 0); i <= std::min(hi, half - 1); ++i) row[N - 1 - i] = sign * row[i];
+        }
     }
 
 private:
