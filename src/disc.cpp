@@ -377,8 +377,9 @@ __attribute__((always_inline)) inline void half_angle_polynomials(v4d* x2, int n
     }
 }
 
-// Order: the order as a constant (the loops unroll and the accumulators stay in registers), or −1 for
-// tb.order. Either way every lane does the same operations in the same order, so the bits are the same.
+// Order: the order as a constant (0 … 4 and 8, the highest order of a default bake's truncation
+// estimate: the loops unroll, and up to order 4 the accumulators stay in registers), or −1 for tb.order.
+// Either way every lane does the same operations in the same order, so the bits are the same.
 template <Regime regime, int Order, bool Avx2>
 __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc_,
                                                              const double* G_, double* I) {
@@ -498,6 +499,7 @@ __attribute__((always_inline)) inline void tensor_kernel_orders(const Tables& tb
         case 2: return tensor_kernel_impl<regime, 2, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
         case 3: return tensor_kernel_impl<regime, 3, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
         case 4: return tensor_kernel_impl<regime, 4, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 8: return tensor_kernel_impl<regime, 8, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
         default: return tensor_kernel_impl<regime, -1, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
     }
 }
