@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <numbers>
 #include <utility>
 #include <vector>
@@ -960,7 +961,16 @@ public:
         const int channels = band.channels;
         double* pl[3] = {planes_.data(), planes_.data() + stride_, planes_.data() + 2 * stride_};
         for (int p = 0; p < channels; ++p) std::fill(pl[p], pl[p] + padded, 0.0);
-        for (int x = x0; x < x1; ++x) {
+        // Most rows hold finite, non-negative values only: one pass that tells, then a plain copy.
+        bool plain = true;
+        const std::size_t values = static_cast<std::size_t>(x1 - x0) * static_cast<std::size_t>(channels);
+        const float* first = src + static_cast<std::size_t>(x0 - band.first_column) * static_cast<std::size_t>(channels);
+        for (std::size_t k = 0; k < values; ++k) plain &= first[k] >= 0.0f && first[k] <= std::numeric_limits<float>::max();
+        if (plain) {
+            for (int ch = 0; ch < channels; ++ch)
+                for (int x = x0; x < x1; ++x) pl[ch][x - begin] = first[static_cast<std::size_t>(x - x0) * static_cast<std::size_t>(channels) + static_cast<std::size_t>(ch)];
+        }
+        for (int x = plain ? x1 : x0; x < x1; ++x) {
             const float* t = src + static_cast<std::size_t>(x - band.first_column) * static_cast<std::size_t>(channels);
             for (int ch = 0; ch < channels; ++ch) {
                 float v = t[ch];
