@@ -465,18 +465,21 @@ std::vector<float> random_image(int n, unsigned seed) {
     return px;
 }
 
+// Order 2 has a kernel of its own (a constant order), order 6 the general one.
 TEST(DiscProjector, BitIdenticalForAnyWorkersAndBands) {
-    for (DiscMapping mp : both_mappings) {
-        const int n = 203;
-        const std::vector<float> px = random_image(n, 7);
-        const Projection reference = project_disc(px, n, 6, mp, 0, n);
-        for (int workers : {0, 1, 2, 5})
-            for (int band : {1, 3, 64, n}) {
-                const Projection p = project_disc(px, n, 6, mp, workers, band);
-                EXPECT_EQ(p.coefficients, reference.coefficients) << to_string(mp) << " workers " << workers << " band " << band;
-                EXPECT_EQ(p.census.texels, reference.census.texels);
-            }
-    }
+    for (DiscMapping mp : both_mappings)
+        for (int order : {2, 6}) {
+            const int n = 203;
+            const std::vector<float> px = random_image(n, 7);
+            const Projection reference = project_disc(px, n, order, mp, 0, n);
+            for (int workers : {0, 1, 2, 5})
+                for (int band : {1, 3, 64, n}) {
+                    const Projection p = project_disc(px, n, order, mp, workers, band);
+                    EXPECT_EQ(p.coefficients, reference.coefficients)
+                        << to_string(mp) << " order " << order << " workers " << workers << " band " << band;
+                    EXPECT_EQ(p.census.texels, reference.census.texels);
+                }
+        }
 }
 
 // The AVX2 kernels and the portable ones do the same operations in the same order: every order with a
