@@ -349,9 +349,6 @@ enum class Regime {
     mirrorball,
 };
 
-// Uc, Vc: cell-centre numerators (integers), G = D² − Uc² − Vc² (an exact integer), so that at a node
-//     D² (1 − r²) = G − 2 Uc x_a − x_a² − 2 Vc x_b − x_b²
-// without the cancellation of 1 − u² − v² near the rim.
 // c[a] = cos(πx/2), s[a] = sin(πx/2)/x by Horner in x2[a] = x², for a < n: four nodes at a time, their eight
 // chains in registers (each lane's operations are those of one Horner evaluation). x2 and the outputs
 // have room for n + 3 entries; the entries past n are filled and computed, and mean nothing.
@@ -378,9 +375,13 @@ __attribute__((always_inline)) inline void half_angle_polynomials(v4d* x2, int n
     }
 }
 
+// Uc, Vc: cell-centre numerators (integers), G = D² − Uc² − Vc² (an exact integer), so that at a node
+//     D² (1 − r²) = G − 2 Uc x_a − x_a² − 2 Vc x_b − x_b²
+// without the cancellation of 1 − u² − v² near the rim.
 // Order: the order as a constant (0 … 4 and 8, the highest order of a default bake's truncation
 // estimate: the loops unroll, and up to order 4 the accumulators stay in registers), or −1 for tb.order.
-// Either way every lane does the same operations in the same order, so the bits are the same.
+// Either way every lane does the same operations in the same order, so the bits are the same. Avx2: the
+// instantiation runs in the AVX2 kernel (its square roots are vsqrtpd).
 template <Regime regime, int Order, bool Avx2>
 __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc_,
                                                              const double* G_, double* I) {
@@ -417,9 +418,7 @@ __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, 
         const double vterm = 2 * Vc * xv[b] + xv[b] * xv[b];
         if constexpr (regime == Regime::angular_centre) {
             v4d r2[max_nodes + 3], c[max_nodes + 3], s[max_nodes + 3];
-            for (int a = 0; a < nu; ++a) {
-                r2[a] = uu[a] + v2;
-            }
+            for (int a = 0; a < nu; ++a) r2[a] = uu[a] + v2;
             half_angle_polynomials(r2, nu, c, s);
             for (int a = 0; a < nu; ++a) {
                 const double wab = wu[a] * wv[b] * area;
