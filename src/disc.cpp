@@ -223,6 +223,7 @@ struct Geometry {
     Tables tables;
     int smooth_n = 1;   // the smooth-model node count for a cell (angular; mirror-ball interior)
     int tensor_cap = 0; // mirror-ball cells needing more nodes than this per axis go to Green's theorem
+    std::vector<double> rim_root;  // mirror ball: √(D² − q²) for q = 0 … D, the rim's distance along a cell line
 };
 
 Geometry make_geometry(int size, int order, DiscMapping mapping) {
@@ -243,6 +244,10 @@ Geometry make_geometry(int size, int order, DiscMapping mapping) {
     g.smooth_n = order == 0 && mapping == DiscMapping::mirrorball ? 1 : smooth_nodes(2 * a * K);
     if (g.smooth_n > max_nodes) throw Error(ExitCode::internal, "disc: order too high for the cell size");
     g.tensor_cap = 12;
+    if (mapping == DiscMapping::mirrorball) {
+        g.rim_root.resize(static_cast<std::size_t>(g.D) + 1);
+        for (long long q = 0; q <= g.D; ++q) g.rim_root[static_cast<std::size_t>(q)] = std::sqrt(static_cast<double>(g.D * g.D - q * q));
+    }
     return g;
 }
 
@@ -274,8 +279,8 @@ CellPlan plan_cell(const Geometry& g, long long U, long long V) {
             p.kind = CellKind::green;  // a corner on the rim
             return p;
         }
-        const double bu = gap / (std::sqrt(static_cast<double>(D2 - fv * fv)) + static_cast<double>(fu));
-        const double bv = gap / (std::sqrt(static_cast<double>(D2 - fu * fu)) + static_cast<double>(fv));
+        const double bu = gap / (g.rim_root[static_cast<std::size_t>(fv)] + static_cast<double>(fu));
+        const double bv = gap / (g.rim_root[static_cast<std::size_t>(fu)] + static_cast<double>(fv));
         const int branch_u = branch_nodes(bu), branch_v = branch_nodes(bv);
         // Too close to the branch line for Gauss–Legendre: Green's theorem (such cells lie far from the
         // centre, where the rim-referenced form is valid).
