@@ -21,6 +21,7 @@
 // --benchmark_repetitions it takes the medians.
 #include <shprobe/bake.h>
 #include <shprobe/cube.h>
+#include <shprobe/disc.h>
 #include <shprobe/projection.h>
 
 #include <benchmark/benchmark.h>
@@ -173,6 +174,41 @@ void cube_then_threads(benchmark::internal::Benchmark* b) {
 }
 BENCHMARK(CubeProjector)
     ->Apply(cube_then_threads)
+    ->Unit(benchmark::kMillisecond)
+    ->MeasureProcessCPUTime()
+    ->UseRealTime();
+
+// DiscProjector/mirror:M/size:S/order:N/threads:T: the DiscProjector on an S×S disc image (M = 0 the
+// angular probe, 1 the mirror ball; random float RGB), order N, on T threads (the caller + T − 1
+// workers), built inside the timed loop and fed bands of the bake's height for an S-wide float RGB map,
+// every band the same memory (in cache, as a just-decoded band). Mtexel/s counts the S² texels of the
+// image (the disc is π/4 of them); T = 1 and T = 2 run next to each other; the CPU column is every
+// thread's.
+void DiscProjector(benchmark::State& state) {
+    const auto mapping = state.range(0) ? shprobe::DiscMapping::mirrorball : shprobe::DiscMapping::angular;
+    const int s = static_cast<int>(state.range(1)), order = static_cast<int>(state.range(2));
+    const int threads = static_cast<int>(state.range(3)), rows = bake_band_rows(s);
+    const std::vector<float> px = random_map(s, std::min(s, rows));
+    for (auto _ : state) {
+        shprobe::DiscProjector p(s, order, mapping, threads - 1);
+        for (int y = 0; y < s; y += rows) {
+            shprobe::RowBand b = band_of(px, s, 0, std::min(rows, s - y));  // every band the same memory, as a just-decoded band
+            b.first_row = y;
+            p.submit(b);
+        }
+        benchmark::DoNotOptimize(p.result());
+    }
+    state.counters["Mtexel/s"] = benchmark::Counter(static_cast<double>(s) * s * 1e-6, benchmark::Counter::kIsIterationInvariantRate);
+}
+void disc_cases(benchmark::internal::Benchmark* b) {
+    b->ArgNames({"mirror", "size", "order", "threads"});
+    for (int mirror : {0, 1})
+        for (int size : {1024, 4096})
+            for (int order : {2, 8})
+                for (int threads : {1, 2}) b->Args({mirror, size, order, threads});
+}
+BENCHMARK(DiscProjector)
+    ->Apply(disc_cases)
     ->Unit(benchmark::kMillisecond)
     ->MeasureProcessCPUTime()
     ->UseRealTime();

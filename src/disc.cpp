@@ -3,24 +3,22 @@
 #include <shprobe/error.h>
 
 #include "band_projector.h"
+#include "testing.h"
 #include "texel_sums.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <numbers>
 #include <utility>
 #include <vector>
 
 // The tensor and accumulation kernels are element-wise loops over a fixed number of lanes: every lane
-// does the same IEEE operations in the same order whatever the vector width, so the AVX2 clone and the
-// portable one give the same bits.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define SHPROBE_DISC_CLONES __attribute__((target_clones("avx2", "default")))
-#else
-#define SHPROBE_DISC_CLONES
-#endif
+// does the same IEEE operations in the same order whatever the vector width, so the AVX2 build of them
+// and the portable one give the same bits (detail::set_portable_disc_kernel picks one).
 
 namespace shprobe {
 
@@ -225,6 +223,7 @@ struct Geometry {
     Tables tables;
     int smooth_n = 1;   // the smooth-model node count for a cell (angular; mirror-ball interior)
     int tensor_cap = 0; // mirror-ball cells needing more nodes than this per axis go to Green's theorem
+    std::vector<double> rim_root;  // mirror ball: √(D² − q²) for q = 0 … D, the rim's distance along a cell line
 };
 
 Geometry make_geometry(int size, int order, DiscMapping mapping) {
@@ -245,6 +244,10 @@ Geometry make_geometry(int size, int order, DiscMapping mapping) {
     g.smooth_n = order == 0 && mapping == DiscMapping::mirrorball ? 1 : smooth_nodes(2 * a * K);
     if (g.smooth_n > max_nodes) throw Error(ExitCode::internal, "disc: order too high for the cell size");
     g.tensor_cap = 12;
+    if (mapping == DiscMapping::mirrorball) {
+        g.rim_root.resize(static_cast<std::size_t>(g.D) + 1);
+        for (long long q = 0; q <= g.D; ++q) g.rim_root[static_cast<std::size_t>(q)] = std::sqrt(static_cast<double>(g.D * g.D - q * q));
+    }
     return g;
 }
 
@@ -276,8 +279,8 @@ CellPlan plan_cell(const Geometry& g, long long U, long long V) {
             p.kind = CellKind::green;  // a corner on the rim
             return p;
         }
-        const double bu = gap / (std::sqrt(static_cast<double>(D2 - fv * fv)) + static_cast<double>(fu));
-        const double bv = gap / (std::sqrt(static_cast<double>(D2 - fu * fu)) + static_cast<double>(fv));
+        const double bu = gap / (g.rim_root[static_cast<std::size_t>(fv)] + static_cast<double>(fu));
+        const double bv = gap / (g.rim_root[static_cast<std::size_t>(fu)] + static_cast<double>(fv));
         const int branch_u = branch_nodes(bu), branch_v = branch_nodes(bv);
         // Too close to the branch line for Gauss–Legendre: Green's theorem (such cells lie far from the
         // centre, where the rim-referenced form is valid).
@@ -323,9 +326,26 @@ typedef double v4d_unaligned __attribute__((vector_size(4 * sizeof(double)), ali
 static_assert(lanes == 4);
 #define splat(x) (v4d{} + (x))
 
-// Lane-wise square root of non-negative lanes. In the kernels (built without errno) this is one vector
-// square root, correctly rounded, so the bits are those of std::sqrt.
-#define sqrt4(x) (v4d{__builtin_sqrt((x)[0]), __builtin_sqrt((x)[1]), __builtin_sqrt((x)[2]), __builtin_sqrt((x)[3])})
+// Lane-wise square root of non-negative lanes (a statement: `to` = √x), correctly rounded on either path,
+// so the bits are those of std::sqrt: one vsqrtpd on the AVX2 path (written out: GCC does not vectorise
+// the lanes' square roots), each lane's square root (built without errno) on the portable one.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define sqrt4(avx2, to, x)                                                                                             \
+    do {                                                                                                               \
+        const v4d x_ = (x);                                                                                            \
+        if constexpr (avx2) {                                                                                          \
+            asm("vsqrtpd %1, %0" : "=x"(to) : "x"(x_));                                                                \
+        } else {                                                                                                       \
+            to = v4d{__builtin_sqrt(x_[0]), __builtin_sqrt(x_[1]), __builtin_sqrt(x_[2]), __builtin_sqrt(x_[3])};      \
+        }                                                                                                              \
+    } while (false)
+#else
+#define sqrt4(avx2, to, x)                                                                                             \
+    do {                                                                                                               \
+        const v4d x_ = (x);                                                                                            \
+        to = v4d{__builtin_sqrt(x_[0]), __builtin_sqrt(x_[1]), __builtin_sqrt(x_[2]), __builtin_sqrt(x_[3])};          \
+    } while (false)
+#endif
 
 // How a tensor batch turns nodes into directions.
 enum class Regime {
@@ -334,15 +354,45 @@ enum class Regime {
     mirrorball,
 };
 
+// c[a] = cos(πx/2), s[a] = sin(πx/2)/x by Horner in x2[a] = x², for a < n: four nodes at a time, their eight
+// chains in registers (each lane's operations are those of one Horner evaluation). x2 and the outputs
+// have room for n + 3 entries; the entries past n are filled and computed, and mean nothing.
+__attribute__((always_inline)) inline void half_angle_polynomials(v4d* x2, int n, v4d* c, v4d* s) {
+    static_assert(cos_terms == sin_terms);
+    for (int a = n; a < n + 3; ++a) x2[a] = splat(0.0);
+    for (int a0 = 0; a0 < n; a0 += 4) {
+        v4d c0 = splat(half_angle.c[cos_terms - 1]), c1 = c0, c2 = c0, c3 = c0;
+        v4d s0 = splat(half_angle.s[sin_terms - 1]), s1 = s0, s2 = s0, s3 = s0;
+        const v4d x0 = x2[a0], x1 = x2[a0 + 1], xx2 = x2[a0 + 2], x3 = x2[a0 + 3];
+        for (int i = cos_terms - 2; i >= 0; --i) {
+            const double ci = half_angle.c[i], si = half_angle.s[i];
+            c0 = c0 * x0 + ci;
+            c1 = c1 * x1 + ci;
+            c2 = c2 * xx2 + ci;
+            c3 = c3 * x3 + ci;
+            s0 = s0 * x0 + si;
+            s1 = s1 * x1 + si;
+            s2 = s2 * xx2 + si;
+            s3 = s3 * x3 + si;
+        }
+        c[a0] = c0, c[a0 + 1] = c1, c[a0 + 2] = c2, c[a0 + 3] = c3;
+        s[a0] = s0, s[a0 + 1] = s1, s[a0 + 2] = s2, s[a0 + 3] = s3;
+    }
+}
+
 // Uc, Vc: cell-centre numerators (integers), G = D² − Uc² − Vc² (an exact integer), so that at a node
 //     D² (1 − r²) = G − 2 Uc x_a − x_a² − 2 Vc x_b − x_b²
 // without the cancellation of 1 − u² − v² near the rim.
-template <Regime regime>
+// Order: the order as a constant (0 … 4 and 8, the highest order of a default bake's truncation
+// estimate: the loops unroll, and up to order 4 the accumulators stay in registers), or −1 for tb.order.
+// Either way every lane does the same operations in the same order, so the bits are the same. Avx2: the
+// instantiation runs in the AVX2 kernel (its square roots are vsqrtpd).
+template <Regime regime, int Order, bool Avx2>
 __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc_,
                                                              const double* G_, double* I) {
-    const int order = tb.order;
-    const int ncoef = tb.ncoef;
-    v4d_unaligned* acc = reinterpret_cast<v4d_unaligned*>(I);  // one vector of lanes per coefficient
+    const int order = Order >= 0 ? Order : tb.order;
+    const int ncoef = Order >= 0 ? (Order + 1) * (Order + 1) : tb.ncoef;
+    v4d acc[Order >= 0 ? (Order + 1) * (Order + 1) : (max_order + 1) * (max_order + 1)];  // one vector of lanes per coefficient
     for (int c = 0; c < ncoef; ++c) acc[c] = splat(0.0);
     const double* xu = tb.nodes[static_cast<std::size_t>(nu)].data();
     const double* wu = tb.weights[static_cast<std::size_t>(nu)].data();
@@ -357,45 +407,64 @@ __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, 
     const v4d G{G_[0], G_[1], G_[2], G_[3]};
     const v4d Dv = splat(D);
 
+    // The directions of one node row (one v node, every u node) first, the polynomials of all its nodes
+    // advanced together: independent chains instead of one chain's latency. Each lane's operations and
+    // their order are those of one node alone.
+    v4d X_[max_nodes], Y_[max_nodes], Z_[max_nodes], W_[max_nodes];
+    v4d u[max_nodes], uu[max_nodes], P[max_nodes];  // per u node: u, u², D²(1 − u²) − (the v part)
+    for (int a = 0; a < nu; ++a) {
+        u[a] = (Uc + xu[a]) / Dv;
+        uu[a] = u[a] * u[a];
+        P[a] = (G - 2 * Uc * xu[a]) - xu[a] * xu[a];
+    }
     for (int b = 0; b < nv; ++b) {
         const double v = (Vc + xv[b]) / D;
         const double v2 = v * v;
         const double vterm = 2 * Vc * xv[b] + xv[b] * xv[b];
-        for (int a = 0; a < nu; ++a) {
-            const double wab = wu[a] * wv[b] * area;
-            const v4d u = (Uc + xu[a]) / Dv;
-            const v4d om = ((G - 2 * Uc * xu[a]) - xu[a] * xu[a] - vterm) * area;  // 1 − r²
-            v4d X, Y, Z, W;
-            if constexpr (regime == Regime::angular_centre) {
-                const v4d r2 = u * u + v2;
-                v4d c = splat(half_angle.c[cos_terms - 1]), s = splat(half_angle.s[sin_terms - 1]);
-                for (int i = cos_terms - 2; i >= 0; --i) c = c * r2 + half_angle.c[i];
-                for (int i = sin_terms - 2; i >= 0; --i) s = s * r2 + half_angle.s[i];
-                const v4d sr = 2 * c * s;  // sin(πr)/r
-                X = sr * u;
-                Y = sr * v;
-                Z = c * c - r2 * (s * s);  // cos(πr) = cos²(πr/2) − sin²(πr/2)
-                W = wab * (pi * sr);
-            } else if constexpr (regime == Regime::angular_rim) {
-                const v4d r2 = u * u + v2;
-                const v4d r = sqrt4(r2);
-                const v4d x = 2 * om / (1 + r);  // 2s
-                const v4d x2 = x * x;
-                v4d c = splat(half_angle.c[cos_terms - 1]), s = splat(half_angle.s[sin_terms - 1]);
-                for (int i = cos_terms - 2; i >= 0; --i) c = c * x2 + half_angle.c[i];
-                for (int i = sin_terms - 2; i >= 0; --i) s = s * x2 + half_angle.s[i];
-                const v4d sr = s * x / r;  // sin(πs)/r = sin(πr)/r
-                X = sr * u;
-                Y = sr * v;
-                Z = -c;  // cos(πr) = −cos(πs)
-                W = wab * (pi * sr);
-            } else {
-                const v4d w = sqrt4(om);
-                X = 2 * u * w;
-                Y = 2 * v * w;
-                Z = 2 * om - 1;
-                W = splat(wab * 4.0);
+        if constexpr (regime == Regime::angular_centre) {
+            v4d r2[max_nodes + 3], c[max_nodes + 3], s[max_nodes + 3];
+            for (int a = 0; a < nu; ++a) r2[a] = uu[a] + v2;
+            half_angle_polynomials(r2, nu, c, s);
+            for (int a = 0; a < nu; ++a) {
+                const double wab = wu[a] * wv[b] * area;
+                const v4d sr = 2 * c[a] * s[a];  // sin(πr)/r
+                X_[a] = sr * u[a];
+                Y_[a] = sr * v;
+                Z_[a] = c[a] * c[a] - r2[a] * (s[a] * s[a]);  // cos(πr) = cos²(πr/2) − sin²(πr/2)
+                W_[a] = wab * (pi * sr);
             }
+        } else if constexpr (regime == Regime::angular_rim) {
+            v4d r[max_nodes], x[max_nodes], x2[max_nodes + 3], c[max_nodes + 3], s[max_nodes + 3];
+            for (int a = 0; a < nu; ++a) {
+                const v4d om = (P[a] - vterm) * area;  // 1 − r²
+                const v4d r2 = uu[a] + v2;
+                sqrt4(Avx2, r[a], r2);
+                x[a] = 2 * om / (1 + r[a]);  // 2s
+                x2[a] = x[a] * x[a];
+            }
+            half_angle_polynomials(x2, nu, c, s);
+            for (int a = 0; a < nu; ++a) {
+                const double wab = wu[a] * wv[b] * area;
+                const v4d sr = s[a] * x[a] / r[a];  // sin(πs)/r = sin(πr)/r
+                X_[a] = sr * u[a];
+                Y_[a] = sr * v;
+                Z_[a] = -c[a];  // cos(πr) = −cos(πs)
+                W_[a] = wab * (pi * sr);
+            }
+        } else {
+            for (int a = 0; a < nu; ++a) {
+                const double wab = wu[a] * wv[b] * area;
+                const v4d om = (P[a] - vterm) * area;  // 1 − r²
+                v4d w;
+                sqrt4(Avx2, w, om);
+                X_[a] = 2 * u[a] * w;
+                Y_[a] = 2 * v * w;
+                Z_[a] = 2 * om - 1;
+                W_[a] = splat(wab * 4.0);
+            }
+        }
+        for (int a = 0; a < nu; ++a) {
+            const v4d X = X_[a], Y = Y_[a], Z = Z_[a], W = W_[a];
             v4d re = splat(1.0), im = splat(0.0);
             for (int m = 0; m <= order; ++m) {
                 if (m > 0) {
@@ -423,27 +492,47 @@ __attribute__((always_inline)) inline void tensor_kernel_impl(const Tables& tb, 
             }
         }
     }
+    for (int c = 0; c < ncoef; ++c) reinterpret_cast<v4d_unaligned*>(I)[c] = acc[c];
 }
 
-SHPROBE_DISC_CLONES __attribute__((optimize("no-math-errno")))
-void tensor_kernel_centre(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
-    tensor_kernel_impl<Regime::angular_centre>(tb, D, Vc, nu, nv, Uc, G, I);
+template <Regime regime, bool Avx2>
+__attribute__((always_inline)) inline void tensor_kernel_orders(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc,
+                                                               const double* G, double* I) {
+    switch (tb.order) {
+        case 0: return tensor_kernel_impl<regime, 0, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 1: return tensor_kernel_impl<regime, 1, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 2: return tensor_kernel_impl<regime, 2, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 3: return tensor_kernel_impl<regime, 3, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 4: return tensor_kernel_impl<regime, 4, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        case 8: return tensor_kernel_impl<regime, 8, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+        default: return tensor_kernel_impl<regime, -1, Avx2>(tb, D, Vc, nu, nv, Uc, G, I);
+    }
 }
-SHPROBE_DISC_CLONES __attribute__((optimize("no-math-errno")))
-void tensor_kernel_rim(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
-    tensor_kernel_impl<Regime::angular_rim>(tb, D, Vc, nu, nv, Uc, G, I);
-}
-SHPROBE_DISC_CLONES __attribute__((optimize("no-math-errno")))
-void tensor_kernel_mirror(const Tables& tb, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
-    tensor_kernel_impl<Regime::mirrorball>(tb, D, Vc, nu, nv, Uc, G, I);
-}
+
+// The tensor kernel for AVX2 and for any x86-64 (or other) CPU: the same source, the same bits.
+#define SHPROBE_TENSOR_KERNELS(suffix, avx2, attributes)                                                                     \
+    attributes void tensor_kernel_##suffix(const Tables& tb, Regime regime, double D, double Vc, int nu, int nv,          \
+                                           const double* Uc, const double* G, double* I) {                               \
+        switch (regime) {                                                                                                \
+            case Regime::angular_centre: return tensor_kernel_orders<Regime::angular_centre, avx2>(tb, D, Vc, nu, nv, Uc, G, I); \
+            case Regime::angular_rim: return tensor_kernel_orders<Regime::angular_rim, avx2>(tb, D, Vc, nu, nv, Uc, G, I);       \
+            case Regime::mirrorball: return tensor_kernel_orders<Regime::mirrorball, avx2>(tb, D, Vc, nu, nv, Uc, G, I);         \
+        }                                                                                                                \
+    }
+SHPROBE_TENSOR_KERNELS(portable, false, __attribute__((optimize("no-math-errno"))))
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+SHPROBE_TENSOR_KERNELS(avx2, true, __attribute__((target("avx2"), optimize("no-math-errno"))))
+std::atomic<bool> disc_avx2{__builtin_cpu_supports("avx2") != 0};
+#else
+std::atomic<bool> disc_avx2{false};
+#endif
+#undef SHPROBE_TENSOR_KERNELS
 
 void tensor_kernel(const Tables& tb, Regime regime, double D, double Vc, int nu, int nv, const double* Uc, const double* G, double* I) {
-    switch (regime) {
-        case Regime::angular_centre: return tensor_kernel_centre(tb, D, Vc, nu, nv, Uc, G, I);
-        case Regime::angular_rim: return tensor_kernel_rim(tb, D, Vc, nu, nv, Uc, G, I);
-        case Regime::mirrorball: return tensor_kernel_mirror(tb, D, Vc, nu, nv, Uc, G, I);
-    }
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    if (disc_avx2.load(std::memory_order_relaxed)) return tensor_kernel_avx2(tb, regime, D, Vc, nu, nv, Uc, G, I);
+#endif
+    tensor_kernel_portable(tb, regime, D, Vc, nu, nv, Uc, G, I);
 }
 
 #undef splat
@@ -735,11 +824,11 @@ public:
                     T[static_cast<std::size_t>(c) * stride + static_cast<std::size_t>(i)] = sum;
                 }
         // The right half: Y_lm(−x, y, z) = ±Y_lm(x, y, z), and the mirror of texel i is texel N − 1 − i.
-        for (int i = std::max(lo, 0); i <= std::min(hi, half - 1); ++i)
-            for (int c = 0; c < nc; ++c) {
-                const std::size_t row = static_cast<std::size_t>(c) * stride;
-                T[row + static_cast<std::size_t>(N - 1 - i)] = g.tables.mirror[static_cast<std::size_t>(c)] * T[row + static_cast<std::size_t>(i)];
-            }
+        for (int c = 0; c < nc; ++c) {
+            double* row = T + static_cast<std::size_t>(c) * stride;
+            const double sign = g.tables.mirror[static_cast<std::size_t>(c)];
+            for (int i = std::max(lo, 0); i <= std::min(hi, half - 1); ++i) row[N - 1 - i] = sign * row[i];
+        }
     }
 
 private:
@@ -812,8 +901,8 @@ private:
 // acc[(c·planes + p)·4 + k] = Σ T[c][i] · plane_p[i] over i = k (mod 4), n a multiple of 4: in blocks of 64
 // columns, each summed in increasing i and then added to the lane's total, so that a long row of
 // near-equal terms does not drift (a 4096-wide furnace row would otherwise lose ~1e-14).
-SHPROBE_DISC_CLONES
-void accumulate_row(const double* T, std::size_t stride, int ncoef, const double* const* planes, int nplanes, int n, double* acc) {
+__attribute__((always_inline)) inline void accumulate_row_impl(const double* T, std::size_t stride, int ncoef, const double* const* planes,
+                                                              int nplanes, int n, double* acc) {
     constexpr int block = 64;
     for (int c = 0; c < ncoef; ++c) {
         const double* f = T + static_cast<std::size_t>(c) * stride;
@@ -831,6 +920,23 @@ void accumulate_row(const double* T, std::size_t stride, int ncoef, const double
             for (int t = 0; t < 4; ++t) o[t] = a[t];
         }
     }
+}
+
+void accumulate_row_portable(const double* T, std::size_t stride, int ncoef, const double* const* planes, int nplanes, int n, double* acc) {
+    accumulate_row_impl(T, stride, ncoef, planes, nplanes, n, acc);
+}
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+__attribute__((target("avx2"))) void accumulate_row_avx2(const double* T, std::size_t stride, int ncoef, const double* const* planes,
+                                                         int nplanes, int n, double* acc) {
+    accumulate_row_impl(T, stride, ncoef, planes, nplanes, n, acc);
+}
+#endif
+
+void accumulate_row(const double* T, std::size_t stride, int ncoef, const double* const* planes, int nplanes, int n, double* acc) {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    if (disc_avx2.load(std::memory_order_relaxed)) return accumulate_row_avx2(T, stride, ncoef, planes, nplanes, n, acc);
+#endif
+    accumulate_row_portable(T, stride, ncoef, planes, nplanes, n, acc);
 }
 
 class DiscRowKernel {
@@ -859,7 +965,16 @@ public:
         const int channels = band.channels;
         double* pl[3] = {planes_.data(), planes_.data() + stride_, planes_.data() + 2 * stride_};
         for (int p = 0; p < channels; ++p) std::fill(pl[p], pl[p] + padded, 0.0);
-        for (int x = x0; x < x1; ++x) {
+        // Most rows hold finite, non-negative values only: one pass that tells, then a plain copy.
+        bool plain = true;
+        const std::size_t values = static_cast<std::size_t>(x1 - x0) * static_cast<std::size_t>(channels);
+        const float* first = src + static_cast<std::size_t>(x0 - band.first_column) * static_cast<std::size_t>(channels);
+        for (std::size_t k = 0; k < values; ++k) plain &= first[k] >= 0.0f && first[k] <= std::numeric_limits<float>::max();
+        if (plain) {
+            for (int ch = 0; ch < channels; ++ch)
+                for (int x = x0; x < x1; ++x) pl[ch][x - begin] = first[static_cast<std::size_t>(x - x0) * static_cast<std::size_t>(channels) + static_cast<std::size_t>(ch)];
+        }
+        for (int x = plain ? x1 : x0; x < x1; ++x) {
             const float* t = src + static_cast<std::size_t>(x - band.first_column) * static_cast<std::size_t>(channels);
             for (int ch = 0; ch < channels; ++ch) {
                 float v = t[ch];
@@ -896,6 +1011,15 @@ private:
 };
 
 }  // namespace
+
+bool detail::set_portable_disc_kernel(bool portable) {
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+    disc_avx2 = !portable && __builtin_cpu_supports("avx2");
+#else
+    (void)portable;
+#endif
+    return disc_avx2;
+}
 
 double disc_texel_solid_angle(DiscMapping mapping, int size, int i, int j) {
     if (i < 0 || j < 0 || i >= size || j >= size) throw Error(ExitCode::internal, "disc_texel_solid_angle: texel outside the image");
