@@ -17,12 +17,12 @@ cd "$(dirname "$0")/.."
 . bench/common.sh
 bin=${SHPROBE:-build/shprobe}
 runs=${COSTS_RUNS:-5}
-maps=${BENCH_MAPS:-build/bench-maps}/costs
+maps=${BENCH_MAPS:-build/bench-maps}/layouts  # shared with bench/layouts.sh
 work=build/bench-costs
 out=bench/results/costs.md
 need jq jq
 mkdir -p "$maps" "$work" bench/results
-[ -f "$maps/exr/latlong.exr" ] || build/bench/make_layouts "$maps/exr" 4096 exr-half > /dev/null
+[ -f "$maps/exr-half/latlong.exr" ] || build/bench/make_layouts "$maps/exr-half" 4096 exr-half > /dev/null
 [ -f "$maps/hdr/latlong.hdr" ] || build/bench/make_layouts "$maps/hdr" 4096 hdr > /dev/null
 
 names=(plain "max-error 0.02" "max-error 0.001" "max-error 0.05" "max-error 0.2" preview reference)
@@ -50,7 +50,7 @@ chosen() {
   echo "|---|---|---|---|---|---|---|---|"
 } > "$out"
 for f in exr hdr; do
-  map=$maps/$f/latlong.$f
+  map=$maps/$([ "$f" = exr ] && echo exr-half || echo hdr)/latlong.$f
   declare -A times=()
   for ((round = 0; round < runs; round++)); do
     for ((k = 0; k < ${#names[@]}; k++)); do
@@ -72,5 +72,5 @@ done
   echo
   echo "What --max-error chose (strategy, projected size):"
   echo
-  for e in 0.02 0.001 0.05 0.2; do echo "- E = $e: $(chosen "$maps/exr/latlong.exr" "--max-error $e")"; done
+  for e in 0.02 0.001 0.05 0.2; do echo "- E = $e: $(chosen "$maps/exr-half/latlong.exr" "--max-error $e")"; done
 } | tee -a "$out"
