@@ -33,7 +33,7 @@ std::vector<std::string> files_in(const fs::path& dir) {
     return names;
 }
 
-void write_text(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
+using test::write_text_file;
 
 // Maps a.exr and c.exr around b.exr, which is not an image, and the batch's directory "out".
 struct OneBadMap {
@@ -42,7 +42,7 @@ struct OneBadMap {
 OneBadMap write_one_bad_map(const test::TempDir& dir) {
     const OneBadMap m{dir.file("a.exr"), dir.file("b.exr"), dir.file("c.exr"), dir.file("out")};
     test::write_image(m.a, gradient(32, 16, 1));
-    write_text(m.bad, "not an image");
+    write_text_file(m.bad, "not an image");
     test::write_image(m.c, gradient(32, 16, 3));
     return m;
 }
@@ -160,7 +160,7 @@ TEST(Batch, SkipUnchangedComparesContentsOptionsAndVersion) {
     EXPECT_NE(r.err.find("changed, baking"), std::string::npos) << r.err;
 
     // A damaged previous result is baked again, not trusted.
-    write_text(out + "/a.json", "{ broken");
+    write_text_file(out + "/a.json", "{ broken");
     r = run_shprobe({"bake", a, "--output-dir", out, "--skip-unchanged", "--yaw", "90"});
     ASSERT_EQ(r.exit_code, 0) << r.err;
     EXPECT_NE(r.err.find("1 baked, 0 skipped"), std::string::npos) << r.err;
@@ -182,7 +182,7 @@ TEST(Batch, DepfileNamesEveryFileEachResultRead) {
     const std::string a = dir.file("my maps/a.exr"), lights = dir.file("lights.json"), out = dir.file("out");
     test::write_image(a, gradient(32, 16, 1));
     for (const char* face : {"px", "nx", "py", "ny", "pz", "nz"}) test::write_image(dir.file(std::string("cube_") + face + ".exr"), test::constant_image(4, 4, 1));
-    write_text(lights, R"({"format": "shprobe.lights/1", "lights": [{"type": "ambient", "color": [1, 1, 1], "intensity": 1}]})");
+    write_text_file(lights, R"({"format": "shprobe.lights/1", "lights": [{"type": "ambient", "color": [1, 1, 1], "intensity": 1}]})");
     const std::string dep = dir.file("bake.d");
     const test::ProcessResult r =
         run_shprobe({"bake", a, dir.file("cube_{face}.exr"), "--lights", lights, "--output-dir", out, "--depfile", dep});
@@ -261,7 +261,7 @@ TEST(Batch, ASignalStopsASingleBakeWithoutTouchingItsOutput) {
     test::TempDir dir;
     const std::string map = dir.file("m.exr"), out = dir.file("m.json");
     test::write_image(map, gradient(2048, 1024, 1));  // 24 MiB of float texels: several bands
-    write_text(out, "previous");
+    write_text_file(out, "previous");
     test::RunOptions o;
     o.signal = SIGINT;
     o.signal_after_stderr = "layout:";  // the bake has begun

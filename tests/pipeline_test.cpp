@@ -28,7 +28,7 @@ constexpr int differ = static_cast<int>(ExitCode::comparison_failed);
 
 using test::sky;
 
-void write_text(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
+using test::write_text_file;
 
 // A baked result, plus ways to edit copies of it.
 class Pipeline : public ::testing::Test {
@@ -44,7 +44,7 @@ protected:
         ordered copy = doc;
         edit(copy);
         const std::string path = dir.file(name);
-        write_text(path, copy.dump(2));
+        write_text_file(path, copy.dump(2));
         return path;
     }
     test::TempDir dir;
@@ -133,7 +133,7 @@ TEST_F(Pipeline, CompareRefusesWhatIsNotAResult) {
     };
     for (const Case& c : cases) {
         const std::string path = dir.file(c.name);
-        write_text(path, c.text);
+        write_text_file(path, c.text);
         const test::ProcessResult r = run_shprobe({"compare", golden, path});
         EXPECT_EQ(r.exit_code, bad_input) << c.name;
         EXPECT_NE(r.err.find("result: " + quote(path) + ": "), std::string::npos) << r.err;
@@ -222,7 +222,7 @@ TEST_F(Pipeline, ManifestMapsCarryTheirOwnOutputsAndFlags) {
     fs::create_directories(dir.path() / "set");
     test::write_image(dir.file("set/noon.exr"), sky(32, 16));
     const std::string manifest = dir.file("set/maps.json");
-    write_text(manifest, R"({"format": "shprobe.batch/1", "maps": [
+    write_text_file(manifest, R"({"format": "shprobe.batch/1", "maps": [
         {"input": "noon.exr"},
         {"input": "noon.exr", "output": "turned/noon90.json", "args": ["--yaw", "90", "--order", "3"]}]})");
     const std::string out = dir.file("out");
@@ -258,7 +258,7 @@ TEST_F(Pipeline, BadManifestsAreRefusedBeforeAnythingIsBaked) {
     const std::string out = dir.file("out");
     for (const Case& c : cases) {
         const std::string path = dir.file(c.name);
-        write_text(path, c.text);
+        write_text_file(path, c.text);
         const test::ProcessResult r = run_shprobe({"bake", "--manifest", path, "--output-dir", out});
         EXPECT_EQ(r.exit_code, bad_input) << c.name << ": " << r.err;
         EXPECT_NE(r.err.find("manifest: " + quote(path) + ": "), std::string::npos) << r.err;

@@ -33,7 +33,7 @@ constexpr int usage = static_cast<int>(ExitCode::usage);
 constexpr int bad_input = static_cast<int>(ExitCode::bad_input);
 constexpr int output_failed = static_cast<int>(ExitCode::output_failed);
 
-void write_text(const std::string& path, const std::string& text) { std::ofstream(path, std::ios::binary) << text; }
+using test::write_text_file;
 
 // Every file below `dir` (relative path → content), for "nothing changed" checks.
 std::map<std::string, std::string> snapshot(const fs::path& dir) {
@@ -74,7 +74,7 @@ struct Maps {
 
 TEST(FaultPlan, IdentitiesFollowTheFileNotItsSpelling) {
     test::TempDir dir;
-    write_text(dir.file("x.json"), "x");
+    write_text_file(dir.file("x.json"), "x");
     fs::create_directories(dir.path() / "sub");
     fs::create_directory_symlink(dir.path() / "sub", dir.path() / "link");
     EXPECT_EQ(file_identity(dir.file("x.json")), file_identity(dir.file("./x.json")));
@@ -100,7 +100,7 @@ TEST(FaultPlan, RefusesOutputsThatAreInputsOrEachOther) {
     for (const char* f : {"px", "nx", "py", "ny", "pz", "nz"}) test::write_image(m.dir.file(std::string("cube/") + f + ".exr"), test::constant_image(4, 4, 1));
     expect_refused({"bake", m.dir.file("cube/{face}.exr"), "-o", m.dir.file("cube/nz.exr")}, d, "is a face file");
     // The lights file.
-    write_text(m.dir.file("l.json"), R"({"format": "shprobe.lights/1", "lights": []})");
+    write_text_file(m.dir.file("l.json"), R"({"format": "shprobe.lights/1", "lights": []})");
     expect_refused({"bake", "--lights", m.dir.file("l.json"), "-o", m.dir.file("./l.json")}, d, "is the lights file");
 }
 
@@ -109,7 +109,7 @@ TEST(FaultPlan, ABatchKeepsEveryOutputApartAndInside) {
     const fs::path d = m.dir.path();
     fs::create_directories(d / "out");
     auto manifest = [&](const std::string& name, const std::string& body) {
-        write_text(m.dir.file(name), R"({"format": "shprobe.batch/1", "maps": [)" + body + "]}");
+        write_text_file(m.dir.file(name), R"({"format": "shprobe.batch/1", "maps": [)" + body + "]}");
         return m.dir.file(name);
     };
     // Two outputs that are one file: sub/x.json and sub//x.json.
@@ -163,7 +163,7 @@ TEST(FaultTransaction, EveryOutputOfAMapIsReplacedOrNone) {
         EXPECT_EQ(snapshot(m.dir.path()), before);
         EXPECT_EQ(leftovers(m.dir.path()), std::vector<std::string>{});
         fs::remove(blocked);
-        write_text(blocked, saved);
+        write_text_file(blocked, saved);
     }
 }
 
@@ -181,12 +181,12 @@ TEST(FaultTransaction, ACrashBetweenRenamesIsFinishedByTheNextWrite) {
     // process that no longer exists.
     const pid_t dead = 999999999;  // above any pid_max: never a live process
     const std::string pid = std::to_string(dead);
-    write_text(dir.file("a.json"), "new a");
-    write_text(dir.file("b.json"), "old b");
+    write_text_file(dir.file("a.json"), "new a");
+    write_text_file(dir.file("b.json"), "old b");
     const std::string tmp_b = dir.file(".b.json.tmp-" + pid + "-0000beef");
-    write_text(tmp_b, "new b");
+    write_text_file(tmp_b, "new b");
     const std::string journal = dir.file(".shprobe-commit-" + pid + "-0000cafe");
-    write_text(journal, "shprobe commit 1\n" + dir.file(".a.json.tmp-" + pid + "-0000dead") + "\t" + dir.file("a.json") + "\n" + tmp_b + "\t" +
+    write_text_file(journal, "shprobe commit 1\n" + dir.file(".a.json.tmp-" + pid + "-0000dead") + "\t" + dir.file("a.json") + "\n" + tmp_b + "\t" +
                             dir.file("b.json") + "\nend\n");
     // Backdated: the temporaries before the journal, the targets older still.
     const auto backdate = [](const std::string& p, int seconds) {
@@ -210,11 +210,11 @@ TEST(FaultTransaction, ACrashBetweenRenamesIsFinishedByTheNextWrite) {
     // directory is read for journals at most once a second.)
     test::TempDir dir2;
     const auto file2 = [&](const std::string& name) { return (dir2.path() / name).string(); };
-    write_text(file2("d.json"), "newest d");
+    write_text_file(file2("d.json"), "newest d");
     const std::string tmp_d = file2(".d.json.tmp-" + pid + "-0000beef");
-    write_text(tmp_d, "stale d");
+    write_text_file(tmp_d, "stale d");
     const std::string journal2 = file2(".shprobe-commit-" + pid + "-0000f00d");
-    write_text(journal2, "shprobe commit 1\n" + tmp_d + "\t" + file2("d.json") + "\nend\n");
+    write_text_file(journal2, "shprobe commit 1\n" + tmp_d + "\t" + file2("d.json") + "\nend\n");
     backdate(tmp_d, 300);
     backdate(journal2, 200);
     write_file_atomically(file2("c.json"), "c again");
@@ -247,7 +247,7 @@ TEST(FaultSignals, AFifoOutputWithNoReaderWaitsUntilASignal) {
     Maps m;
     const std::string fifo = m.dir.file("out.fifo"), glsl = m.dir.file("out.glsl");
     ASSERT_EQ(::mkfifo(fifo.c_str(), 0644), 0);
-    write_text(glsl, "previous");
+    write_text_file(glsl, "previous");
     test::RunOptions o;
     o.signal = SIGTERM;
     o.signal_after_seconds = 1.0;
@@ -261,7 +261,7 @@ TEST(FaultSignals, AFifoOutputWithNoReaderWaitsUntilASignal) {
 TEST(FaultSignals, ASignalWhileTheMapsAreMadeWritesNothing) {
     Maps m;
     const std::string out = m.dir.file("sky.json"), irr = m.dir.file("irr.exr");
-    write_text(out, "previous");
+    write_text_file(out, "previous");
     // The bake of a 32x16 map is quick; an order-28 irradiance map of 4096x2048 takes seconds.
     test::RunOptions o;
     o.signal = SIGTERM;
@@ -280,7 +280,7 @@ TEST(FaultSignals, ASignalWhileThePreviewIsDrawnWritesNothing) {
     test::TempDir dir;
     const std::string map = dir.file("big.exr"), out = dir.file("big.json"), png = dir.file("big.png");
     test::write_image(map, test::sky(256, 128));
-    write_text(out, "previous");
+    write_text_file(out, "previous");
     // A preview's reference spheres integrate the grid for every pixel: more than a second on one
     // thread, so the signal comes while it is drawn.
     test::RunOptions o;
@@ -311,7 +311,7 @@ TEST(FaultInput, AMapRewrittenDuringItsBakeFailsTheBake) {
     test::TempDir dir;
     const std::string map = dir.file("m.exr"), out = dir.file("m.json");
     test::write_image(map, test::sky(2048, 1024));
-    write_text(out, "previous");
+    write_text_file(out, "previous");
     const std::string bytes = test::read_text_file(map);
     // The same bytes written over the map again and again, in place (never truncated, so that every
     // read sees a whole file), while the bake reads it (an order-28 bake of it on one thread takes
@@ -377,9 +377,9 @@ TEST(FaultInjection, ABatchUnderFaultsKeepsEveryPreviousOutput) {
         }
         EXPECT_EQ(leftovers(dir.path()), std::vector<std::string>{});
         fs::remove(out / name);
-        write_text((out / name).string(), content);
+        write_text_file((out / name).string(), content);
         // Back to the previous state for the next round.
-        for (const auto& [f, bytes] : previous) write_text((out / f).string(), bytes);
+        for (const auto& [f, bytes] : previous) write_text_file((out / f).string(), bytes);
     }
 
     // A signal at each stage: while the second map is baked (once the first one's outputs are written:
@@ -421,7 +421,7 @@ TEST(FaultInjection, ABatchUnderFaultsKeepsEveryPreviousOutput) {
         }
         EXPECT_EQ(leftovers(dir.path()), std::vector<std::string>{});
         if (blocked_write) fs::remove(fifo);
-        for (const auto& [f, bytes] : previous) write_text((out / f).string(), bytes);
+        for (const auto& [f, bytes] : previous) write_text_file((out / f).string(), bytes);
     }
 }
 

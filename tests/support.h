@@ -90,5 +90,7 @@ nlohmann::json read_json_file(const std::string& path);
 SHCoefficients coefficients_from_json(const nlohmann::json& array, int order);
 
 std::string read_text_file(const std::string& path);
+// Writes `text` to `path` as it is (binary), replacing the file.
+void write_text_file(const std::string& path, const std::string& text);
 
 }  // namespace shprobe::test
