@@ -36,6 +36,10 @@ public:
         if (prefetch_ && k + 1 < band_count()) {
             pending_band_ = k + 1;
             pending_ = std::async(std::launch::async, [this, next = k + 1] { decode(next, ahead_); });
+        } else {
+            // Nothing more to decode ahead: the buffer the caller handed back is freed now rather than
+            // kept with the source until the bake ends (six face files would keep six).
+            std::vector<float>().swap(ahead_);
         }
         return crop(k, buffer);
     }
