@@ -13,6 +13,7 @@
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
+#include <memory>
 #include <numbers>
 #include <span>
 #include <utility>
@@ -360,7 +361,9 @@ struct CubeProjector::Impl {
     std::vector<std::size_t> offset;
     std::vector<double> dft_trig;
     std::size_t per_line = 0;
-    std::vector<double> vertical, horizontal;  // (size + 1) · per_line each
+    // vertical, horizontal: (size + 1) · per_line each, coefficient after coefficient: those of (l, m)
+    // for line i at (size + 1) offset(l, m) + (2l − 1) i, so that one coefficient's lines are contiguous.
+    std::unique_ptr<double[]> vertical, horizontal;
     std::array<SHRotation, 6> rotations;
 
     // The geometry of the vertices with i, j ≤ half (u, v ≤ 0), from which the grid's mirror
@@ -371,8 +374,8 @@ struct CubeProjector::Impl {
     // `pad` zeros at both ends, which the lanes past a segment's end find (their w is 0).
     static constexpr std::size_t pad = lanes;
     bool use_tables = false;
-    std::vector<double> alpha_q, beta_q, inv_r_q;  // [pad + jq (half + 1) + iq]
-    std::vector<double> omega_q;                   // [pad + rq (half + 1) + tq]
+    std::unique_ptr<double[]> alpha_q, beta_q, inv_r_q;  // [pad + jq (half + 1) + iq]
+    std::unique_ptr<double[]> omega_q;                   // [pad + rq (half + 1) + tq]
 
     int segments = 0;
     std::size_t slot_size = 0;  // doubles a vertex row leaves per segment: 3 nmom + 3
@@ -394,10 +397,14 @@ struct CubeProjector::Impl {
         int first_vertex_row = 0, vertex_rows = 0;
         bool completes = false;
         std::size_t first_slot = 0;
+        std::size_t first_line = 0;  // the face's vertical lines in line_sums, when it completes
     };
     // What each task of the submission in flight left per vertex row and segment, face after face
     // (kept from one submission to the next: a face file's bands are all of one size).
-    std::vector<double> slots;
+    std::unique_ptr<double[]> slots;
+    std::size_t slot_capacity = 0;  // doubles
+    std::vector<double> row_sums;   // per vertex row of the submission: the segments' slots added up
+    std::vector<double> line_sums;  // per vertical line of the faces completing: its 3 nmom moments
     std::vector<TexelCensus> slot_census;
     std::array<Face, 6> faces;
     std::vector<std::pair<int, int>> tasks;  // (face, segment)
@@ -422,14 +429,23 @@ struct CubeProjector::Impl {
                 offset[static_cast<std::size_t>(sh_index(l, m))] = per_line;
                 per_line += static_cast<std::size_t>(2 * l - 1);
             }
-        vertical.assign(static_cast<std::size_t>(size + 1) * per_line, 0.0);
-        horizontal.assign(vertical.size(), 0.0);
-        for (int i = 0; i <= size; ++i) {
+        // Each line on its own (and its memory first touched there): on the projector's threads.
+        vertical = std::make_unique_for_overwrite<double[]>(static_cast<std::size_t>(size + 1) * per_line);
+        horizontal = std::make_unique_for_overwrite<double[]>(static_cast<std::size_t>(size + 1) * per_line);
+        detail::parallel_for(size + 1, workers + 1, [&](int i) {
+            std::vector<double> v(per_line), h(per_line);
             const double a = lines[static_cast<std::size_t>(i)];
             const double n = std::sqrt(1 + a * a);
-            line_coefficients({a / n, 0, 1 / n}, {0, 1, 0}, {1 / n, 0, -a / n}, vertical.data() + static_cast<std::size_t>(i) * per_line);
-            line_coefficients({0, a / n, 1 / n}, {1, 0, 0}, {0, 1 / n, -a / n}, horizontal.data() + static_cast<std::size_t>(i) * per_line);
-        }
+            line_coefficients({a / n, 0, 1 / n}, {0, 1, 0}, {1 / n, 0, -a / n}, v.data());
+            line_coefficients({0, a / n, 1 / n}, {1, 0, 0}, {0, 1 / n, -a / n}, h.data());
+            for (int l = 1; l <= order; ++l)
+                for (int m = -l; m <= l; ++m) {
+                    const std::size_t o = offset[static_cast<std::size_t>(sh_index(l, m))], len = static_cast<std::size_t>(2 * l - 1);
+                    const std::size_t to = static_cast<std::size_t>(size + 1) * o + len * static_cast<std::size_t>(i);
+                    std::copy(v.data() + o, v.data() + o + len, vertical.get() + to);
+                    std::copy(h.data() + o, h.data() + o + len, horizontal.get() + to);
+                }
+        });
 
         // Segments of about an eighth of a face (at least 32 vertices): four on each side of the middle,
         // vertices 0 … half and half + 1 … F, so that each reads the quadrant tables in one direction.
@@ -456,7 +472,6 @@ struct CubeProjector::Impl {
                 const std::size_t w = static_cast<std::size_t>(seg.width);
                 seg.prev.assign(3 * (w + lanes), 0.0);
                 seg.cur.assign(3 * (w + lanes), 0.0);
-                seg.moments.assign(3 * static_cast<std::size_t>(nmom) * w, 0.0);
                 for (auto* v : {&seg.alpha, &seg.beta, &seg.inv_r, &seg.omega}) v->assign(w + lanes, 0.0);
             }
         }
@@ -491,19 +506,15 @@ struct CubeProjector::Impl {
         }
     }
 
-    // Σ_w G(α) over one line's moments, added to `local` (face-local coefficients).
-    void contract(const double* coeff, const double* moments, std::vector<detail::CompensatedSum>& local) const {
-        for (int l = 1; l <= order; ++l) {
-            const double scale = -1.0 / (l * (l + 1.0));
-            for (int m = -l; m <= l; ++m) {
-                const double* a = coeff + offset[static_cast<std::size_t>(sh_index(l, m))];
-                for (int c = 0; c < 3; ++c) {
-                    const double* mu = moments + static_cast<std::size_t>(c) * nmom;
-                    double s = a[0] * mu[0];
-                    for (int k = 1; k < l; ++k) s += a[2 * k - 1] * mu[k] - a[2 * k] * mu[order - 1 + k];
-                    local[static_cast<std::size_t>(sh_index(l, m)) * 3 + static_cast<std::size_t>(c)].add(scale * s);
-                }
-            }
+    // A coefficient of degree l ≥ 1 of Σ_w G(α) over one line's moments (3 nmom), its line's
+    // coefficients at `a`, added to acc[c] (face-local frame).
+    void contract_one(int l, const double* a, const double* moments, detail::CompensatedSum* acc) const {
+        const double scale = -1.0 / (l * (l + 1.0));
+        for (int c = 0; c < 3; ++c) {
+            const double* mu = moments + static_cast<std::size_t>(c) * static_cast<std::size_t>(nmom);
+            double s = a[0] * mu[0];
+            for (int k = 1; k < l; ++k) s += a[2 * k - 1] * mu[k] - a[2 * k] * mu[order - 1 + k];
+            acc[c].add(scale * s);
         }
     }
 
@@ -535,15 +546,18 @@ struct CubeProjector::Impl {
     // half of that for the corner function (kept only while ω is formed).
     void fill_tables(int threads) {
         const std::size_t q = static_cast<std::size_t>(half) + 1, tn = static_cast<std::size_t>(texel_half);
-        alpha_q.assign(2 * pad + q * q, 0.0);
-        beta_q.assign(2 * pad + q * q, 0.0);
-        inv_r_q.assign(2 * pad + q * q, 0.0);
-        omega_q.assign(2 * pad + tn * q, 0.0);
-        std::vector<double> corner_q(q * q);
-        double* const at = alpha_q.data() + pad;
-        double* const bt = beta_q.data() + pad;
-        double* const rt = inv_r_q.data() + pad;
-        double* const ot = omega_q.data() + pad;
+        // Every entry is written below (first touched on the threads that fill it); the pads are 0.
+        for (auto* t : {&alpha_q, &beta_q, &inv_r_q, &omega_q}) {
+            const std::size_t n = 2 * pad + (t == &omega_q ? tn : q) * q;
+            *t = std::make_unique_for_overwrite<double[]>(n);
+            std::fill(t->get(), t->get() + pad, 0.0);
+            std::fill(t->get() + n - pad, t->get() + n, 0.0);
+        }
+        const auto corner_q = std::make_unique_for_overwrite<double[]>(q * q);
+        double* const at = alpha_q.get() + pad;
+        double* const bt = beta_q.get() + pad;
+        double* const rt = inv_r_q.get() + pad;
+        double* const ot = omega_q.get() + pad;
         detail::parallel_for(half + 1, threads, [&](int jq) {
             const std::size_t j = static_cast<std::size_t>(jq);
             for (int iq = 0; iq <= half; ++iq) at[j * q + static_cast<std::size_t>(iq)] = quadrant_alpha(iq, jq);
@@ -643,10 +657,10 @@ struct CubeProjector::Impl {
         const std::size_t q = static_cast<std::size_t>(half) + 1;
         const std::size_t row = pad + static_cast<std::size_t>(jq) * q, orow = pad + static_cast<std::size_t>(std::max(rq, 0)) * q;
         const std::size_t i0 = static_cast<std::size_t>(mirrored ? size - s.a : s.a), t0 = static_cast<std::size_t>(mirrored ? size - 1 - s.a : s.a);
-        r.alpha = alpha_q.data() + row + i0;
-        r.beta = beta_q.data() + row + i0;
-        r.inv_r = inv_r_q.data() + row + i0;
-        r.omega = j > 0 ? omega_q.data() + orow + t0 : nullptr;
+        r.alpha = alpha_q.get() + row + i0;
+        r.beta = beta_q.get() + row + i0;
+        r.inv_r = inv_r_q.get() + row + i0;
+        r.omega = j > 0 ? omega_q.get() + orow + t0 : nullptr;
         r.alpha_sign = mj ? -1.0 : 1.0;
         r.beta_sign = mirrored ? -1.0 : 1.0;
         return mirrored;
@@ -657,6 +671,7 @@ struct CubeProjector::Impl {
         Face& face = faces[static_cast<std::size_t>(f)];
         Segment& s = face.segs[static_cast<std::size_t>(si)];
         const std::size_t pw = static_cast<std::size_t>(s.width) + lanes;
+        if (s.moments.empty()) s.moments.assign(3 * static_cast<std::size_t>(nmom) * static_cast<std::size_t>(s.width), 0.0);  // on this thread
         int vr = 0;
         auto vertex_row = [&](const float* texels, int channels, int j) {
             const std::size_t slot = face.first_slot + static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(si);
@@ -677,7 +692,7 @@ struct CubeProjector::Impl {
             r.nv = nus[static_cast<std::size_t>(j)];
             r.stride = static_cast<std::size_t>(s.width);
             r.moments = s.moments.data();
-            r.out = slots.data() + slot * slot_size;
+            r.out = slots.get() + slot * slot_size;
             vertex_row_kernel(r, mirrored);
             std::swap(s.prev, s.cur);
             ++vr;
@@ -724,7 +739,10 @@ struct CubeProjector::Impl {
             n += static_cast<std::size_t>(face.vertex_rows) * static_cast<std::size_t>(segments);
             for (int s = 0; s < segments; ++s) tasks.emplace_back(f, s);
         }
-        if (slots.size() < n * slot_size) slots.resize(n * slot_size);  // every slot in use is written
+        if (slot_capacity < n * slot_size) {  // every slot in use is written
+            slots = std::make_unique_for_overwrite<double[]>(n * slot_size);
+            slot_capacity = n * slot_size;
+        }
         if (slot_census.size() < n) slot_census.resize(n);
         if (tasks.empty()) return;
         in_flight = true;
@@ -733,39 +751,85 @@ struct CubeProjector::Impl {
         });
     }
 
-    // Waits for the submission in flight and adds its rows to the faces' sums, in row order.
+    // Coefficient x of every face in the submission just run: its rows' contributions (horizontal
+    // line, or l = 0) in row order, then, when the face completes, its vertical lines in line order, into
+    // the face's compensated sums: the order of a plain loop, whichever thread runs it.
+    void contract_coefficient(int x) {
+        int l = 0;
+        while ((l + 1) * (l + 1) <= x) ++l;
+        const double y00 = 0.5 / std::sqrt(std::numbers::pi);
+        const std::size_t nm = static_cast<std::size_t>(nmom);
+        const std::size_t block = static_cast<std::size_t>(size + 1) * (l > 0 ? offset[static_cast<std::size_t>(x)] : 0);
+        const std::size_t len = static_cast<std::size_t>(std::max(2 * l - 1, 0));
+        for (Face& face : faces) {
+            if (face.bands.empty()) continue;
+            detail::CompensatedSum acc[3];  // on this thread's stack: the faces' sums of neighbouring x share cache lines
+            for (std::size_t c = 0; c < 3; ++c) acc[c] = face.local[static_cast<std::size_t>(x) * 3 + c];
+            const std::size_t first = face.first_slot / static_cast<std::size_t>(segments);
+            for (int vr = 0; vr < face.vertex_rows; ++vr) {
+                const int j = face.first_vertex_row + vr;
+                const double* sum = row_sums.data() + (first + static_cast<std::size_t>(vr)) * slot_size;
+                if (l > 0)
+                    contract_one(l, horizontal.get() + block + len * static_cast<std::size_t>(j), sum, acc);
+                else if (j > 0)
+                    for (std::size_t c = 0; c < 3; ++c) acc[c].add(y00 * sum[3 * nm + c]);
+            }
+            if (face.completes && l > 0)
+                for (int i = 0; i <= size; ++i)
+                    contract_one(l, vertical.get() + block + len * static_cast<std::size_t>(i),
+                                 line_sums.data() + (face.first_line + static_cast<std::size_t>(i)) * 3 * nm, acc);
+            for (std::size_t c = 0; c < 3; ++c) face.local[static_cast<std::size_t>(x) * 3 + c] = acc[c];
+        }
+    }
+
+    // Waits for the submission in flight and adds its rows to the faces' sums, in row order: the
+    // segments' shares of each vertex row added in segment order (a row per task), then the
+    // coefficients contracted (a coefficient per task, the costly ones first).
     void wait() {
         if (!in_flight) return;
         in_flight = false;
         pool.wait();
-        const double y00 = 0.5 / std::sqrt(std::numbers::pi);
-        std::vector<double> sum(slot_size), mu(3 * static_cast<std::size_t>(nmom));
-        const std::size_t nm = static_cast<std::size_t>(nmom);
+        std::size_t rows = 0, vlines = 0;
+        std::array<int, 6> completing{};
+        for (int f = 0; f < 6; ++f) {
+            Face& face = faces[static_cast<std::size_t>(f)];
+            if (face.bands.empty()) continue;
+            for (std::size_t k = 0; k < static_cast<std::size_t>(face.vertex_rows) * static_cast<std::size_t>(segments); ++k)
+                detail::add_census(face.census, slot_census[face.first_slot + k]);
+            rows += static_cast<std::size_t>(face.vertex_rows);
+            if (face.completes && nmom > 0) {
+                face.first_line = vlines;
+                completing[vlines / (static_cast<std::size_t>(size) + 1)] = f;
+                vlines += static_cast<std::size_t>(size) + 1;
+            }
+        }
+        const std::size_t nm3 = 3 * static_cast<std::size_t>(nmom);
+        if (row_sums.size() < rows * slot_size) row_sums.resize(rows * slot_size);
+        if (line_sums.size() < vlines * nm3) line_sums.resize(vlines * nm3);
+        pool.submit(static_cast<int>(rows + vlines), [this, rows, nm3, &completing](int, int t) {
+            const std::size_t r = static_cast<std::size_t>(t);
+            if (r >= rows) {  // a vertical line of a completing face: its moments side by side
+                const std::size_t n = r - rows, line = n % (static_cast<std::size_t>(size) + 1);
+                const Face& face = faces[static_cast<std::size_t>(completing[n / (static_cast<std::size_t>(size) + 1)])];
+                std::size_t si = 0;
+                while (static_cast<int>(line) >= face.segs[si].b) ++si;
+                const Segment& s = face.segs[si];
+                double* const mu = line_sums.data() + n * nm3;
+                for (std::size_t k = 0; k < nm3; ++k) mu[k] = s.moments[k * static_cast<std::size_t>(s.width) + line - static_cast<std::size_t>(s.a)];
+                return;
+            }
+            double* const sum = row_sums.data() + r * slot_size;
+            const double* part = slots.get() + r * static_cast<std::size_t>(segments) * slot_size;
+            std::fill(sum, sum + slot_size, 0.0);
+            for (int s = 0; s < segments; ++s, part += slot_size)
+                for (std::size_t k = 0; k < slot_size; ++k) sum[k] += part[k];
+        });
+        pool.wait();
+        pool.submit(ncoef, [this](int, int t) { contract_coefficient(ncoef - 1 - t); });
+        pool.wait();
         for (Face& face : faces) {
             if (face.bands.empty()) continue;
-            for (int vr = 0; vr < face.vertex_rows; ++vr) {
-                const int j = face.first_vertex_row + vr;
-                std::fill(sum.begin(), sum.end(), 0.0);
-                for (int s = 0; s < segments; ++s) {
-                    const std::size_t slot = face.first_slot + static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(s);
-                    const double* part = slots.data() + slot * slot_size;
-                    for (std::size_t k = 0; k < slot_size; ++k) sum[k] += part[k];
-                    detail::add_census(face.census, slot_census[slot]);
-                }
-                if (nmom > 0) contract(horizontal.data() + static_cast<std::size_t>(j) * per_line, sum.data(), face.local);
-                if (j > 0)
-                    for (std::size_t c = 0; c < 3; ++c) face.local[c].add(y00 * sum[3 * nm + c]);
-            }
-            if (face.completes) {
-                std::size_t si = 0;
-                for (int i = 0; i <= size && nmom > 0; ++i) {
-                    if (i >= face.segs[si].b) ++si;
-                    const Segment& s = face.segs[si];
-                    for (std::size_t m = 0; m < 3 * nm; ++m) mu[m] = s.moments[m * static_cast<std::size_t>(s.width) + static_cast<std::size_t>(i - s.a)];
-                    contract(vertical.data() + static_cast<std::size_t>(i) * per_line, mu.data(), face.local);
-                }
-                face.finished = true;
-            }
+            if (face.completes) face.finished = true;
             face.bands.clear();
         }
     }
