@@ -164,7 +164,7 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
     const int order = KC > 0 ? KC : row.order;
     const int nm = KC > 0 ? 2 * KC - 1 : row.nmom;
     constexpr int cap = KC > 0 ? 2 * KC - 1 : 2 * max_order - 1;
-    v4d h[3][cap], ga[cap], gb[cap];
+    v4d h[3][cap];
     for (int c = 0; c < 3; ++c)
         for (int m = 0; m < nm; ++m) h[c][m] = v4d{};
     v4d l0[3] = {};
@@ -195,18 +195,26 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
         if (q == vectors - 1)
             for (int c = 0; c < 3; ++c) w[c] = reinterpret_cast<v4d>(reinterpret_cast<v4l>(w[c]) & last_mask);
         if (nm > 0) {
-            ga[0] = SHPROBE_GEOMETRY(alpha, o) * alpha_sign;
-            gb[0] = SHPROBE_GEOMETRY(beta, o) * beta_sign;
+            // Moment m of the vertical lines += w·g_α, of the horizontal ones += w·g_β, as the angles'
+            // terms come from the recurrence: no term is kept past its use.
+#define SHPROBE_UPDATE(m, g_alpha, g_beta)                                                          \
+    do {                                                                                        \
+        const v4d ga_ = (g_alpha), gb_ = (g_beta);                                              \
+        for (int c = 0; c < 3; ++c) {                                                           \
+            double* p = moments + (static_cast<std::size_t>(c) * nm + static_cast<std::size_t>(m)) * stride + o; \
+            SHPROBE_STORE4(p, SHPROBE_LOAD4(p) + w[c] * ga_);                                   \
+            h[c][m] += w[c] * gb_;                                                              \
+        }                                                                                       \
+    } while (false)
+            SHPROBE_UPDATE(0, SHPROBE_GEOMETRY(alpha, o) * alpha_sign, SHPROBE_GEOMETRY(beta, o) * beta_sign);
             if (order > 1) {
                 const v4d u = SHPROBE_LOAD4(lu + o), ir = SHPROBE_GEOMETRY(inv_r, o);
                 const v4d ca = SHPROBE_LOAD4(lnu + o) * ir, sa = v * ir, cb = nv * ir, sb = u * ir;
                 // [α, sin kα (k < order), cos kα] by the angle-addition recurrence; β likewise.
                 v4d ck = ca, sk = sa, dk = cb, ek = sb;
                 for (int k = 1; k < order; ++k) {
-                    ga[k] = sk;
-                    ga[order - 1 + k] = ck;
-                    gb[k] = ek;
-                    gb[order - 1 + k] = dk;
+                    SHPROBE_UPDATE(k, sk, ek);
+                    SHPROBE_UPDATE(order - 1 + k, ck, dk);
                     const v4d nc = ck * ca - sk * sa;
                     sk = sk * ca + ck * sa;
                     ck = nc;
@@ -215,12 +223,7 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
                     dk = nd;
                 }
             }
-            for (int c = 0; c < 3; ++c)
-                for (int m = 0; m < nm; ++m) {
-                    double* p = moments + (static_cast<std::size_t>(c) * nm + m) * stride + o;
-                    SHPROBE_STORE4(p, SHPROBE_LOAD4(p) + w[c] * ga[m]);
-                    h[c][m] += w[c] * gb[m];
-                }
+#undef SHPROBE_UPDATE
         }
         if (omega) {  // l = 0: texel row j − 1, between vertex rows j − 1 and j
             const v4d om = SHPROBE_GEOMETRY(omega, o);
