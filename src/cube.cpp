@@ -152,8 +152,9 @@ struct VertexRow {
     const double* u = nullptr;                      // grid line u_i and √(1 + u_i²), index i − a
     const double* nu = nullptr;
     double v = 0, nv = 0;                           // line j: v, √(1 + v²)
-    std::size_t stride = 0;                         // of the vertical moments
-    double* moments = nullptr;                      // [(c·nmom + m)·stride + i − a]
+    // The vertical moments, four lines side by side: moment m of channel c of line i at
+    // [((i − a)/4 · 3 nmom + c · nmom + m) · 4 + (i − a) mod 4].
+    double* moments = nullptr;
     double* out = nullptr;                          // 3·nmom horizontal moments, then 3 l = 0 sums
 };
 
@@ -179,7 +180,6 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
     const double* const lu = row.u;
     const double* const lnu = row.nu;
     double* const moments = row.moments;
-    const std::size_t stride = row.stride;
     const double v = row.v, nv = row.nv;
     const int vectors = row.vectors;
     const v4l last_mask = v4l{0, 1, 2, 3} < row.last_lanes;  // w = 0 on the lanes past the segment
@@ -201,7 +201,7 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
     do {                                                                                        \
         const v4d ga_ = (g_alpha), gb_ = (g_beta);                                              \
         for (int c = 0; c < 3; ++c) {                                                           \
-            double* p = moments + (static_cast<std::size_t>(c) * nm + static_cast<std::size_t>(m)) * stride + o; \
+            double* p = moments + (static_cast<std::size_t>(q) * 3 * nm + static_cast<std::size_t>(c) * nm + static_cast<std::size_t>(m)) * lanes; \
             SHPROBE_STORE4(p, SHPROBE_LOAD4(p) + w[c] * ga_);                                   \
             h[c][m] += w[c] * gb_;                                                              \
         }                                                                                       \
@@ -385,7 +385,7 @@ struct CubeProjector::Impl {
     struct Segment {
         int a = 0, b = 0, width = 0;                  // vertices [a, b); width: b − a rounded up to 4 lanes
         std::vector<double> prev, cur;                // 3 planes of width + 4 texels a − 1 …
-        std::vector<double> moments;                  // 3 nmom planes of width
+        std::vector<double> moments;                  // 3 nmom · width, four lines side by side (VertexRow)
         std::vector<double> alpha, beta, inv_r, omega;  // width + 4 vertices (texels) a …, when copied
     };
     struct Face {
@@ -693,7 +693,6 @@ struct CubeProjector::Impl {
             r.nu = nus.data() + s.a;
             r.v = lines[static_cast<std::size_t>(j)];
             r.nv = nus[static_cast<std::size_t>(j)];
-            r.stride = static_cast<std::size_t>(s.width);
             r.moments = s.moments.data();
             r.out = slots.get() + slot * slot_size;
             vertex_row_kernel(r, mirrored);
@@ -818,7 +817,8 @@ struct CubeProjector::Impl {
                 while (static_cast<int>(line) >= face.segs[si].b) ++si;
                 const Segment& s = face.segs[si];
                 double* const mu = line_sums.data() + n * nm3;
-                for (std::size_t k = 0; k < nm3; ++k) mu[k] = s.moments[k * static_cast<std::size_t>(s.width) + line - static_cast<std::size_t>(s.a)];
+                const std::size_t x = line - static_cast<std::size_t>(s.a), block = x / lanes * nm3 * lanes + x % lanes;
+                for (std::size_t k = 0; k < nm3; ++k) mu[k] = s.moments[block + k * lanes];
                 return;
             }
             double* const sum = row_sums.data() + r * slot_size;
