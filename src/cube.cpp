@@ -98,10 +98,11 @@ double cube_texel_solid_angle(int size, CubeGrid grid, int a, int b) {
 // converts its texels to planar doubles, forms the mixed differences w of its vertices, adds
 // w·(α, sin kα, cos kα) to the moments of its own vertical lines (each line's sum in row order,
 // whoever runs the task), and leaves per vertex row its share of the horizontal moments and of the
-// l = 0 sum, each summed over four lanes in a fixed order. The caller then adds the segments' shares
-// of each vertex row in segment order, contracts them with the row's horizontal line, and adds the
-// result to the face's compensated sums in row order; the vertical lines are contracted in line order
-// when the face is complete. No value depends on the thread that computed it, on the band heights,
+// l = 0 sum, each summed over four lanes in a fixed order. Then, on the same threads, a task per vertex
+// row adds the segments' shares in segment order (and one per vertical line of a completing face
+// gathers its moments), and a task per coefficient contracts the rows with their horizontal lines,
+// adding the results to the face's compensated sums in row order, then the vertical lines in line
+// order when the face is complete. No value depends on the thread that computed it, on the band heights,
 // or on the instruction set: the same bits for any of them.
 
 namespace {
