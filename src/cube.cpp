@@ -407,8 +407,10 @@ struct CubeProjector::Impl {
     // (kept from one submission to the next: a face file's bands are all of one size).
     std::unique_ptr<double[]> slots;
     std::size_t slot_capacity = 0;  // doubles
-    std::vector<double> row_sums;   // per vertex row of the submission: the segments' slots added up
-    std::vector<double> line_sums;  // per vertical line of the faces completing: its 3 nmom moments
+    // Per vertex row of the submission: the segments' slots added up; per vertical line of the faces
+    // completing: its moments. Both with the three channels of a moment side by side (4 lanes).
+    std::vector<double> row_sums, line_sums;
+    std::size_t row_quads = 0;  // nmom + 1: the moments, then the l = 0 sums
     std::vector<TexelCensus> slot_census;
     std::array<Face, 6> faces;
     std::vector<std::pair<int, int>> tasks;  // (face, segment)
@@ -461,6 +463,7 @@ struct CubeProjector::Impl {
         }
         segments = static_cast<int>(bounds.size());
         slot_size = 3 * static_cast<std::size_t>(nmom) + 3;
+        row_quads = static_cast<std::size_t>(nmom) + 1;
         const std::size_t padded = nv + 2 * lanes;
         lines.resize(padded, 0.0);
         nus.assign(padded, 1.0);
@@ -510,16 +513,28 @@ struct CubeProjector::Impl {
         }
     }
 
-    // A coefficient of degree l ≥ 1 of Σ_w G(α) over one line's moments (3 nmom), its line's
-    // coefficients at `a`, added to acc[c] (face-local frame).
-    void contract_one(int l, const double* a, const double* moments, detail::CompensatedSum* acc) const {
-        const double scale = -1.0 / (l * (l + 1.0));
-        for (int c = 0; c < 3; ++c) {
-            const double* mu = moments + static_cast<std::size_t>(c) * static_cast<std::size_t>(nmom);
-            double s = a[0] * mu[0];
-            for (int k = 1; k < l; ++k) s += a[2 * k - 1] * mu[k] - a[2 * k] * mu[order - 1 + k];
-            acc[c].add(scale * s);
+    // The three channels' compensated sums of one coefficient side by side (the fourth lane unused):
+    // detail::CompensatedSum::add lane by lane, its branch a selection.
+    struct Sums3 {
+        v4d sum{}, compensation{};
+        __attribute__((always_inline)) void add(const v4d& v) {
+            const v4l magnitude = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+            const v4d t = sum + v;
+            const v4l sum_larger = (reinterpret_cast<v4l>(sum) & magnitude) >= (reinterpret_cast<v4l>(v) & magnitude);
+            const v4d x = (sum - t) + v, y = (v - t) + sum;
+            compensation += reinterpret_cast<v4d>((reinterpret_cast<v4l>(x) & sum_larger) | (reinterpret_cast<v4l>(y) & ~sum_larger));
+            sum = t;
         }
+    };
+
+    // A coefficient of degree l ≥ 1 of Σ_w G(α) over one line's moments (moment k of the three
+    // channels at moments[4k …]), its line's coefficients at `a`, added to `acc` (face-local frame).
+    __attribute__((always_inline)) void contract_one(int l, const double* a, const double* moments, Sums3& acc) const {
+        const double scale = -1.0 / (l * (l + 1.0));
+        v4d s = a[0] * SHPROBE_LOAD4(moments);
+        for (int k = 1; k < l; ++k)
+            s += a[2 * k - 1] * SHPROBE_LOAD4(moments + lanes * k) - a[2 * k] * SHPROBE_LOAD4(moments + lanes * (order - 1 + k));
+        acc.add(scale * s);
     }
 
     // The geometry of vertex (iq, jq), iq, jq ≤ half, and of texel (tq, rq), tq, rq < texel_half: the
@@ -766,22 +781,28 @@ struct CubeProjector::Impl {
         const std::size_t len = static_cast<std::size_t>(std::max(2 * l - 1, 0));
         for (Face& face : faces) {
             if (face.bands.empty()) continue;
-            detail::CompensatedSum acc[3];  // on this thread's stack: the faces' sums of neighbouring x share cache lines
-            for (std::size_t c = 0; c < 3; ++c) acc[c] = face.local[static_cast<std::size_t>(x) * 3 + c];
+            Sums3 acc;  // on this thread's stack: the faces' sums of neighbouring x share cache lines
+            for (std::size_t c = 0; c < 3; ++c) {
+                acc.sum[c] = face.local[static_cast<std::size_t>(x) * 3 + c].sum;
+                acc.compensation[c] = face.local[static_cast<std::size_t>(x) * 3 + c].compensation;
+            }
             const std::size_t first = face.first_slot / static_cast<std::size_t>(segments);
             for (int vr = 0; vr < face.vertex_rows; ++vr) {
                 const int j = face.first_vertex_row + vr;
-                const double* sum = row_sums.data() + (first + static_cast<std::size_t>(vr)) * slot_size;
+                const double* sum = row_sums.data() + (first + static_cast<std::size_t>(vr)) * row_quads * lanes;
                 if (l > 0)
                     contract_one(l, horizontal.get() + block + len * static_cast<std::size_t>(j), sum, acc);
                 else if (j > 0)
-                    for (std::size_t c = 0; c < 3; ++c) acc[c].add(y00 * sum[3 * nm + c]);
+                    acc.add(y00 * SHPROBE_LOAD4(sum + lanes * nm));
             }
             if (face.completes && l > 0)
                 for (int i = 0; i <= size; ++i)
                     contract_one(l, vertical.get() + block + len * static_cast<std::size_t>(i),
-                                 line_sums.data() + (face.first_line + static_cast<std::size_t>(i)) * 3 * nm, acc);
-            for (std::size_t c = 0; c < 3; ++c) face.local[static_cast<std::size_t>(x) * 3 + c] = acc[c];
+                                 line_sums.data() + (face.first_line + static_cast<std::size_t>(i)) * lanes * nm, acc);
+            for (std::size_t c = 0; c < 3; ++c) {
+                face.local[static_cast<std::size_t>(x) * 3 + c].sum = acc.sum[c];
+                face.local[static_cast<std::size_t>(x) * 3 + c].compensation = acc.compensation[c];
+            }
         }
     }
 
@@ -807,8 +828,8 @@ struct CubeProjector::Impl {
             }
         }
         const std::size_t nm3 = 3 * static_cast<std::size_t>(nmom);
-        if (row_sums.size() < rows * slot_size) row_sums.resize(rows * slot_size);
-        if (line_sums.size() < vlines * nm3) line_sums.resize(vlines * nm3);
+        if (row_sums.size() < rows * row_quads * lanes) row_sums.resize(rows * row_quads * lanes);
+        if (line_sums.size() < vlines * nm3 / 3 * lanes) line_sums.resize(vlines * nm3 / 3 * lanes);
         pool.submit(static_cast<int>(rows + vlines), [this, rows, nm3, &completing](int, int t) {
             const std::size_t r = static_cast<std::size_t>(t);
             if (r >= rows) {  // a vertical line of a completing face: its moments side by side
@@ -817,16 +838,24 @@ struct CubeProjector::Impl {
                 std::size_t si = 0;
                 while (static_cast<int>(line) >= face.segs[si].b) ++si;
                 const Segment& s = face.segs[si];
-                double* const mu = line_sums.data() + n * nm3;
+                const std::size_t nm = nm3 / 3;
+                double* const mu = line_sums.data() + n * nm * lanes;
                 const std::size_t x = line - static_cast<std::size_t>(s.a), block = x / lanes * nm3 * lanes + x % lanes;
-                for (std::size_t k = 0; k < nm3; ++k) mu[k] = s.moments[block + k * lanes];
+                for (std::size_t c = 0; c < 3; ++c)
+                    for (std::size_t m = 0; m < nm; ++m) mu[m * lanes + c] = s.moments[block + (c * nm + m) * lanes];
+                for (std::size_t m = 0; m < nm; ++m) mu[m * lanes + 3] = 0.0;
                 return;
             }
-            double* const sum = row_sums.data() + r * slot_size;
+            // Channel c of moment k (k = nmom: the l = 0 sum) at sum[4k + c].
+            double* const sum = row_sums.data() + r * row_quads * lanes;
             const double* part = slots.get() + r * static_cast<std::size_t>(segments) * slot_size;
-            std::fill(sum, sum + slot_size, 0.0);
+            std::fill(sum, sum + row_quads * lanes, 0.0);
+            const std::size_t nm = row_quads - 1;
             for (int s = 0; s < segments; ++s, part += slot_size)
-                for (std::size_t k = 0; k < slot_size; ++k) sum[k] += part[k];
+                for (std::size_t c = 0; c < 3; ++c) {
+                    for (std::size_t m = 0; m < nm; ++m) sum[m * lanes + c] += part[c * nm + m];
+                    sum[nm * lanes + c] += part[3 * nm + c];
+                }
         });
         pool.wait();
         pool.submit(ncoef, [this](int, int t) { contract_coefficient(ncoef - 1 - t); });
