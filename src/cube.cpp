@@ -13,10 +13,16 @@
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <memory>
+#include <new>
 #include <numbers>
 #include <span>
 #include <utility>
+
+#ifdef __linux__
+#include <sys/mman.h>
+#endif
 
 namespace shprobe {
 
@@ -339,6 +345,24 @@ void vertex_row_kernel(const VertexRow& row, bool mirrored) {
 
 std::size_t round_up(std::size_t n, std::size_t to) { return (n + to - 1) / to * to; }
 
+// Uninitialised doubles for a large table (the tables, line coefficients and slots of a 1024-texel
+// face at order 8 are some 30 MB): from 2 MiB on, in whole huge pages where Linux gives them on
+// request, so that first touching them costs a page fault per 2 MiB rather than per 4 KiB.
+struct FreeDoubles {
+    void operator()(double* p) const { std::free(p); }
+};
+using LargeDoubles = std::unique_ptr<double[], FreeDoubles>;
+LargeDoubles large_doubles(std::size_t n) {
+    constexpr std::size_t huge = std::size_t{2} << 20;
+    const std::size_t bytes = std::max<std::size_t>(n, 1) * sizeof(double);
+    void* p = bytes >= huge ? std::aligned_alloc(huge, round_up(bytes, huge)) : std::malloc(bytes);
+    if (!p) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+    if (bytes >= huge) madvise(p, round_up(bytes, huge), MADV_HUGEPAGE);  // advice only: a refusal changes nothing
+#endif
+    return LargeDoubles(static_cast<double*>(p));
+}
+
 }  // namespace
 
 bool detail::set_portable_cube_kernel(bool portable) {
@@ -367,7 +391,7 @@ struct CubeProjector::Impl {
     std::size_t per_line = 0;
     // vertical, horizontal: (size + 1) · per_line each, coefficient after coefficient: those of (l, m)
     // for line i at (size + 1) offset(l, m) + (2l − 1) i, so that one coefficient's lines are contiguous.
-    std::unique_ptr<double[]> vertical, horizontal;
+    LargeDoubles vertical, horizontal;
     std::array<SHRotation, 6> rotations;
 
     // The geometry of the vertices with i, j ≤ half (u, v ≤ 0), from which the grid's mirror
@@ -378,8 +402,8 @@ struct CubeProjector::Impl {
     // `pad` zeros at both ends, which the lanes past a segment's end find (their w is 0).
     static constexpr std::size_t pad = lanes;
     bool use_tables = false;
-    std::unique_ptr<double[]> alpha_q, beta_q, inv_r_q;  // [pad + jq (half + 1) + iq]
-    std::unique_ptr<double[]> omega_q;                   // [pad + rq (half + 1) + tq]
+    LargeDoubles alpha_q, beta_q, inv_r_q;  // [pad + jq (half + 1) + iq]
+    LargeDoubles omega_q;                   // [pad + rq (half + 1) + tq]
 
     int segments = 0;
     std::size_t slot_size = 0;  // doubles a vertex row leaves per segment: 3 nmom + 3
@@ -405,7 +429,7 @@ struct CubeProjector::Impl {
     };
     // What each task of the submission in flight left per vertex row and segment, face after face
     // (kept from one submission to the next: a face file's bands are all of one size).
-    std::unique_ptr<double[]> slots;
+    LargeDoubles slots;
     std::size_t slot_capacity = 0;  // doubles
     // Per vertex row of the submission: the segments' slots added up; per vertical line of the faces
     // completing: its moments. Both with the three channels of a moment side by side (4 lanes).
@@ -436,8 +460,8 @@ struct CubeProjector::Impl {
                 per_line += static_cast<std::size_t>(2 * l - 1);
             }
         // Each line on its own (and its memory first touched there): on the projector's threads.
-        vertical = std::make_unique_for_overwrite<double[]>(static_cast<std::size_t>(size + 1) * per_line);
-        horizontal = std::make_unique_for_overwrite<double[]>(static_cast<std::size_t>(size + 1) * per_line);
+        vertical = large_doubles(static_cast<std::size_t>(size + 1) * per_line);
+        horizontal = large_doubles(static_cast<std::size_t>(size + 1) * per_line);
         detail::parallel_for(size + 1, workers + 1, [&](int i) {
             std::vector<double> v(per_line), h(per_line);
             const double a = lines[static_cast<std::size_t>(i)];
@@ -568,11 +592,11 @@ struct CubeProjector::Impl {
         // Every entry is written below (first touched on the threads that fill it); the pads are 0.
         for (auto* t : {&alpha_q, &beta_q, &inv_r_q, &omega_q}) {
             const std::size_t n = 2 * pad + (t == &omega_q ? tn : q) * q;
-            *t = std::make_unique_for_overwrite<double[]>(n);
+            *t = large_doubles(n);
             std::fill(t->get(), t->get() + pad, 0.0);
             std::fill(t->get() + n - pad, t->get() + n, 0.0);
         }
-        const auto corner_q = std::make_unique_for_overwrite<double[]>(q * q);
+        const auto corner_q = large_doubles(q * q);
         double* const at = alpha_q.get() + pad;
         double* const bt = beta_q.get() + pad;
         double* const rt = inv_r_q.get() + pad;
@@ -758,7 +782,7 @@ struct CubeProjector::Impl {
             for (int s = 0; s < segments; ++s) tasks.emplace_back(f, s);
         }
         if (slot_capacity < n * slot_size) {  // every slot in use is written
-            slots = std::make_unique_for_overwrite<double[]>(n * slot_size);
+            slots = large_doubles(n * slot_size);
             slot_capacity = n * slot_size;
         }
         if (slot_census.size() < n) slot_census.resize(n);
