@@ -462,7 +462,7 @@ struct CubeProjector::Impl {
         // Each line on its own (and its memory first touched there): on the projector's threads.
         vertical = large_doubles(static_cast<std::size_t>(size + 1) * per_line);
         horizontal = large_doubles(static_cast<std::size_t>(size + 1) * per_line);
-        detail::parallel_for(size + 1, workers + 1, [&](int i) {
+        on_threads(size + 1, [&](int i) {
             std::vector<double> v(per_line), h(per_line);
             const double a = lines[static_cast<std::size_t>(i)];
             const double n = std::sqrt(1 + a * a);
@@ -509,7 +509,16 @@ struct CubeProjector::Impl {
 
         const std::size_t q = static_cast<std::size_t>(half) + 1;  // ≥ texel_half
         use_tables = q <= geometry_table_limit.load() / (4 * sizeof(double)) / q;  // at most 32 q² bytes, no overflow
-        if (use_tables) fill_tables(workers + 1);
+        if (use_tables) fill_tables();
+    }
+
+    // body(i) for every i in [0, n) on the projector's threads, the caller among them (the items write
+    // disjoint outputs: the same bits whoever runs one).
+    template <typename Body>
+    void on_threads(int n, Body&& body) {
+        if (n <= 0) return;
+        pool.submit(n, [&body](int, int i) { body(i); });
+        pool.wait();
     }
 
     // The great circle d(α) = cos α p + sin α q, with unit normal `normal` (toward growing u or v):
@@ -585,9 +594,9 @@ struct CubeProjector::Impl {
         return ((at(tq + 1, rq + 1) - at(tq, rq + 1)) - at(tq + 1, rq)) + at(tq, rq);
     }
 
-    // The tables, their rows on `threads` threads: (half + 1)² atan2 for α (β is α transposed) and
+    // The tables, their rows on the projector's threads: (half + 1)² atan2 for α (β is α transposed) and
     // half of that for the corner function (kept only while ω is formed).
-    void fill_tables(int threads) {
+    void fill_tables() {
         const std::size_t q = static_cast<std::size_t>(half) + 1, tn = static_cast<std::size_t>(texel_half);
         // Every entry is written below (first touched on the threads that fill it); the pads are 0.
         for (auto* t : {&alpha_q, &beta_q, &inv_r_q, &omega_q}) {
@@ -601,7 +610,7 @@ struct CubeProjector::Impl {
         double* const bt = beta_q.get() + pad;
         double* const rt = inv_r_q.get() + pad;
         double* const ot = omega_q.get() + pad;
-        detail::parallel_for(half + 1, threads, [&](int jq) {
+        on_threads(half + 1, [&](int jq) {
             const std::size_t j = static_cast<std::size_t>(jq);
             for (int iq = 0; iq <= half; ++iq) at[j * q + static_cast<std::size_t>(iq)] = quadrant_alpha(iq, jq);
             for (int iq = 0; iq <= jq; ++iq) {  // pairs (iq ≤ jq) are this row's alone
@@ -610,7 +619,7 @@ struct CubeProjector::Impl {
                 rt[j * q + i] = rt[i * q + j] = quadrant_inv_r(iq, jq);
             }
         });
-        detail::parallel_for(half + 1, threads, [&](int jq) {
+        on_threads(half + 1, [&](int jq) {
             const std::size_t j = static_cast<std::size_t>(jq);
             for (std::size_t i = 0; i < q; ++i) bt[j * q + i] = at[i * q + j];
             if (jq >= texel_half) return;
@@ -854,7 +863,18 @@ struct CubeProjector::Impl {
         const std::size_t nm3 = 3 * static_cast<std::size_t>(nmom);
         if (row_sums.size() < rows * row_quads * lanes) row_sums.resize(rows * row_quads * lanes);
         if (line_sums.size() < vlines * nm3 / 3 * lanes) line_sums.resize(vlines * nm3 / 3 * lanes);
-        pool.submit(static_cast<int>(rows + vlines), [this, rows, nm3, &completing](int, int t) {
+        // On the pool's threads when there is enough to share (a low order's contraction costs less
+        // than waking the workers), else on the caller: the same tasks, the same bits.
+        const bool share = (rows + vlines) * per_line >= 100000;
+        auto run = [&](int n, const detail::RowPool::RowFunction& task) {
+            if (share) {
+                pool.submit(n, task);
+                pool.wait();
+            } else {
+                for (int t = 0; t < n; ++t) task(0, t);
+            }
+        };
+        run(static_cast<int>(rows + vlines), [this, rows, nm3, &completing](int, int t) {
             const std::size_t r = static_cast<std::size_t>(t);
             if (r >= rows) {  // a vertical line of a completing face: its moments side by side
                 const std::size_t n = r - rows, line = n % (static_cast<std::size_t>(size) + 1);
@@ -881,9 +901,7 @@ struct CubeProjector::Impl {
                     sum[nm * lanes + c] += part[3 * nm + c];
                 }
         });
-        pool.wait();
-        pool.submit(ncoef, [this](int, int t) { contract_coefficient(ncoef - 1 - t); });
-        pool.wait();
+        run(ncoef, [this](int, int t) { contract_coefficient(ncoef - 1 - t); });
         for (Face& face : faces) {
             if (face.bands.empty()) continue;
             if (face.completes) face.finished = true;
