@@ -2,7 +2,6 @@
 
 #include <shprobe/error.h>
 
-#include "parallel.h"
 #include "row_pool.h"
 #include "testing.h"
 #include "texel_sums.h"
