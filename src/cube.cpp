@@ -2,7 +2,6 @@
 
 #include <shprobe/error.h>
 
-#include "parallel.h"
 #include "row_pool.h"
 #include "testing.h"
 #include "texel_sums.h"
@@ -13,9 +12,16 @@
 #include <cfloat>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
+#include <memory>
+#include <new>
 #include <numbers>
 #include <span>
 #include <utility>
+
+#ifdef __linux__
+#include <sys/mman.h>
+#endif
 
 namespace shprobe {
 
@@ -97,10 +103,11 @@ double cube_texel_solid_angle(int size, CubeGrid grid, int a, int b) {
 // converts its texels to planar doubles, forms the mixed differences w of its vertices, adds
 // w·(α, sin kα, cos kα) to the moments of its own vertical lines (each line's sum in row order,
 // whoever runs the task), and leaves per vertex row its share of the horizontal moments and of the
-// l = 0 sum, each summed over four lanes in a fixed order. The caller then adds the segments' shares
-// of each vertex row in segment order, contracts them with the row's horizontal line, and adds the
-// result to the face's compensated sums in row order; the vertical lines are contracted in line order
-// when the face is complete. No value depends on the thread that computed it, on the band heights,
+// l = 0 sum, each summed over four lanes in a fixed order. Then, on the same threads, a task per vertex
+// row adds the segments' shares in segment order (and one per vertical line of a completing face
+// gathers its moments), and a task per coefficient contracts the rows with their horizontal lines,
+// adding the results to the face's compensated sums in row order, then the vertical lines in line
+// order when the face is complete. No value depends on the thread that computed it, on the band heights,
 // or on the instruction set: the same bits for any of them.
 
 namespace {
@@ -151,8 +158,9 @@ struct VertexRow {
     const double* u = nullptr;                      // grid line u_i and √(1 + u_i²), index i − a
     const double* nu = nullptr;
     double v = 0, nv = 0;                           // line j: v, √(1 + v²)
-    std::size_t stride = 0;                         // of the vertical moments
-    double* moments = nullptr;                      // [(c·nmom + m)·stride + i − a]
+    // The vertical moments, four lines side by side: moment m of channel c of line i at
+    // [((i − a)/4 · 3 nmom + c · nmom + m) · 4 + (i − a) mod 4].
+    double* moments = nullptr;
     double* out = nullptr;                          // 3·nmom horizontal moments, then 3 l = 0 sums
 };
 
@@ -163,7 +171,7 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
     const int order = KC > 0 ? KC : row.order;
     const int nm = KC > 0 ? 2 * KC - 1 : row.nmom;
     constexpr int cap = KC > 0 ? 2 * KC - 1 : 2 * max_order - 1;
-    v4d h[3][cap], ga[cap], gb[cap];
+    v4d h[3][cap];
     for (int c = 0; c < 3; ++c)
         for (int m = 0; m < nm; ++m) h[c][m] = v4d{};
     v4d l0[3] = {};
@@ -178,7 +186,6 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
     const double* const lu = row.u;
     const double* const lnu = row.nu;
     double* const moments = row.moments;
-    const std::size_t stride = row.stride;
     const double v = row.v, nv = row.nv;
     const int vectors = row.vectors;
     const v4l last_mask = v4l{0, 1, 2, 3} < row.last_lanes;  // w = 0 on the lanes past the segment
@@ -194,18 +201,26 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
         if (q == vectors - 1)
             for (int c = 0; c < 3; ++c) w[c] = reinterpret_cast<v4d>(reinterpret_cast<v4l>(w[c]) & last_mask);
         if (nm > 0) {
-            ga[0] = SHPROBE_GEOMETRY(alpha, o) * alpha_sign;
-            gb[0] = SHPROBE_GEOMETRY(beta, o) * beta_sign;
+            // Moment m of the vertical lines += w·g_α, of the horizontal ones += w·g_β, as the angles'
+            // terms come from the recurrence: no term is kept past its use.
+#define SHPROBE_UPDATE(m, g_alpha, g_beta)                                                          \
+    do {                                                                                        \
+        const v4d ga_ = (g_alpha), gb_ = (g_beta);                                              \
+        for (int c = 0; c < 3; ++c) {                                                           \
+            double* p = moments + (static_cast<std::size_t>(q) * 3 * nm + static_cast<std::size_t>(c) * nm + static_cast<std::size_t>(m)) * lanes; \
+            SHPROBE_STORE4(p, SHPROBE_LOAD4(p) + w[c] * ga_);                                   \
+            h[c][m] += w[c] * gb_;                                                              \
+        }                                                                                       \
+    } while (false)
+            SHPROBE_UPDATE(0, SHPROBE_GEOMETRY(alpha, o) * alpha_sign, SHPROBE_GEOMETRY(beta, o) * beta_sign);
             if (order > 1) {
                 const v4d u = SHPROBE_LOAD4(lu + o), ir = SHPROBE_GEOMETRY(inv_r, o);
                 const v4d ca = SHPROBE_LOAD4(lnu + o) * ir, sa = v * ir, cb = nv * ir, sb = u * ir;
                 // [α, sin kα (k < order), cos kα] by the angle-addition recurrence; β likewise.
                 v4d ck = ca, sk = sa, dk = cb, ek = sb;
                 for (int k = 1; k < order; ++k) {
-                    ga[k] = sk;
-                    ga[order - 1 + k] = ck;
-                    gb[k] = ek;
-                    gb[order - 1 + k] = dk;
+                    SHPROBE_UPDATE(k, sk, ek);
+                    SHPROBE_UPDATE(order - 1 + k, ck, dk);
                     const v4d nc = ck * ca - sk * sa;
                     sk = sk * ca + ck * sa;
                     ck = nc;
@@ -214,12 +229,7 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
                     dk = nd;
                 }
             }
-            for (int c = 0; c < 3; ++c)
-                for (int m = 0; m < nm; ++m) {
-                    double* p = moments + (static_cast<std::size_t>(c) * nm + m) * stride + o;
-                    SHPROBE_STORE4(p, SHPROBE_LOAD4(p) + w[c] * ga[m]);
-                    h[c][m] += w[c] * gb[m];
-                }
+#undef SHPROBE_UPDATE
         }
         if (omega) {  // l = 0: texel row j − 1, between vertex rows j − 1 and j
             const v4d om = SHPROBE_GEOMETRY(omega, o);
@@ -334,6 +344,24 @@ void vertex_row_kernel(const VertexRow& row, bool mirrored) {
 
 std::size_t round_up(std::size_t n, std::size_t to) { return (n + to - 1) / to * to; }
 
+// Uninitialised doubles for a large table (the tables, line coefficients and slots of a 1024-texel
+// face at order 8 are some 30 MB): from 2 MiB on, in whole huge pages where Linux gives them on
+// request, so that first touching them costs a page fault per 2 MiB rather than per 4 KiB.
+struct FreeDoubles {
+    void operator()(double* p) const { std::free(p); }
+};
+using LargeDoubles = std::unique_ptr<double[], FreeDoubles>;
+LargeDoubles large_doubles(std::size_t n) {
+    constexpr std::size_t huge = std::size_t{2} << 20;
+    const std::size_t bytes = std::max<std::size_t>(n, 1) * sizeof(double);
+    void* p = bytes >= huge ? std::aligned_alloc(huge, round_up(bytes, huge)) : std::malloc(bytes);
+    if (!p) throw std::bad_alloc();
+#ifdef MADV_HUGEPAGE
+    if (bytes >= huge) madvise(p, round_up(bytes, huge), MADV_HUGEPAGE);  // advice only: a refusal changes nothing
+#endif
+    return LargeDoubles(static_cast<double*>(p));
+}
+
 }  // namespace
 
 bool detail::set_portable_cube_kernel(bool portable) {
@@ -360,7 +388,9 @@ struct CubeProjector::Impl {
     std::vector<std::size_t> offset;
     std::vector<double> dft_trig;
     std::size_t per_line = 0;
-    std::vector<double> vertical, horizontal;  // (size + 1) · per_line each
+    // vertical, horizontal: (size + 1) · per_line each, coefficient after coefficient: those of (l, m)
+    // for line i at (size + 1) offset(l, m) + (2l − 1) i, so that one coefficient's lines are contiguous.
+    LargeDoubles vertical, horizontal;
     std::array<SHRotation, 6> rotations;
 
     // The geometry of the vertices with i, j ≤ half (u, v ≤ 0), from which the grid's mirror
@@ -371,15 +401,15 @@ struct CubeProjector::Impl {
     // `pad` zeros at both ends, which the lanes past a segment's end find (their w is 0).
     static constexpr std::size_t pad = lanes;
     bool use_tables = false;
-    std::vector<double> alpha_q, beta_q, inv_r_q;  // [pad + jq (half + 1) + iq]
-    std::vector<double> omega_q;                   // [pad + rq (half + 1) + tq]
+    LargeDoubles alpha_q, beta_q, inv_r_q;  // [pad + jq (half + 1) + iq]
+    LargeDoubles omega_q;                   // [pad + rq (half + 1) + tq]
 
     int segments = 0;
     std::size_t slot_size = 0;  // doubles a vertex row leaves per segment: 3 nmom + 3
     struct Segment {
         int a = 0, b = 0, width = 0;                  // vertices [a, b); width: b − a rounded up to 4 lanes
         std::vector<double> prev, cur;                // 3 planes of width + 4 texels a − 1 …
-        std::vector<double> moments;                  // 3 nmom planes of width
+        std::vector<double> moments;                  // 3 nmom · width, four lines side by side (VertexRow)
         std::vector<double> alpha, beta, inv_r, omega;  // width + 4 vertices (texels) a …, when copied
     };
     struct Face {
@@ -394,10 +424,16 @@ struct CubeProjector::Impl {
         int first_vertex_row = 0, vertex_rows = 0;
         bool completes = false;
         std::size_t first_slot = 0;
+        std::size_t first_line = 0;  // the face's vertical lines in line_sums, when it completes
     };
     // What each task of the submission in flight left per vertex row and segment, face after face
     // (kept from one submission to the next: a face file's bands are all of one size).
-    std::vector<double> slots;
+    LargeDoubles slots;
+    std::size_t slot_capacity = 0;  // doubles
+    // Per vertex row of the submission: the segments' slots added up; per vertical line of the faces
+    // completing: its moments. Both with the three channels of a moment side by side (4 lanes).
+    std::vector<double> row_sums, line_sums;
+    std::size_t row_quads = 0;  // nmom + 1: the moments, then the l = 0 sums
     std::vector<TexelCensus> slot_census;
     std::array<Face, 6> faces;
     std::vector<std::pair<int, int>> tasks;  // (face, segment)
@@ -422,14 +458,23 @@ struct CubeProjector::Impl {
                 offset[static_cast<std::size_t>(sh_index(l, m))] = per_line;
                 per_line += static_cast<std::size_t>(2 * l - 1);
             }
-        vertical.assign(static_cast<std::size_t>(size + 1) * per_line, 0.0);
-        horizontal.assign(vertical.size(), 0.0);
-        for (int i = 0; i <= size; ++i) {
+        // Each line on its own (and its memory first touched there): on the projector's threads.
+        vertical = large_doubles(static_cast<std::size_t>(size + 1) * per_line);
+        horizontal = large_doubles(static_cast<std::size_t>(size + 1) * per_line);
+        on_threads(size + 1, [&](int i) {
+            std::vector<double> v(per_line), h(per_line);
             const double a = lines[static_cast<std::size_t>(i)];
             const double n = std::sqrt(1 + a * a);
-            line_coefficients({a / n, 0, 1 / n}, {0, 1, 0}, {1 / n, 0, -a / n}, vertical.data() + static_cast<std::size_t>(i) * per_line);
-            line_coefficients({0, a / n, 1 / n}, {1, 0, 0}, {0, 1 / n, -a / n}, horizontal.data() + static_cast<std::size_t>(i) * per_line);
-        }
+            line_coefficients({a / n, 0, 1 / n}, {0, 1, 0}, {1 / n, 0, -a / n}, v.data());
+            line_coefficients({0, a / n, 1 / n}, {1, 0, 0}, {0, 1 / n, -a / n}, h.data());
+            for (int l = 1; l <= order; ++l)
+                for (int m = -l; m <= l; ++m) {
+                    const std::size_t o = offset[static_cast<std::size_t>(sh_index(l, m))], len = static_cast<std::size_t>(2 * l - 1);
+                    const std::size_t to = static_cast<std::size_t>(size + 1) * o + len * static_cast<std::size_t>(i);
+                    std::copy(v.data() + o, v.data() + o + len, vertical.get() + to);
+                    std::copy(h.data() + o, h.data() + o + len, horizontal.get() + to);
+                }
+        });
 
         // Segments of about an eighth of a face (at least 32 vertices): four on each side of the middle,
         // vertices 0 … half and half + 1 … F, so that each reads the quadrant tables in one direction.
@@ -441,6 +486,7 @@ struct CubeProjector::Impl {
         }
         segments = static_cast<int>(bounds.size());
         slot_size = 3 * static_cast<std::size_t>(nmom) + 3;
+        row_quads = static_cast<std::size_t>(nmom) + 1;
         const std::size_t padded = nv + 2 * lanes;
         lines.resize(padded, 0.0);
         nus.assign(padded, 1.0);
@@ -456,14 +502,22 @@ struct CubeProjector::Impl {
                 const std::size_t w = static_cast<std::size_t>(seg.width);
                 seg.prev.assign(3 * (w + lanes), 0.0);
                 seg.cur.assign(3 * (w + lanes), 0.0);
-                seg.moments.assign(3 * static_cast<std::size_t>(nmom) * w, 0.0);
                 for (auto* v : {&seg.alpha, &seg.beta, &seg.inv_r, &seg.omega}) v->assign(w + lanes, 0.0);
             }
         }
 
         const std::size_t q = static_cast<std::size_t>(half) + 1;  // ≥ texel_half
         use_tables = q <= geometry_table_limit.load() / (4 * sizeof(double)) / q;  // at most 32 q² bytes, no overflow
-        if (use_tables) fill_tables(workers + 1);
+        if (use_tables) fill_tables();
+    }
+
+    // body(i) for every i in [0, n) on the projector's threads, the caller among them (the items write
+    // disjoint outputs: the same bits whoever runs one).
+    template <typename Body>
+    void on_threads(int n, Body&& body) {
+        if (n <= 0) return;
+        pool.submit(n, [&body](int, int i) { body(i); });
+        pool.wait();
     }
 
     // The great circle d(α) = cos α p + sin α q, with unit normal `normal` (toward growing u or v):
@@ -491,20 +545,28 @@ struct CubeProjector::Impl {
         }
     }
 
-    // Σ_w G(α) over one line's moments, added to `local` (face-local coefficients).
-    void contract(const double* coeff, const double* moments, std::vector<detail::CompensatedSum>& local) const {
-        for (int l = 1; l <= order; ++l) {
-            const double scale = -1.0 / (l * (l + 1.0));
-            for (int m = -l; m <= l; ++m) {
-                const double* a = coeff + offset[static_cast<std::size_t>(sh_index(l, m))];
-                for (int c = 0; c < 3; ++c) {
-                    const double* mu = moments + static_cast<std::size_t>(c) * nmom;
-                    double s = a[0] * mu[0];
-                    for (int k = 1; k < l; ++k) s += a[2 * k - 1] * mu[k] - a[2 * k] * mu[order - 1 + k];
-                    local[static_cast<std::size_t>(sh_index(l, m)) * 3 + static_cast<std::size_t>(c)].add(scale * s);
-                }
-            }
+    // The three channels' compensated sums of one coefficient side by side (the fourth lane unused):
+    // detail::CompensatedSum::add lane by lane, its branch a selection.
+    struct Sums3 {
+        v4d sum{}, compensation{};
+        __attribute__((always_inline)) void add(const v4d& v) {
+            const v4l magnitude = {INT64_MAX, INT64_MAX, INT64_MAX, INT64_MAX};
+            const v4d t = sum + v;
+            const v4l sum_larger = (reinterpret_cast<v4l>(sum) & magnitude) >= (reinterpret_cast<v4l>(v) & magnitude);
+            const v4d x = (sum - t) + v, y = (v - t) + sum;
+            compensation += reinterpret_cast<v4d>((reinterpret_cast<v4l>(x) & sum_larger) | (reinterpret_cast<v4l>(y) & ~sum_larger));
+            sum = t;
         }
+    };
+
+    // A coefficient of degree l ≥ 1 of Σ_w G(α) over one line's moments (moment k of the three
+    // channels at moments[4k …]), its line's coefficients at `a`, added to `acc` (face-local frame).
+    __attribute__((always_inline)) void contract_one(int l, const double* a, const double* moments, Sums3& acc) const {
+        const double scale = -1.0 / (l * (l + 1.0));
+        v4d s = a[0] * SHPROBE_LOAD4(moments);
+        for (int k = 1; k < l; ++k)
+            s += a[2 * k - 1] * SHPROBE_LOAD4(moments + lanes * k) - a[2 * k] * SHPROBE_LOAD4(moments + lanes * (order - 1 + k));
+        acc.add(scale * s);
     }
 
     // The geometry of vertex (iq, jq), iq, jq ≤ half, and of texel (tq, rq), tq, rq < texel_half: the
@@ -531,20 +593,23 @@ struct CubeProjector::Impl {
         return ((at(tq + 1, rq + 1) - at(tq, rq + 1)) - at(tq + 1, rq)) + at(tq, rq);
     }
 
-    // The tables, their rows on `threads` threads: (half + 1)² atan2 for α (β is α transposed) and
+    // The tables, their rows on the projector's threads: (half + 1)² atan2 for α (β is α transposed) and
     // half of that for the corner function (kept only while ω is formed).
-    void fill_tables(int threads) {
+    void fill_tables() {
         const std::size_t q = static_cast<std::size_t>(half) + 1, tn = static_cast<std::size_t>(texel_half);
-        alpha_q.assign(2 * pad + q * q, 0.0);
-        beta_q.assign(2 * pad + q * q, 0.0);
-        inv_r_q.assign(2 * pad + q * q, 0.0);
-        omega_q.assign(2 * pad + tn * q, 0.0);
-        std::vector<double> corner_q(q * q);
-        double* const at = alpha_q.data() + pad;
-        double* const bt = beta_q.data() + pad;
-        double* const rt = inv_r_q.data() + pad;
-        double* const ot = omega_q.data() + pad;
-        detail::parallel_for(half + 1, threads, [&](int jq) {
+        // Every entry is written below (first touched on the threads that fill it); the pads are 0.
+        for (auto* t : {&alpha_q, &beta_q, &inv_r_q, &omega_q}) {
+            const std::size_t n = 2 * pad + (t == &omega_q ? tn : q) * q;
+            *t = large_doubles(n);
+            std::fill(t->get(), t->get() + pad, 0.0);
+            std::fill(t->get() + n - pad, t->get() + n, 0.0);
+        }
+        const auto corner_q = large_doubles(q * q);
+        double* const at = alpha_q.get() + pad;
+        double* const bt = beta_q.get() + pad;
+        double* const rt = inv_r_q.get() + pad;
+        double* const ot = omega_q.get() + pad;
+        on_threads(half + 1, [&](int jq) {
             const std::size_t j = static_cast<std::size_t>(jq);
             for (int iq = 0; iq <= half; ++iq) at[j * q + static_cast<std::size_t>(iq)] = quadrant_alpha(iq, jq);
             for (int iq = 0; iq <= jq; ++iq) {  // pairs (iq ≤ jq) are this row's alone
@@ -553,7 +618,7 @@ struct CubeProjector::Impl {
                 rt[j * q + i] = rt[i * q + j] = quadrant_inv_r(iq, jq);
             }
         });
-        detail::parallel_for(half + 1, threads, [&](int jq) {
+        on_threads(half + 1, [&](int jq) {
             const std::size_t j = static_cast<std::size_t>(jq);
             for (std::size_t i = 0; i < q; ++i) bt[j * q + i] = at[i * q + j];
             if (jq >= texel_half) return;
@@ -643,10 +708,10 @@ struct CubeProjector::Impl {
         const std::size_t q = static_cast<std::size_t>(half) + 1;
         const std::size_t row = pad + static_cast<std::size_t>(jq) * q, orow = pad + static_cast<std::size_t>(std::max(rq, 0)) * q;
         const std::size_t i0 = static_cast<std::size_t>(mirrored ? size - s.a : s.a), t0 = static_cast<std::size_t>(mirrored ? size - 1 - s.a : s.a);
-        r.alpha = alpha_q.data() + row + i0;
-        r.beta = beta_q.data() + row + i0;
-        r.inv_r = inv_r_q.data() + row + i0;
-        r.omega = j > 0 ? omega_q.data() + orow + t0 : nullptr;
+        r.alpha = alpha_q.get() + row + i0;
+        r.beta = beta_q.get() + row + i0;
+        r.inv_r = inv_r_q.get() + row + i0;
+        r.omega = j > 0 ? omega_q.get() + orow + t0 : nullptr;
         r.alpha_sign = mj ? -1.0 : 1.0;
         r.beta_sign = mirrored ? -1.0 : 1.0;
         return mirrored;
@@ -657,6 +722,7 @@ struct CubeProjector::Impl {
         Face& face = faces[static_cast<std::size_t>(f)];
         Segment& s = face.segs[static_cast<std::size_t>(si)];
         const std::size_t pw = static_cast<std::size_t>(s.width) + lanes;
+        if (s.moments.empty()) s.moments.assign(3 * static_cast<std::size_t>(nmom) * static_cast<std::size_t>(s.width), 0.0);  // on this thread
         int vr = 0;
         auto vertex_row = [&](const float* texels, int channels, int j) {
             const std::size_t slot = face.first_slot + static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(si);
@@ -675,9 +741,8 @@ struct CubeProjector::Impl {
             r.nu = nus.data() + s.a;
             r.v = lines[static_cast<std::size_t>(j)];
             r.nv = nus[static_cast<std::size_t>(j)];
-            r.stride = static_cast<std::size_t>(s.width);
             r.moments = s.moments.data();
-            r.out = slots.data() + slot * slot_size;
+            r.out = slots.get() + slot * slot_size;
             vertex_row_kernel(r, mirrored);
             std::swap(s.prev, s.cur);
             ++vr;
@@ -724,7 +789,10 @@ struct CubeProjector::Impl {
             n += static_cast<std::size_t>(face.vertex_rows) * static_cast<std::size_t>(segments);
             for (int s = 0; s < segments; ++s) tasks.emplace_back(f, s);
         }
-        if (slots.size() < n * slot_size) slots.resize(n * slot_size);  // every slot in use is written
+        if (slot_capacity < n * slot_size) {  // every slot in use is written
+            slots = large_doubles(n * slot_size);
+            slot_capacity = n * slot_size;
+        }
         if (slot_census.size() < n) slot_census.resize(n);
         if (tasks.empty()) return;
         in_flight = true;
@@ -733,39 +801,109 @@ struct CubeProjector::Impl {
         });
     }
 
-    // Waits for the submission in flight and adds its rows to the faces' sums, in row order.
+    // Coefficient x of every face in the submission just run: its rows' contributions (horizontal
+    // line, or l = 0) in row order, then, when the face completes, its vertical lines in line order, into
+    // the face's compensated sums: the order of a plain loop, whichever thread runs it.
+    void contract_coefficient(int x) {
+        int l = 0;
+        while ((l + 1) * (l + 1) <= x) ++l;
+        const double y00 = 0.5 / std::sqrt(std::numbers::pi);
+        const std::size_t nm = static_cast<std::size_t>(nmom);
+        const std::size_t block = static_cast<std::size_t>(size + 1) * (l > 0 ? offset[static_cast<std::size_t>(x)] : 0);
+        const std::size_t len = static_cast<std::size_t>(std::max(2 * l - 1, 0));
+        for (Face& face : faces) {
+            if (face.bands.empty()) continue;
+            Sums3 acc;  // on this thread's stack: the faces' sums of neighbouring x share cache lines
+            for (std::size_t c = 0; c < 3; ++c) {
+                acc.sum[c] = face.local[static_cast<std::size_t>(x) * 3 + c].sum;
+                acc.compensation[c] = face.local[static_cast<std::size_t>(x) * 3 + c].compensation;
+            }
+            const std::size_t first = face.first_slot / static_cast<std::size_t>(segments);
+            for (int vr = 0; vr < face.vertex_rows; ++vr) {
+                const int j = face.first_vertex_row + vr;
+                const double* sum = row_sums.data() + (first + static_cast<std::size_t>(vr)) * row_quads * lanes;
+                if (l > 0)
+                    contract_one(l, horizontal.get() + block + len * static_cast<std::size_t>(j), sum, acc);
+                else if (j > 0)
+                    acc.add(y00 * SHPROBE_LOAD4(sum + lanes * nm));
+            }
+            if (face.completes && l > 0)
+                for (int i = 0; i <= size; ++i)
+                    contract_one(l, vertical.get() + block + len * static_cast<std::size_t>(i),
+                                 line_sums.data() + (face.first_line + static_cast<std::size_t>(i)) * lanes * nm, acc);
+            for (std::size_t c = 0; c < 3; ++c) {
+                face.local[static_cast<std::size_t>(x) * 3 + c].sum = acc.sum[c];
+                face.local[static_cast<std::size_t>(x) * 3 + c].compensation = acc.compensation[c];
+            }
+        }
+    }
+
+    // Waits for the submission in flight and adds its rows to the faces' sums, in row order: the
+    // segments' shares of each vertex row added in segment order (a row per task), then the
+    // coefficients contracted (a coefficient per task, the costly ones first).
     void wait() {
         if (!in_flight) return;
         in_flight = false;
         pool.wait();
-        const double y00 = 0.5 / std::sqrt(std::numbers::pi);
-        std::vector<double> sum(slot_size), mu(3 * static_cast<std::size_t>(nmom));
-        const std::size_t nm = static_cast<std::size_t>(nmom);
+        std::size_t rows = 0, vlines = 0;
+        std::array<int, 6> completing{};
+        for (int f = 0; f < 6; ++f) {
+            Face& face = faces[static_cast<std::size_t>(f)];
+            if (face.bands.empty()) continue;
+            for (std::size_t k = 0; k < static_cast<std::size_t>(face.vertex_rows) * static_cast<std::size_t>(segments); ++k)
+                detail::add_census(face.census, slot_census[face.first_slot + k]);
+            rows += static_cast<std::size_t>(face.vertex_rows);
+            if (face.completes && nmom > 0) {
+                face.first_line = vlines;
+                completing[vlines / (static_cast<std::size_t>(size) + 1)] = f;
+                vlines += static_cast<std::size_t>(size) + 1;
+            }
+        }
+        const std::size_t nm3 = 3 * static_cast<std::size_t>(nmom);
+        if (row_sums.size() < rows * row_quads * lanes) row_sums.resize(rows * row_quads * lanes);
+        if (line_sums.size() < vlines * nm3 / 3 * lanes) line_sums.resize(vlines * nm3 / 3 * lanes);
+        // On the pool's threads when there is enough to share (a low order's contraction costs less
+        // than waking the workers), else on the caller: the same tasks, the same bits.
+        const bool share = (rows + vlines) * per_line >= 100000;
+        auto run = [&](int n, const detail::RowPool::RowFunction& task) {
+            if (share) {
+                pool.submit(n, task);
+                pool.wait();
+            } else {
+                for (int t = 0; t < n; ++t) task(0, t);
+            }
+        };
+        run(static_cast<int>(rows + vlines), [this, rows, nm3, &completing](int, int t) {
+            const std::size_t r = static_cast<std::size_t>(t);
+            if (r >= rows) {  // a vertical line of a completing face: its moments side by side
+                const std::size_t n = r - rows, line = n % (static_cast<std::size_t>(size) + 1);
+                const Face& face = faces[static_cast<std::size_t>(completing[n / (static_cast<std::size_t>(size) + 1)])];
+                std::size_t si = 0;
+                while (static_cast<int>(line) >= face.segs[si].b) ++si;
+                const Segment& s = face.segs[si];
+                const std::size_t nm = nm3 / 3;
+                double* const mu = line_sums.data() + n * nm * lanes;
+                const std::size_t x = line - static_cast<std::size_t>(s.a), block = x / lanes * nm3 * lanes + x % lanes;
+                for (std::size_t c = 0; c < 3; ++c)
+                    for (std::size_t m = 0; m < nm; ++m) mu[m * lanes + c] = s.moments[block + (c * nm + m) * lanes];
+                for (std::size_t m = 0; m < nm; ++m) mu[m * lanes + 3] = 0.0;
+                return;
+            }
+            // Channel c of moment k (k = nmom: the l = 0 sum) at sum[4k + c].
+            double* const sum = row_sums.data() + r * row_quads * lanes;
+            const double* part = slots.get() + r * static_cast<std::size_t>(segments) * slot_size;
+            std::fill(sum, sum + row_quads * lanes, 0.0);
+            const std::size_t nm = row_quads - 1;
+            for (int s = 0; s < segments; ++s, part += slot_size)
+                for (std::size_t c = 0; c < 3; ++c) {
+                    for (std::size_t m = 0; m < nm; ++m) sum[m * lanes + c] += part[c * nm + m];
+                    sum[nm * lanes + c] += part[3 * nm + c];
+                }
+        });
+        run(ncoef, [this](int, int t) { contract_coefficient(ncoef - 1 - t); });
         for (Face& face : faces) {
             if (face.bands.empty()) continue;
-            for (int vr = 0; vr < face.vertex_rows; ++vr) {
-                const int j = face.first_vertex_row + vr;
-                std::fill(sum.begin(), sum.end(), 0.0);
-                for (int s = 0; s < segments; ++s) {
-                    const std::size_t slot = face.first_slot + static_cast<std::size_t>(vr) * static_cast<std::size_t>(segments) + static_cast<std::size_t>(s);
-                    const double* part = slots.data() + slot * slot_size;
-                    for (std::size_t k = 0; k < slot_size; ++k) sum[k] += part[k];
-                    detail::add_census(face.census, slot_census[slot]);
-                }
-                if (nmom > 0) contract(horizontal.data() + static_cast<std::size_t>(j) * per_line, sum.data(), face.local);
-                if (j > 0)
-                    for (std::size_t c = 0; c < 3; ++c) face.local[c].add(y00 * sum[3 * nm + c]);
-            }
-            if (face.completes) {
-                std::size_t si = 0;
-                for (int i = 0; i <= size && nmom > 0; ++i) {
-                    if (i >= face.segs[si].b) ++si;
-                    const Segment& s = face.segs[si];
-                    for (std::size_t m = 0; m < 3 * nm; ++m) mu[m] = s.moments[m * static_cast<std::size_t>(s.width) + static_cast<std::size_t>(i - s.a)];
-                    contract(vertical.data() + static_cast<std::size_t>(i) * per_line, mu.data(), face.local);
-                }
-                face.finished = true;
-            }
+            if (face.completes) face.finished = true;
             face.bands.clear();
         }
     }
