@@ -9,7 +9,8 @@
 # truncation estimate, every core), the median of LAYOUTS_RUNS runs (default 5) in which all the maps
 # take turns, and its ratio to the lat-long bake of the same format and to the lat-long EXR bake.
 # SHPROBE_BASELINE=BINARY adds the same bakes by another build, in the same rounds.
-# Maps go to ${BENCH_MAPS:-build/bench-maps}/layouts and are kept. On 2 cores: about 3 minutes.
+# Maps go to ${BENCH_MAPS:-build/bench-maps}/layouts and are kept. On 2 cores: about a minute, plus one
+# to make the maps.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${SHPROBE:-build/shprobe}
