@@ -190,7 +190,7 @@ __attribute__((always_inline)) inline void vertex_row_body(const VertexRow& row)
     const int vectors = row.vectors;
     const v4l last_mask = v4l{0, 1, 2, 3} < row.last_lanes;  // w = 0 on the lanes past the segment
     // Four consecutive vertices (texels) from o on (a macro: see SHPROBE_LOAD4).
-#define SHPROBE_GEOMETRY(p, o) (M ? __builtin_shuffle(SHPROBE_LOAD4((p) - (o) - (lanes - 1)), v4l{3, 2, 1, 0}) : SHPROBE_LOAD4((p) + (o)))
+#define SHPROBE_GEOMETRY(p, o) (M ? __builtin_shufflevector(SHPROBE_LOAD4((p) - (o) - (lanes - 1)), SHPROBE_LOAD4((p) - (o) - (lanes - 1)), 3, 2, 1, 0) : SHPROBE_LOAD4((p) + (o)))
     for (int q = 0; q < vectors; ++q) {
         const int o = q * lanes;
         v4d w[3], above[3];
@@ -257,9 +257,9 @@ __attribute__((always_inline)) inline bool deinterleave_body(const float* src, i
             const v4d x = __builtin_convertvector(static_cast<v4f>(*reinterpret_cast<const v4f_unaligned*>(src + 3 * i)), v4d);
             const v4d y = __builtin_convertvector(static_cast<v4f>(*reinterpret_cast<const v4f_unaligned*>(src + 3 * i + 4)), v4d);
             const v4d z = __builtin_convertvector(static_cast<v4f>(*reinterpret_cast<const v4f_unaligned*>(src + 3 * i + 8)), v4d);
-            const v4d vr = __builtin_shuffle(__builtin_shuffle(x, y, v4l{0, 3, 6, 6}), z, v4l{0, 1, 2, 5});
-            const v4d vg = __builtin_shuffle(__builtin_shuffle(x, y, v4l{1, 4, 7, 7}), z, v4l{0, 1, 2, 6});
-            const v4d vb = __builtin_shuffle(__builtin_shuffle(x, y, v4l{2, 5, 5, 5}), z, v4l{0, 1, 4, 7});
+            const v4d vr = __builtin_shufflevector(__builtin_shufflevector(x, y, 0, 3, 6, 6), z, 0, 1, 2, 5);
+            const v4d vg = __builtin_shufflevector(__builtin_shufflevector(x, y, 1, 4, 7, 7), z, 0, 1, 2, 6);
+            const v4d vb = __builtin_shufflevector(__builtin_shufflevector(x, y, 2, 5, 5, 5), z, 0, 1, 4, 7);
             SHPROBE_STORE4(r + i, vr);
             SHPROBE_STORE4(g + i, vg);
             SHPROBE_STORE4(b + i, vb);

@@ -391,12 +391,12 @@ struct ReferenceLanes {
     __attribute__((always_inline)) static inline Lanes splat(double x) { return Lanes{x, x, x, x}; }
     // Lane reductions by two swaps, which compile to two shuffles (not four extractions).
     __attribute__((always_inline)) static inline bool any(Mask m) {
-        const Mask pairs = m | __builtin_shuffle(m, Mask{2, 3, 0, 1});
-        return (pairs | __builtin_shuffle(pairs, Mask{1, 0, 3, 2}))[0] != 0;
+        const Mask pairs = m | __builtin_shufflevector(m, m, 2, 3, 0, 1);
+        return (pairs | __builtin_shufflevector(pairs, pairs, 1, 0, 3, 2))[0] != 0;
     }
     __attribute__((always_inline)) static inline bool all(Mask m) {
-        const Mask pairs = m & __builtin_shuffle(m, Mask{2, 3, 0, 1});
-        return (pairs & __builtin_shuffle(pairs, Mask{1, 0, 3, 2}))[0] != 0;
+        const Mask pairs = m & __builtin_shufflevector(m, m, 2, 3, 0, 1);
+        return (pairs & __builtin_shufflevector(pairs, pairs, 1, 0, 3, 2))[0] != 0;
     }
 
     // A row whose every centre is farther below every lane's horizon than any cell's radius: each
