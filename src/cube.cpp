@@ -11,6 +11,7 @@
 #include <atomic>
 #include <cfloat>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <cstdlib>
 #include <memory>
@@ -707,11 +708,13 @@ struct CubeProjector::Impl {
         const int jq = mj ? size - j : j, rq = j - 1 < texel_half ? j - 1 : size - j;
         const std::size_t q = static_cast<std::size_t>(half) + 1;
         const std::size_t row = pad + static_cast<std::size_t>(jq) * q, orow = pad + static_cast<std::size_t>(std::max(rq, 0)) * q;
-        const std::size_t i0 = static_cast<std::size_t>(mirrored ? size - s.a : s.a), t0 = static_cast<std::size_t>(mirrored ? size - 1 - s.a : s.a);
-        r.alpha = alpha_q.get() + row + i0;
-        r.beta = beta_q.get() + row + i0;
-        r.inv_r = inv_r_q.get() + row + i0;
-        r.omega = j > 0 ? omega_q.get() + orow + t0 : nullptr;
+        // The texel of a mirrored segment that starts at the face's last vertex is −1: the index is
+        // formed first (orow ≥ pad, so it stays in the table, on its leading zeros), then the pointer.
+        const std::ptrdiff_t i0 = mirrored ? size - s.a : s.a, t0 = mirrored ? size - 1 - s.a : s.a;
+        r.alpha = alpha_q.get() + (static_cast<std::ptrdiff_t>(row) + i0);
+        r.beta = beta_q.get() + (static_cast<std::ptrdiff_t>(row) + i0);
+        r.inv_r = inv_r_q.get() + (static_cast<std::ptrdiff_t>(row) + i0);
+        r.omega = j > 0 ? omega_q.get() + (static_cast<std::ptrdiff_t>(orow) + t0) : nullptr;
         r.alpha_sign = mj ? -1.0 : 1.0;
         r.beta_sign = mirrored ? -1.0 : 1.0;
         return mirrored;
