@@ -1,4 +1,4 @@
-# Shared by bench/skip_work.sh and bench/mip_levels.sh (sourced from the repository's root).
+# Shared by the bench/*.sh scripts (sourced from the repository's root).
 
 # need COMMAND PACKAGE: installs the Debian package when the command is missing
 need() { command -v "$1" >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q "$2" >&2; }; }

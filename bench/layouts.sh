@@ -19,7 +19,8 @@ runs=${LAYOUTS_RUNS:-5}
 maps=${BENCH_MAPS:-build/bench-maps}/layouts
 out=bench/results
 mkdir -p "$out" "$maps"
-command -v /usr/bin/time >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q time >&2; }
+. bench/common.sh
+need /usr/bin/time time
 
 declare -A ext=([exr-half]=exr [hdr]=hdr)
 for f in exr-half hdr; do
@@ -66,7 +67,6 @@ texels() {
   [ "$file" = "$1" ] || faces=6
   oiiotool --info "$file" | awk -v n=$faces '{ for (i = 1; i <= NF; i++) if ($(i + 1) == "x") { printf "%.2f", n * $i * $(i + 2) / 1e6; exit } }'
 }
-ratio() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.2f", a / b }'; }
 
 read -r _ exr_latlong <<< "$(median_of "${times[exr-half latlong]}")"
 {

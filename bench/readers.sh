@@ -16,7 +16,8 @@ runs=${READERS_RUNS:-3}
 maps=${BENCH_MAPS:-build/bench-maps}/readers
 out=bench/results
 mkdir -p "$out" "$maps"
-command -v /usr/bin/time >/dev/null || { export DEBIAN_FRONTEND=noninteractive; apt-get install -y -q time >&2; }
+. bench/common.sh
+need /usr/bin/time time
 
 for w in 4096 8192; do
   for f in hdr pfm; do
